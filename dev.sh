@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# Set the project up (idempotent, fast when already done) and run one job.
+#
+#   ./dev.sh run     set up, then plan the paper scene with ESACO and print the result table
+#   ./dev.sh test    set up, then run the whole test suite
+#   ./dev.sh setup   set up only
+#   ./dev.sh bench   set up, then run the planner benchmarks
+#
+# Set-up installs Debian packages (the AVR toolchain, simavr) when they are missing, creates a
+# virtual environment in .venv and installs the project into it with its dev extras. It reruns pip
+# only when pyproject.toml changes.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev)
+PY=${PYTHON:-python3}
+VENV=.venv
+
+say() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
+
+as_root() {
+    if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi
+}
+
+setup_apt() {
+    local missing=()
+    for p in "${APT_PACKAGES[@]}"; do
+        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing+=("$p")
+    done
+    if ! "$PY" -c 'import ensurepip, venv' >/dev/null 2>&1; then missing+=(python3-venv); fi
+    if [ ${#missing[@]} -gt 0 ]; then
+        say "installing Debian packages: ${missing[*]}"
+        as_root apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive as_root apt-get install -y -qq "${missing[@]}" >/dev/null
+    fi
+}
+
+setup_venv() {
+    local stamp="$VENV/.esaco-stamp" want
+    want=$(cat pyproject.toml | sha256sum | cut -d' ' -f1)
+    if [ -x "$VENV/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+        return 0
+    fi
+    say "installing Python packages into $VENV"
+    [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
+    "$VENV/bin/python" -m pip install -q --upgrade pip 2>/dev/null
+    "$VENV/bin/python" -m pip install -q -e ".[dev]" 2>&1 | grep -vE "^WARNING: Location|^$" || true
+    "$VENV/bin/python" -c 'import core, numba, scipy' # fail loudly if the install did not work
+    echo "$want" > "$stamp"
+}
+
+setup() {
+    setup_apt
+    setup_venv
+}
+
+cmd=${1:-run}
+shift || true
+case "$cmd" in
+    setup) setup ;;
+    run)
+        setup
+        exec "$VENV/bin/esaco" plan scenarios/paper-3-obstacles.toml --algorithm esaco "$@"
+        ;;
+    test)
+        setup
+        exec "$VENV/bin/python" -m pytest "$@"
+        ;;
+    bench)
+        setup
+        exec "$VENV/bin/python" scripts/bench_planners.py "$@"
+        ;;
+    *)
+        echo "usage: ./dev.sh run|test|setup|bench" >&2
+        exit 2
+        ;;
+esac

@@ -1,0 +1,37 @@
+"""The `esaco` command line (DESIGN section 5).
+
+Each subcommand lives in its own module with `add_parser(subparsers)` and `run(args) -> int`, so a
+new one is one new module. Exit status: 0 success, 1 no path / check failed, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from esaco_tui import cli_hil
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="esaco",
+        description="Plan collision-free paths for a 6-DOF grasping arm with ESACO and drive it through an Uno.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in (cli_hil,):
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except KeyboardInterrupt:
+        print("esaco: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
