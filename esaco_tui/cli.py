@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from esaco_tui import cli_hil
+from esaco_tui import cli_check, cli_hil, cli_plan
+from esaco_tui.cli_common import CliError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,7 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan collision-free paths for a 6-DOF grasping arm with ESACO and drive it through an Uno.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (cli_hil,):
+    for module in (cli_plan, cli_check, cli_hil):
         module.add_parser(sub)
     return parser
 
@@ -28,6 +29,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
+    except CliError as e:
+        if str(e):
+            print(str(e), file=sys.stderr)
+        return e.code
+    except BrokenPipeError:
+        return 0
     except KeyboardInterrupt:
         print("esaco: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,231 @@
+"""The ant colony on the grid: transition (Eqs. 11 and 14), deposit (Eqs. 12-13 and 15-16).
+
+The walk is compiled with numba (`cache=True`, so the compile is paid once per machine, not once per
+process). One call of `colony_iteration` runs every ant of one iteration and then updates the
+pheromone; the Python loop around it (core.planners) reports progress and honours cancel between
+iterations. See docs/algorithm.md for every equation and how the paper is read.
+
+Pheromone lives on directed edges `(cell, move)`. Evaporation is applied lazily through one global
+factor `g` (tau_effective = tau_raw * g), so an iteration costs what its ants touch, not the size of
+the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and deposited.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from core.geometry import segment_free
+
+N_MOVES = 26
+
+
+@njit(cache=True)
+def seed_rng(seed):
+    np.random.seed(seed)
+
+
+@njit(cache=True)
+def _walk(nbr, eta_cell, eta_dir, tau, g, tau_min, tau_max, start, goal, alpha, beta, omega,
+          use_omega, die, stamp, mark, cells, dirs, max_steps):
+    """One ant from start to goal. Fills cells[:L] and dirs[:L-1]; returns L (0 if it failed).
+
+    `eta_cell` and `eta_dir` arrive already raised to the power beta (their product is eta^beta).
+
+    Eq. 11 (ACO) or Eq. 14 (EACO, `use_omega`): for each decision omega0 ~ U[0, 1]; omega0 <= omega
+    chooses by the heuristic alone, otherwise by pheromone and heuristic. Moves to cells already
+    visited by this ant are not allowed (tabu). At a dead end the ant steps back (the cell it leaves
+    stays tabu) or, with `die`, gives up.
+    """
+    cand_d = np.empty(N_MOVES, np.int64)
+    cand_j = np.empty(N_MOVES, np.int64)
+    w = np.empty(N_MOVES, np.float64)
+    cells[0] = start
+    stamp[start] = mark
+    n_cells = 1
+    steps = 0
+    while cells[n_cells - 1] != goal:
+        cur = cells[n_cells - 1]
+        heuristic_only = use_omega and np.random.random() <= omega
+        n = 0
+        total = 0.0
+        for d in range(N_MOVES):
+            j = nbr[cur, d]
+            if j < 0 or stamp[j] == mark:
+                continue
+            h = eta_cell[j] * eta_dir[d]
+            if heuristic_only:
+                wt = h
+            else:
+                t = tau[cur, d] * g
+                if t < tau_min:
+                    t = tau_min
+                elif t > tau_max:
+                    t = tau_max
+                wt = (t if alpha == 1.0 else t**alpha) * h
+            cand_d[n] = d
+            cand_j[n] = j
+            w[n] = wt
+            total += wt
+            n += 1
+        if n == 0:
+            if die:
+                return 0
+            n_cells -= 1  # step back; the dead-end cell stays tabu
+            if n_cells == 0:
+                return 0
+            continue
+        pick = n - 1
+        if total > 0.0 and np.isfinite(total):
+            r = np.random.random() * total
+            acc = 0.0
+            for t_i in range(n):
+                acc += w[t_i]
+                if acc >= r:
+                    pick = t_i
+                    break
+        else:
+            pick = int(np.random.random() * n)
+            if pick >= n:
+                pick = n - 1
+        dirs[n_cells - 1] = cand_d[pick]
+        cells[n_cells] = cand_j[pick]
+        stamp[cand_j[pick]] = mark
+        n_cells += 1
+        steps += 1
+        if steps > max_steps:
+            return 0
+    return n_cells
+
+
+@njit(cache=True)
+def _remove_loops(nbr, cells, dirs, n_cells, pos, pmark, mark, out_cells, out_dirs):
+    """ESACO's in-search smoothing, first half: from each cell of the walk, jump to the farthest
+    later cell of the walk that is one valid move away (this removes loops and detours)."""
+    for i in range(n_cells):
+        pos[cells[i]] = i
+        pmark[cells[i]] = mark
+    out_cells[0] = cells[0]
+    m = 1
+    i = 0
+    while i < n_cells - 1:
+        cur = cells[i]
+        best = i + 1
+        best_d = dirs[i]
+        for d in range(N_MOVES):
+            j = nbr[cur, d]
+            if j >= 0 and pmark[j] == mark and pos[j] > best:
+                best = pos[j]
+                best_d = d
+        out_dirs[m - 1] = best_d
+        out_cells[m] = cells[best]
+        m += 1
+        i = best
+    return m
+
+
+@njit(cache=True)
+def sight_length(coords, cells, m, boxes, tol):
+    """ESACO's in-search smoothing, second half: the length of the walk once needless fold points
+    are dropped (greedy line of sight between grid vertices, exact against the inflated boxes)."""
+    a = 0
+    total = 0.0
+    while a < m - 1:
+        j = a + 1
+        while j + 1 < m and segment_free(coords[cells[a]], coords[cells[j + 1]], boxes, tol):
+            j += 1
+        dx = coords[cells[j], 0] - coords[cells[a], 0]
+        dy = coords[cells[j], 1] - coords[cells[a], 1]
+        dz = coords[cells[j], 2] - coords[cells[a], 2]
+        total += np.sqrt(dx * dx + dy * dy + dz * dz)
+        a = j
+    return total
+
+
+@njit(cache=True)
+def _deposit(nbr, tau, g, tau_max, start, dirs, n_moves, amount):
+    cur = start
+    raw = amount / g
+    cap = tau_max / g
+    for i in range(n_moves):
+        d = dirs[i]
+        v = tau[cur, d] + raw
+        tau[cur, d] = v if v < cap else cap
+        cur = nbr[cur, d]
+
+
+@njit(cache=True)
+def colony_iteration(nbr, step_len, eta_cell, eta_dir, coords, boxes, tol, tau, state, tau_min,
+                     tau_max, start, goal, ants, alpha, beta, omega, use_omega, die, smooth, rho,
+                     deposit_q, theta2, elite, stamp, pos, pmark, walk_cells, walk_dirs, sm_cells,
+                     ant_dirs, ant_moves, ant_len, best_dirs, max_steps):
+    """Run the `ants` ants of one iteration, then update the pheromone.
+
+    `state` is a float64 array [g, mark, best_len, best_moves, n_success]; `best_dirs` holds the
+    moves of the best path so far (elitism: it is kept across iterations and, with `elite` > 0,
+    deposits again every iteration). Deposit per ant: (deposit_q - theta2) / L_k on its edges,
+    where ACO passes deposit_q = Q, theta2 = 0 (Eq. 13) and EACO passes deposit_q = (1 - rho) Q,
+    theta2 = theta^2 (Eq. 15 as read in docs/algorithm.md). Returns the best length of this
+    iteration (inf when no ant arrived).
+    """
+    g = state[0]
+    it_best = np.inf
+    n_ok = 0
+    for k in range(ants):
+        mark = int(state[1]) + 1
+        state[1] = mark
+        L = _walk(nbr, eta_cell, eta_dir, tau, g, tau_min, tau_max, start, goal, alpha, beta,
+                  omega, use_omega, die, stamp, mark, walk_cells, walk_dirs, max_steps)
+        if L == 0:
+            ant_moves[k] = 0
+            ant_len[k] = np.inf
+            continue
+        n_ok += 1
+        if smooth:
+            m = _remove_loops(nbr, walk_cells, walk_dirs, L, pos, pmark, mark, sm_cells,
+                              ant_dirs[k])
+            length = sight_length(coords, sm_cells, m, boxes, tol)
+            ant_moves[k] = m - 1
+        else:
+            length = 0.0
+            for i in range(L - 1):
+                ant_dirs[k, i] = walk_dirs[i]
+                length += step_len[walk_dirs[i]]
+            ant_moves[k] = L - 1
+        ant_len[k] = length
+        if length < it_best:
+            it_best = length
+        if length < state[2]:
+            state[2] = length
+            state[3] = ant_moves[k]
+            for i in range(ant_moves[k]):
+                best_dirs[i] = ant_dirs[k, i]
+    state[4] += n_ok
+    # Evaporation everywhere (lazily), then the deposits of this iteration's ants.
+    g *= 1.0 - rho
+    if g < 1e-150:
+        for i in range(tau.shape[0]):
+            for d in range(N_MOVES):
+                tau[i, d] *= g
+        g = 1.0
+    for k in range(ants):
+        if ant_moves[k] > 0:
+            amount = (deposit_q - theta2) / ant_len[k]
+            _deposit(nbr, tau, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
+    if elite > 0 and state[3] > 0:
+        amount = elite * (deposit_q - theta2) / state[2]
+        _deposit(nbr, tau, g, tau_max, start, best_dirs, int(state[3]), amount)
+    state[0] = g
+    return it_best
+
+
+@njit(cache=True)
+def cells_of(nbr, start, dirs, n_moves):
+    """The cells visited by a sequence of moves from start."""
+    out = np.empty(n_moves + 1, np.int64)
+    out[0] = start
+    cur = start
+    for i in range(n_moves):
+        cur = nbr[cur, dirs[i]]
+        out[i + 1] = cur
+    return out

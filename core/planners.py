@@ -1,0 +1,333 @@
+"""One planner interface, planners selected by name (STYLE: the OMPL habit).
+
+A `Problem` is a scenario with its grid and the collision checker the planners must use (injected,
+not reached for). Every planner's `solve(problem, seed, progress, cancel)` returns a `PlanResult`;
+the final path is always checked exactly against the inflated boxes, and a path that touches one
+is never reported as a success.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from core import colony, smoothing
+from core.collision import BoxChecker
+from core.geometry import path_length
+from core.grid import Grid, NoPathError, build_grid
+from core.scenario import PlannerConfig, Scenario
+
+# Pheromone: initial value and the bounds that keep it positive and finite (docs/algorithm.md).
+TAU0 = 1.0
+TAU_MIN = 1e-3
+TAU_MAX = 1e3
+# EACO/ESACO: the best path so far deposits again each iteration, as this many ants (elitism).
+ELITE_WEIGHT = 1.0
+
+Progress = Callable[[int, int, float], None]  # (iteration, of, best length in metres or inf)
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    scenario: Scenario
+    grid: Grid
+    checker: BoxChecker
+    start_cell: int
+    goal_cell: int
+    grid_s: float  # time spent building the grid
+
+    @property
+    def start(self) -> np.ndarray:
+        return np.asarray(self.scenario.start.position, dtype=np.float64)
+
+    @property
+    def goal(self) -> np.ndarray:
+        return np.asarray(self.scenario.goal.position, dtype=np.float64)
+
+    def attach_ends(self, cell_path: np.ndarray) -> np.ndarray:
+        """Grid cells -> points, with the exact start and goal at the ends."""
+        pts = self.grid.coords[cell_path]
+        out = [pts]
+        if not np.allclose(pts[0], self.start, atol=1e-12):
+            out.insert(0, self.start[None, :])
+        if not np.allclose(pts[-1], self.goal, atol=1e-12):
+            out.append(self.goal[None, :])
+        return np.vstack(out)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """The outcome of one planning run (SI units; `to_json` gives DESIGN section 5's keys)."""
+
+    algorithm: str
+    seed: int
+    success: bool
+    message: str
+    waypoints: np.ndarray  # (M, 3) the raw grid path, with the exact start and goal
+    path: np.ndarray  # (P, 3) the final path, smoothed where the algorithm smooths, dense
+    path_length: float  # metres, of `path`
+    runtime_s: float
+    iterations_to_best: int
+    collision_free: bool
+    convergence: np.ndarray = field(default_factory=lambda: np.zeros(0))  # best length per iteration
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        def cm(a: np.ndarray) -> list:
+            return [[round(float(v) * 100, 6) for v in p] for p in a]
+
+        conv = [None if not math.isfinite(v) else round(v * 100, 6) for v in self.convergence]
+        d = {
+            "algorithm": self.algorithm,
+            "seed": self.seed,
+            "success": self.success,
+            "message": self.message,
+            "path_length_cm": round(self.path_length * 100, 6) if math.isfinite(self.path_length) else None,
+            "runtime_s": round(self.runtime_s, 6),
+            "iterations_to_best": self.iterations_to_best,
+            "collision_free": self.collision_free,
+            "waypoints_cm": cm(self.waypoints),
+            "path_cm": cm(self.path),
+            "convergence_cm": conv,
+        }
+        d.update(self.extra)
+        return d
+
+
+class Cancelled(Exception):
+    """Raised inside a planner when its cancel flag is set."""
+
+
+def failure(algorithm: str, seed: int, message: str, runtime: float, convergence=None) -> PlanResult:
+    empty = np.zeros((0, 3))
+    return PlanResult(
+        algorithm, seed, False, message, empty, empty, math.inf, runtime, 0, False,
+        np.zeros(0) if convergence is None else np.asarray(convergence),
+    )
+
+
+def finish(problem: Problem, algorithm: str, seed: int, waypoints: np.ndarray, path: np.ndarray,
+           runtime: float, iterations_to_best: int, convergence: np.ndarray, extra=None) -> PlanResult:
+    """Check the final path exactly and build the result; a touching path is a failure."""
+    hit = problem.checker.first_collision(path)
+    ok = hit is None
+    if ok:
+        msg = "path found"
+    else:
+        msg = f"final path touches obstacle {hit[1]} (segment {hit[0]}): not a success"
+    return PlanResult(algorithm, seed, ok, msg, waypoints, path, path_length(path), runtime,
+                      iterations_to_best, ok, convergence, extra or {})
+
+
+# ------------------------------------------------------------------------------------------
+
+
+class AntColonyPlanner:
+    """ACO (Eqs. 11-13), EACO (Eqs. 14-16) and ESACO (EACO + smoothing, Eqs. 17-19)."""
+
+    def __init__(self, name: str):
+        assert name in ("aco", "eaco", "esaco")
+        self.name = name
+        self.elite = name != "aco"
+        self.smooth = name == "esaco"
+
+    def solve(self, problem: Problem, seed: int, config: PlannerConfig | None = None,
+              progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+        cfg = config or problem.scenario.planner
+        grid = problem.grid
+        t0 = time.perf_counter()
+        if not grid.connected(problem.start_cell, problem.goal_cell):
+            return failure(self.name, seed, "no path: the goal cannot be reached from the start on the grid",
+                           time.perf_counter() - t0)
+        n = grid.n_cells
+        goal_xyz = grid.coords[problem.goal_cell]
+        if cfg.heuristic == "goal":
+            # eta_ij = 1 / d_jE: distance from the candidate cell to the goal (DESIGN 6.2).
+            d = np.linalg.norm(grid.coords - goal_xyz, axis=1)
+            eta_cell = 1.0 / np.maximum(d, 1e-3 * grid.resolution)
+            eta_dir = np.ones(colony.N_MOVES)
+        else:
+            # eta_ij = 1 / d_ij, the paper's literal heuristic (the length of the move).
+            eta_cell = np.ones(n)
+            eta_dir = 1.0 / grid.step_length
+        eta_cell = eta_cell**cfg.beta
+        eta_dir = eta_dir**cfg.beta
+        tau = np.full((n, colony.N_MOVES), TAU0)
+        state = np.array([1.0, 0.0, math.inf, 0.0, 0.0])
+        stamp = np.zeros(n, np.int64)
+        pos = np.zeros(n, np.int64)
+        pmark = np.zeros(n, np.int64)
+        walk_cells = np.zeros(n + 1, np.int64)
+        walk_dirs = np.zeros(n + 1, np.int8)
+        sm_cells = np.zeros(n + 1, np.int64)
+        ant_dirs = np.zeros((cfg.ants, n + 1), np.int8)
+        ant_moves = np.zeros(cfg.ants, np.int64)
+        ant_len = np.zeros(cfg.ants)
+        best_dirs = np.zeros(n + 1, np.int8)
+        if self.elite:
+            deposit_q, theta2 = (1.0 - cfg.rho) * cfg.q, cfg.theta**2
+        else:
+            deposit_q, theta2 = cfg.q, 0.0
+        # Lengths inside the colony are in centimetres, the paper's unit, so Q and theta keep the
+        # meaning of its section 4.1 whatever the file's units; they are converted back below.
+        unit = 0.01
+        coords_u = grid.coords / unit
+        boxes_u = problem.checker.boxes / unit
+        step_u = grid.step_length / unit
+        colony.seed_rng(seed)
+        convergence = np.full(cfg.iterations, math.inf)
+        it_best = 0
+        best_seen = math.inf
+        for it in range(cfg.iterations):
+            if cancel is not None and cancel():
+                raise Cancelled()
+            colony.colony_iteration(
+                grid.neighbors, step_u, eta_cell, eta_dir, coords_u, boxes_u, problem.checker.tol / unit,
+                tau, state, TAU_MIN, TAU_MAX, problem.start_cell, problem.goal_cell, cfg.ants,
+                cfg.alpha, cfg.beta, cfg.omega, self.elite, cfg.dead_end == "die", self.smooth,
+                cfg.rho, deposit_q, theta2, ELITE_WEIGHT if self.elite else 0.0, stamp, pos, pmark,
+                walk_cells, walk_dirs, sm_cells, ant_dirs, ant_moves, ant_len, best_dirs, 4 * n,
+            )
+            if state[2] < best_seen:
+                best_seen = state[2]
+                it_best = it + 1
+            convergence[it] = state[2] * unit
+            if progress is not None:
+                progress(it + 1, cfg.iterations, convergence[it])
+        if not math.isfinite(state[2]):
+            return failure(self.name, seed, f"no path: no ant reached the goal in {cfg.iterations} iterations",
+                           time.perf_counter() - t0, convergence)
+        cells = colony.cells_of(grid.neighbors, problem.start_cell, best_dirs, int(state[3]))
+        waypoints = problem.attach_ends(cells)
+        if self.smooth:
+            path = smoothing.smooth_path(waypoints, problem.checker, grid.resolution)
+        else:
+            path = smoothing.densify(waypoints, grid.resolution / 4)
+        runtime = time.perf_counter() - t0
+        return finish(problem, self.name, seed, waypoints, path, runtime, it_best, convergence,
+                      {"ants_arrived": int(state[4])})
+
+
+class GridOptimumPlanner:
+    """`astar`: the shortest path on the same grid, the reference for every ACO result.
+
+    The optimum is computed with scipy's Dijkstra from the start cell; A* with an admissible
+    heuristic returns a path of exactly this length, and scipy's compiled graph search is the
+    well-kept library for it.
+    """
+
+    name = "astar"
+
+    def solve(self, problem: Problem, seed: int, config: PlannerConfig | None = None,
+              progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+        t0 = time.perf_counter()
+        grid = problem.grid
+        if not grid.connected(problem.start_cell, problem.goal_cell):
+            return failure(self.name, seed, "no path: the goal cannot be reached from the start on the grid",
+                           time.perf_counter() - t0)
+        dist, pred = dijkstra(grid.graph, directed=True, indices=problem.start_cell,
+                              return_predecessors=True)
+        cells = [problem.goal_cell]
+        while cells[-1] != problem.start_cell:
+            cells.append(int(pred[cells[-1]]))
+        cells_arr = np.array(cells[::-1], dtype=np.int64)
+        waypoints = problem.attach_ends(cells_arr)
+        path = smoothing.densify(waypoints, grid.resolution / 4)
+        runtime = time.perf_counter() - t0
+        if progress is not None:
+            progress(1, 1, path_length(waypoints))
+        return finish(problem, self.name, seed, waypoints, path, runtime, 1,
+                      np.array([path_length(waypoints)]))
+
+
+PLANNERS: dict[str, Callable[[], object]] = {
+    "aco": lambda: AntColonyPlanner("aco"),
+    "eaco": lambda: AntColonyPlanner("eaco"),
+    "esaco": lambda: AntColonyPlanner("esaco"),
+    "astar": GridOptimumPlanner,
+}
+
+
+def get_planner(name: str):
+    try:
+        return PLANNERS[name]()
+    except KeyError:
+        raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(PLANNERS)}") from None
+
+
+def _grid_key(s: Scenario) -> tuple:
+    ws = s.workspace
+    return (ws.min, ws.max, ws.resolution, ws.clearance, tuple((b.min, b.max) for b in s.obstacles))
+
+
+_GRIDS: dict[tuple, tuple[Grid, BoxChecker, float]] = {}
+
+
+def _cached_grid(key: tuple, scenario: Scenario) -> tuple[Grid, BoxChecker, float]:
+    """The grid of a scenario's geometry, built once per process (a few recent ones are kept)."""
+    if key in _GRIDS:
+        return _GRIDS[key]
+    t0 = time.perf_counter()
+    checker = BoxChecker.for_scenario(scenario)
+    grid = build_grid(scenario.workspace.min, scenario.workspace.max, scenario.workspace.resolution, checker)
+    _ = grid.components
+    if len(_GRIDS) >= 4:
+        _GRIDS.pop(next(iter(_GRIDS)))
+    _GRIDS[key] = (grid, checker, time.perf_counter() - t0)
+    return _GRIDS[key]
+
+
+_WARM = False
+
+
+def warm_up() -> None:
+    """Load (or, on a new machine, compile and cache on disk) the compiled kernels, so that the
+    first timed run does not pay for it. Costs well under a second once the disk cache exists."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    from core.scenario import Box, Pose, Workspace
+
+    tiny = Scenario(
+        name="warm-up",
+        workspace=Workspace((0.0, 0.0, 0.0), (0.03, 0.03, 0.03), 0.01, 0.0),
+        start=Pose((0.0, 0.0, 0.0)),
+        goal=Pose((0.03, 0.03, 0.03)),
+        obstacles=(Box("b", (0.012, 0.012, 0.012), (0.018, 0.018, 0.018)),),
+        planner=PlannerConfig(ants=2, iterations=1),
+    )
+    for name in ("aco", "esaco"):
+        p = make_problem(tiny, warm=False)
+        get_planner(name).solve(p, 0, tiny.planner)
+
+
+def make_problem(scenario: Scenario, warm: bool = True) -> Problem:
+    """Build (or reuse) the grid of a scenario and attach its start and goal.
+
+    Raises `NoPathError` when the start or goal cannot be joined to the grid.
+    """
+    if warm:
+        warm_up()
+    grid, checker, grid_s = _cached_grid(_grid_key(scenario), scenario)
+    start = grid.attach(np.asarray(scenario.start.position), "start")
+    goal = grid.attach(np.asarray(scenario.goal.position), "goal")
+    return Problem(scenario, grid, checker, start, goal, grid_s)
+
+
+def plan(scenario: Scenario, algorithm: str | None = None, seed: int | None = None,
+         progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+    """Plan one run. `algorithm` and `seed` default to the scenario's planner table."""
+    algorithm = algorithm or scenario.planner.algorithm
+    seed = scenario.planner.seed if seed is None else seed
+    planner = get_planner(algorithm)
+    try:
+        problem = make_problem(scenario)
+    except NoPathError as e:
+        return failure(algorithm, seed, f"no path: {e}", 0.0)
+    return planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)

@@ -1,0 +1,536 @@
+"""Scenario files (DESIGN section 4): load, validate, save atomically.
+
+A scenario describes the cell: the workspace, the box obstacles, the gripper's start and goal, the
+planner's parameters, and optionally the arm and the part being carried. Files declare their
+`units` ("cm" by default, as in the paper); everything in a loaded `Scenario` is SI (metres,
+radians). Conversion happens here and nowhere else.
+
+Every problem found in a file is reported as a `ScenarioIssue(key, message)`; `ScenarioError`
+carries all of them and formats each as one line: `FILE: KEY: MESSAGE`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+FORMAT = "esaco-scenario/1"
+UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
+ALGORITHMS = ("aco", "eaco", "esaco", "astar")
+HEURISTICS = ("goal", "paper")
+DEAD_ENDS = ("backtrack", "die")
+# Significant digits kept when converting SI back to file units on save: enough for any value a
+# person types, and it makes load(save(s)) == s exact (the SI -> units -> SI trip can be 1 ulp off).
+_SAVE_DIGITS = 12
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box obstacle, in metres."""
+
+    name: str
+    min: Vec3
+    max: Vec3
+
+    def inflated(self, margin: float) -> tuple[Vec3, Vec3]:
+        return (
+            tuple(v - margin for v in self.min),  # type: ignore[return-value]
+            tuple(v + margin for v in self.max),
+        )
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The axis-aligned workspace and its grid, in metres."""
+
+    min: Vec3
+    max: Vec3
+    resolution: float
+    clearance: float
+    origin_in_base: Vec3 | None = None
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A gripper pose: position in metres; orientation roll-pitch-yaw in radians (optional)."""
+
+    position: Vec3
+    orientation_rpy: Vec3 | None = None
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Planner parameters; the defaults are the paper's section 4.1 values."""
+
+    algorithm: str = "esaco"
+    ants: int = 30
+    iterations: int = 50
+    alpha: float = 1.0
+    beta: float = 3.0
+    rho: float = 0.3
+    q: float = 100.0
+    omega: float = 0.3
+    theta: float = 6.0
+    heuristic: str = "goal"
+    seed: int = 1
+    dead_end: str = "backtrack"
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    preset: str = "paper-6dof"
+
+
+@dataclass(frozen=True)
+class Part:
+    """The part carried across the jaws: size in metres, mass in kilograms."""
+
+    size: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    workspace: Workspace
+    start: Pose
+    goal: Pose
+    obstacles: tuple[Box, ...]
+    planner: PlannerConfig = PlannerConfig()
+    arm: ArmConfig | None = None
+    part: Part | None = None
+    units: str = "cm"
+    source: Path | None = field(default=None, compare=False)
+
+    @property
+    def scale(self) -> float:
+        """Metres per file unit."""
+        return UNITS[self.units]
+
+    def inflated_boxes(self) -> list[tuple[Vec3, Vec3]]:
+        """The obstacles inflated by the workspace clearance, as (min, max) pairs in metres."""
+        return [b.inflated(self.workspace.clearance) for b in self.obstacles]
+
+    def with_planner(self, **changes: Any) -> Scenario:
+        return replace(self, planner=replace(self.planner, **changes))
+
+
+@dataclass(frozen=True)
+class ScenarioIssue:
+    key: str
+    message: str
+
+
+class ScenarioError(ValueError):
+    """One or more problems in a scenario; each formats as `FILE: KEY: MESSAGE`."""
+
+    def __init__(self, source: str | os.PathLike | None, issues: list[ScenarioIssue]):
+        self.source = str(source) if source is not None else "<scenario>"
+        self.issues = list(issues)
+        super().__init__("\n".join(self.lines()))
+
+    def lines(self) -> list[str]:
+        return [f"{self.source}: {i.key}: {i.message}" for i in self.issues]
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers. Each returns the converted value or None after recording an issue.
+
+
+class _Checker:
+    def __init__(self) -> None:
+        self.issues: list[ScenarioIssue] = []
+
+    def add(self, key: str, message: str) -> None:
+        self.issues.append(ScenarioIssue(key, message))
+
+    def table(self, data: dict, key: str, allowed: set[str], required: bool = False) -> dict | None:
+        if key not in data:
+            if required:
+                self.add(key, "missing table")
+            return None
+        value = data[key]
+        if not isinstance(value, dict):
+            self.add(key, f"must be a table, got {_kind(value)}")
+            return None
+        self.unknown(value, allowed, key)
+        return value
+
+    def unknown(self, data: dict, allowed: set[str], prefix: str) -> None:
+        for k in data:
+            if k not in allowed:
+                hint = f"; known keys: {', '.join(sorted(allowed))}" if allowed else ""
+                self.add(_join(prefix, k), f"unknown key{hint}")
+
+    def number(
+        self,
+        data: dict,
+        key: str,
+        prefix: str,
+        default: float | None = None,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = False,
+        hi_open: bool = False,
+    ) -> float | None:
+        full = _join(prefix, key)
+        if key not in data:
+            if default is None:
+                self.add(full, "missing")
+            return default
+        v = data[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.add(full, f"must be a number, got {_kind(v)}")
+            return None
+        v = float(v)
+        if not math.isfinite(v):
+            self.add(full, f"must be finite, got {v}")
+            return None
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            self.add(full, f"must be {'>' if lo_open else '>='} {_fmt(lo)}, got {_fmt(v)}")
+            return None
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            self.add(full, f"must be {'<' if hi_open else '<='} {_fmt(hi)}, got {_fmt(v)}")
+            return None
+        return v
+
+    def integer(self, data: dict, key: str, prefix: str, default: int, lo: int | None = None) -> int | None:
+        full = _join(prefix, key)
+        if key not in data:
+            return default
+        v = data[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.add(full, f"must be an integer, got {_kind(v)}")
+            return None
+        if lo is not None and v < lo:
+            self.add(full, f"must be >= {lo}, got {v}")
+            return None
+        return v
+
+    def choice(self, data: dict, key: str, prefix: str, default: str, options: tuple[str, ...]) -> str | None:
+        full = _join(prefix, key)
+        if key not in data:
+            return default
+        v = data[key]
+        if not isinstance(v, str):
+            self.add(full, f"must be a string, got {_kind(v)}")
+            return None
+        if v not in options:
+            self.add(full, f"must be one of {', '.join(options)}; got {v!r}")
+            return None
+        return v
+
+    def string(self, data: dict, key: str, prefix: str, default: str | None) -> str | None:
+        full = _join(prefix, key)
+        if key not in data:
+            return default
+        v = data[key]
+        if not isinstance(v, str) or not v.strip():
+            self.add(full, f"must be a non-empty string, got {_kind(v)}")
+            return None
+        return v
+
+    def vec3(self, data: dict, key: str, prefix: str, required: bool = True) -> Vec3 | None:
+        full = _join(prefix, key)
+        if key not in data:
+            if required:
+                self.add(full, "missing; expected [x, y, z]")
+            return None
+        v = data[key]
+        if (
+            not isinstance(v, list)
+            or len(v) != 3
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in v)
+        ):
+            self.add(full, f"must be three numbers [x, y, z], got {_short(v)}")
+            return None
+        if not all(math.isfinite(float(c)) for c in v):
+            self.add(full, f"must be finite, got {_short(v)}")
+            return None
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+def _kind(v: Any) -> str:
+    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array", dict: "a table"}
+    return f"{names.get(type(v), type(v).__name__)} {_short(v)}"
+
+
+def _short(v: Any) -> str:
+    s = repr(v)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+def _fmt3(v: Vec3) -> str:
+    return "(" + ", ".join(_fmt(c) for c in v) + ")"
+
+
+def _inside(p: Vec3, lo: Vec3, hi: Vec3) -> bool:
+    return all(lo[i] < p[i] < hi[i] for i in range(3))
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
+    """Validate a parsed TOML document and build a `Scenario` (SI units)."""
+    c = _Checker()
+    top = {"format", "name", "units", "workspace", "start", "goal", "obstacles", "planner", "arm", "part"}
+    c.unknown(data, top, "")
+
+    fmt = data.get("format")
+    if fmt is None:
+        c.add("format", f'missing; expected "{FORMAT}"')
+    elif fmt != FORMAT:
+        c.add("format", f'must be "{FORMAT}", got {_short(fmt)}')
+    default_name = Path(source).stem if source is not None else "scenario"
+    name = c.string(data, "name", "", default_name) or default_name
+    units = c.choice(data, "units", "", "cm", tuple(UNITS)) or "cm"
+    s = UNITS[units]
+
+    def si(v: Vec3 | None) -> Vec3 | None:
+        return None if v is None else (v[0] * s, v[1] * s, v[2] * s)
+
+    # workspace
+    workspace = None
+    n_before = len(c.issues)
+    ws = c.table(data, "workspace", {"min", "max", "resolution", "clearance", "origin_in_base"}, required=True)
+    if ws is not None:
+        wmin, wmax = c.vec3(ws, "min", "workspace"), c.vec3(ws, "max", "workspace")
+        res = c.number(ws, "resolution", "workspace", lo=0.0, lo_open=True)
+        clear = c.number(ws, "clearance", "workspace", default=(res / 2 if res else 0.0), lo=0.0)
+        origin = c.vec3(ws, "origin_in_base", "workspace", required=False)
+        if wmin and wmax:
+            bad = [a for a, lo, hi in zip("xyz", wmin, wmax) if lo >= hi]
+            if bad:
+                c.add("workspace", f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})")
+            elif res:
+                cells = 1
+                for lo, hi in zip(wmin, wmax):
+                    cells *= int((hi - lo) / res + 1e-9) + 1
+                if cells > 20_000_000:
+                    c.add("workspace.resolution", f"gives {cells:,} grid cells; at most 20,000,000 are supported")
+                elif cells < 2:
+                    c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
+        if wmin and wmax and res is not None and clear is not None and len(c.issues) == n_before:
+            workspace = Workspace(si(wmin), si(wmax), res * s, clear * s, si(origin))
+
+    # obstacles
+    boxes: list[Box] = []
+    obs = data.get("obstacles", [])
+    if not isinstance(obs, list) or any(not isinstance(o, dict) for o in obs):
+        c.add("obstacles", "must be an array of tables ([[obstacles]])")
+        obs = []
+    seen: dict[str, int] = {}
+    for i, o in enumerate(obs):
+        prefix = f"obstacles[{i}]"
+        c.unknown(o, {"name", "min", "max", "center", "size"}, prefix)
+        bname = c.string(o, "name", prefix, f"box-{i + 1}") or f"box-{i + 1}"
+        prefix = f"obstacles[{i}] ({bname})"
+        has_mm = "min" in o or "max" in o
+        has_cs = "center" in o or "size" in o
+        if has_mm and has_cs:
+            c.add(prefix, "give either min/max or center/size, not both")
+            continue
+        if has_cs:
+            center, size = c.vec3(o, "center", prefix), c.vec3(o, "size", prefix)
+            if center is None or size is None:
+                continue
+            if any(v <= 0 for v in size):
+                c.add(f"{prefix}.size", f"must be positive on every axis, got {_fmt3(size)}")
+                continue
+            bmin = tuple(cc - sz / 2 for cc, sz in zip(center, size))
+            bmax = tuple(cc + sz / 2 for cc, sz in zip(center, size))
+        else:
+            bmin, bmax = c.vec3(o, "min", prefix), c.vec3(o, "max", prefix)
+            if bmin is None or bmax is None:
+                continue
+            bad = [a for a, lo, hi in zip("xyz", bmin, bmax) if lo >= hi]
+            if bad:
+                c.add(prefix, f"min {_fmt3(bmin)} must be below max {_fmt3(bmax)} on every axis (not on {', '.join(bad)})")
+                continue
+        if bname in seen:
+            c.add(f"{prefix}.name", f"duplicate obstacle name (also obstacles[{seen[bname]}])")
+            continue
+        seen[bname] = i
+        boxes.append(Box(bname, si(bmin), si(bmax)))  # type: ignore[arg-type]
+
+    # start / goal
+    poses: dict[str, Pose | None] = {}
+    for key in ("start", "goal"):
+        t = c.table(data, key, {"position", "orientation_rpy_deg"}, required=True)
+        poses[key] = None
+        if t is None:
+            continue
+        p = c.vec3(t, "position", key)
+        rpy = c.vec3(t, "orientation_rpy_deg", key, required=False)
+        if p is None:
+            continue
+        p_si = si(p)
+        if workspace is not None:
+            lo, hi = workspace.min, workspace.max
+            if not all(lo[i] - 1e-12 <= p_si[i] <= hi[i] + 1e-12 for i in range(3)):
+                c.add(f"{key}.position", f"{_fmt3(p)} is outside the workspace {_fmt3(ws['min'])}..{_fmt3(ws['max'])}")
+                continue
+            for b in boxes:
+                blo, bhi = b.inflated(workspace.clearance)
+                if _inside(p_si, blo, bhi):
+                    what = "inside obstacle" if _inside(p_si, b.min, b.max) else "within the clearance of obstacle"
+                    c.add(f"{key}.position", f"{_fmt3(p)} is {what} {b.name}")
+                    break
+        rpy_rad = None if rpy is None else tuple(math.radians(a) for a in rpy)
+        poses[key] = Pose(p_si, rpy_rad)  # type: ignore[arg-type]
+
+    # planner
+    planner = PlannerConfig()
+    pt = c.table(data, "planner", {f.name for f in fields(PlannerConfig)})
+    if pt is not None:
+        d = PlannerConfig()
+        values = dict(
+            algorithm=c.choice(pt, "algorithm", "planner", d.algorithm, ALGORITHMS),
+            ants=c.integer(pt, "ants", "planner", d.ants, lo=1),
+            iterations=c.integer(pt, "iterations", "planner", d.iterations, lo=1),
+            alpha=c.number(pt, "alpha", "planner", d.alpha, lo=0.0),
+            beta=c.number(pt, "beta", "planner", d.beta, lo=0.0),
+            rho=c.number(pt, "rho", "planner", d.rho, lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+            q=c.number(pt, "q", "planner", d.q, lo=0.0, lo_open=True),
+            omega=c.number(pt, "omega", "planner", d.omega, lo=0.0, hi=1.0),
+            theta=c.number(pt, "theta", "planner", d.theta, lo=0.0),
+            heuristic=c.choice(pt, "heuristic", "planner", d.heuristic, HEURISTICS),
+            seed=c.integer(pt, "seed", "planner", d.seed, lo=0),
+            dead_end=c.choice(pt, "dead_end", "planner", d.dead_end, DEAD_ENDS),
+        )
+        if all(v is not None for v in values.values()):
+            planner = PlannerConfig(**values)  # type: ignore[arg-type]
+            deposit = (1 - planner.rho) * planner.q - planner.theta**2
+            if planner.algorithm in ("eaco", "esaco") and deposit <= 0:
+                c.add(
+                    "planner.theta",
+                    f"(1 - rho) * q - theta^2 = {deposit:g} <= 0: Eq. 15 would deposit no pheromone",
+                )
+
+    arm = None
+    at = c.table(data, "arm", {"preset"})
+    if at is not None:
+        arm = ArmConfig(preset=c.string(at, "preset", "arm", "paper-6dof") or "paper-6dof")
+
+    part = None
+    prt = c.table(data, "part", {"size", "mass_kg"})
+    if prt is not None:
+        size = c.number(prt, "size", "part", lo=0.0, lo_open=True)
+        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True)
+        if size is not None and mass is not None:
+            part = Part(size * s, mass)
+
+    if c.issues:
+        raise ScenarioError(source, c.issues)
+    if poses["start"] and poses["goal"] and poses["start"].position == poses["goal"].position:
+        raise ScenarioError(source, [ScenarioIssue("goal.position", "is the same point as the start")])
+    return Scenario(
+        name=name,
+        workspace=workspace,  # type: ignore[arg-type]
+        start=poses["start"],  # type: ignore[arg-type]
+        goal=poses["goal"],  # type: ignore[arg-type]
+        obstacles=tuple(boxes),
+        planner=planner,
+        arm=arm,
+        part=part,
+        units=units,
+        source=Path(source) if source is not None else None,
+    )
+
+
+def loads(text: str, source: str | os.PathLike | None = None) -> Scenario:
+    """Parse scenario text. Raises `ScenarioError` for any problem, syntax included."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(source, [ScenarioIssue("(syntax)", f"not valid TOML: {e}")]) from None
+    return parse(data, source)
+
+
+def load(path: str | os.PathLike) -> Scenario:
+    """Load and validate a scenario file."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(p, [ScenarioIssue("(file)", "no such file")]) from None
+    except IsADirectoryError:
+        raise ScenarioError(p, [ScenarioIssue("(file)", "is a directory, not a scenario file")]) from None
+    except OSError as e:
+        raise ScenarioError(p, [ScenarioIssue("(file)", f"cannot be read: {e.strerror}")]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(p, [ScenarioIssue("(file)", f"is not UTF-8 text (byte {e.start})")]) from None
+    return loads(text, p)
+
+
+def to_dict(s: Scenario) -> dict:
+    """The scenario as a TOML-ready document in its own units."""
+    k = 1.0 / s.scale
+
+    def num(v: float) -> float | int:
+        out = float(f"{v * k:.{_SAVE_DIGITS}g}")
+        return int(out) if out.is_integer() and abs(out) < 2**53 else out
+
+    def vec(v: Vec3) -> list:
+        return [num(c) for c in v]
+
+    ws = s.workspace
+    doc: dict[str, Any] = {"format": FORMAT, "name": s.name, "units": s.units}
+    doc["workspace"] = {"min": vec(ws.min), "max": vec(ws.max), "resolution": num(ws.resolution), "clearance": num(ws.clearance)}
+    if ws.origin_in_base is not None:
+        doc["workspace"]["origin_in_base"] = vec(ws.origin_in_base)
+    for key, pose in (("start", s.start), ("goal", s.goal)):
+        doc[key] = {"position": vec(pose.position)}
+        if pose.orientation_rpy is not None:
+            doc[key]["orientation_rpy_deg"] = [float(f"{math.degrees(a):.{_SAVE_DIGITS}g}") for a in pose.orientation_rpy]
+    doc["obstacles"] = [{"name": b.name, "min": vec(b.min), "max": vec(b.max)} for b in s.obstacles]
+    doc["planner"] = {f.name: getattr(s.planner, f.name) for f in fields(PlannerConfig)}
+    if s.arm is not None:
+        doc["arm"] = {"preset": s.arm.preset}
+    if s.part is not None:
+        doc["part"] = {"size": num(s.part.size), "mass_kg": s.part.mass_kg}
+    return doc
+
+
+def dumps(s: Scenario) -> str:
+    return tomli_w.dumps(to_dict(s))
+
+
+def save(s: Scenario, path: str | os.PathLike) -> Path:
+    """Write the scenario atomically: a temporary file in the same folder, fsync, rename."""
+    p = Path(path)
+    text = dumps(s)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p

@@ -1,0 +1,234 @@
+"""ESACO's final smoothing (DESIGN 6.5; docs/algorithm.md, "Smoothing", Eqs. 17-19).
+
+1. `prune`: line-of-sight shortcuts between the path's vertices (fold points removed).
+2. `tighten`: shortcuts between points *inside* segments, iterated: each interior vertex slides
+   toward the chord of its neighbours as far as the segments stay clear, segments are split so
+   vertices can keep sliding, and fold points are pruned again; this converges to a taut path in
+   the path's homotopy class. It runs against the obstacles grown by a small margin, which is the
+   room the rounded corners are allowed to use.
+3. `round_corners`: each corner is replaced by a segmented B-spline (scipy's `BSpline`, Eqs.
+   17-19, clamped, cubic by default) tangent to both segments; the spline lies inside the triangle
+   of its control points (convex hull property). A rounded corner that would touch an obstacle is
+   tightened (its radius halved) and, failing that, left sharp: smoothing never adds a collision.
+
+Every stage is checked exactly against the inflated boxes (core.geometry), and a stage whose output
+is not clear is dropped in favour of its input.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.interpolate import BSpline
+
+from core.collision import BoxChecker
+from core.geometry import segment_free
+
+
+@njit(cache=True)
+def _prune(pts, boxes, tol):
+    n = pts.shape[0]
+    keep = np.empty(n, np.int64)
+    keep[0] = 0
+    m = 1
+    a = 0
+    while a < n - 1:
+        j = a + 1
+        # Farthest vertex visible from a (scan from the far end: the shortcut is global).
+        for c in range(n - 1, a + 1, -1):
+            if segment_free(pts[a], pts[c], boxes, tol):
+                j = c
+                break
+        keep[m] = j
+        m += 1
+        a = j
+    return pts[keep[:m]].copy()
+
+
+@njit(cache=True)
+def _length(pts):
+    total = 0.0
+    for i in range(pts.shape[0] - 1):
+        d = pts[i + 1] - pts[i]
+        total += np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    return total
+
+
+@njit(cache=True)
+def _subdivide(pts, max_seg):
+    n = pts.shape[0]
+    counts = np.empty(n - 1, np.int64)
+    total = 1
+    for i in range(n - 1):
+        d = pts[i + 1] - pts[i]
+        L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        c = int(np.ceil(L / max_seg))
+        if c < 1:
+            c = 1
+        counts[i] = c
+        total += c
+    out = np.empty((total, 3))
+    k = 0
+    for i in range(n - 1):
+        for s in range(counts[i]):
+            t = s / counts[i]
+            out[k] = pts[i] + t * (pts[i + 1] - pts[i])
+            k += 1
+    out[k] = pts[n - 1]
+    return out
+
+
+@njit(cache=True)
+def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
+    """Taut-string shortening by shortcuts inside segments (see the module docstring)."""
+    pts = _prune(pts, boxes, tol)
+    best = _length(pts)
+    for _ in range(rounds):
+        pts = _subdivide(pts, max_seg)
+        n = pts.shape[0]
+        for sweep in range(4):
+            for i in range(1, n - 1):
+                a = pts[i - 1]
+                b = pts[i + 1]
+                v = pts[i]
+                ab = b - a
+                denom = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]
+                if denom <= 0.0:
+                    continue
+                t = ((v[0] - a[0]) * ab[0] + (v[1] - a[1]) * ab[1] + (v[2] - a[2]) * ab[2]) / denom
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+                target = a + t * ab
+                if segment_free(a, target, boxes, tol) and segment_free(target, b, boxes, tol):
+                    pts[i] = target
+                    continue
+                lo = 0.0
+                hi = 1.0
+                for _b in range(10):
+                    mid = 0.5 * (lo + hi)
+                    cand = v + mid * (target - v)
+                    if segment_free(a, cand, boxes, tol) and segment_free(cand, b, boxes, tol):
+                        lo = mid
+                    else:
+                        hi = mid
+                if lo > 0.0:
+                    pts[i] = v + lo * (target - v)
+        pts = _prune(pts, boxes, tol)
+        length = _length(pts)
+        if best - length < min_gain:
+            best = min(best, length)
+            break
+        best = length
+    return pts
+
+
+def prune(points: np.ndarray, checker: BoxChecker) -> np.ndarray:
+    """Line-of-sight shortcuts between vertices."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.shape[0] < 3:
+        return pts.copy()
+    return _prune(pts, checker.boxes, checker.tol)
+
+
+def tighten(points: np.ndarray, checker: BoxChecker, resolution: float, rounds: int = 60) -> np.ndarray:
+    """Taut path in the homotopy class of `points`, clear of `checker`'s boxes."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.shape[0] < 3:
+        return pts.copy()
+    return _tighten(pts, checker.boxes, checker.tol, 0.5 * resolution, rounds, 1e-6 * resolution)
+
+
+def _corner_curve(a: np.ndarray, v: np.ndarray, b: np.ndarray, degree: int, samples: int) -> np.ndarray:
+    """A clamped B-spline from a to b, tangent to a->v at a and to v->b at b (Eqs. 17-19)."""
+    if degree == 2:
+        ctrl = np.array([a, v, b])
+    else:
+        # Control points on the two legs: the curve stays in triangle (a, v, b).
+        ctrl = np.array([a, a + (v - a) * (2.0 / 3.0), b + (v - b) * (2.0 / 3.0), b])
+    k = len(ctrl) - 1
+    knots = np.concatenate([np.zeros(k + 1), np.ones(k + 1)])
+    spline = BSpline(knots, ctrl, k)
+    return spline(np.linspace(0.0, 1.0, samples))
+
+
+def round_corners(
+    points: np.ndarray,
+    checker: BoxChecker,
+    radius: float,
+    degree: int = 3,
+    samples: int = 17,
+    spacing: float | None = None,
+) -> np.ndarray:
+    """Round every corner of the polyline with a B-spline segment of up to `radius` (metres)
+    along each leg; corners that would touch an obstacle are tightened, then left sharp.
+    Straight parts are sampled every `spacing` metres (default radius / 4)."""
+    pts = np.asarray(points, dtype=np.float64)
+    n = pts.shape[0]
+    if n < 3:
+        return densify(pts, spacing or radius)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    # Radius per corner: at most `radius` and at most 45% of either leg, so corners never overlap.
+    r = np.array([min(radius, 0.45 * seg[i - 1], 0.45 * seg[i]) for i in range(1, n - 1)])
+    pieces: list[np.ndarray] = [pts[:1]]
+    last = pts[0]
+    for c in range(1, n - 1):
+        v = pts[c]
+        u_in = (v - pts[c - 1]) / seg[c - 1]
+        u_out = (pts[c + 1] - v) / seg[c]
+        curve = None
+        rc = r[c - 1]
+        for _ in range(6):
+            if rc <= 1e-9:
+                break
+            a = v - rc * u_in
+            b = v + rc * u_out
+            cand = _corner_curve(a, v, b, degree, samples)
+            if checker.path_free(np.vstack([last, cand])):
+                curve = cand
+                break
+            rc *= 0.5
+        if curve is None:
+            curve = v[None, :]
+        pieces.append(curve)
+        last = curve[-1]
+    pieces.append(pts[-1:])
+    path = np.vstack(pieces)
+    # Drop consecutive duplicates, then sample the straight parts.
+    keep = np.ones(path.shape[0], dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-12
+    return densify(path[keep], spacing or radius / 4)
+
+
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Insert points along each segment so no two consecutive points are over `spacing` apart."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.shape[0] < 2 or spacing <= 0:
+        return pts.copy()
+    return _subdivide(pts, spacing)
+
+
+def smooth_path(
+    points: np.ndarray,
+    checker: BoxChecker,
+    resolution: float,
+    margin: float | None = None,
+    degree: int = 3,
+) -> np.ndarray:
+    """The whole final smoothing: prune, tighten (against boxes grown by `margin`), round.
+
+    Falls back stage by stage, so the result is always clear of `checker`'s boxes when the input is.
+    """
+    margin = 0.15 * resolution if margin is None else margin
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    roomy = checker.grown(margin)
+    base = prune(pts, roomy) if roomy.path_free(pts) else prune(pts, checker)
+    taut = tighten(base, roomy if roomy.path_free(base) else checker, resolution)
+    if not checker.path_free(taut):
+        taut = base
+    # Corner radius: room for a cut of depth margin / 2 at a right-angle corner (depth ~ r/4 there).
+    rounded = round_corners(taut, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4)
+    if checker.path_free(rounded):
+        return rounded
+    return densify(taut, resolution / 4)
