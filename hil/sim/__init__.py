@@ -45,6 +45,49 @@ def cycles_to_s(cycles: float) -> float:
     return cycles / F_CPU_HZ
 
 
+def _pin(avr_pin: str) -> str:
+    """"PD4" -> "D4" (the launcher's spelling: port letter and bit)."""
+    avr_pin = avr_pin.strip()
+    if len(avr_pin) != 3 or avr_pin[0] != "P" or avr_pin[1] not in "BCD" or not avr_pin[2].isdigit():
+        raise SimError(f"cannot read AVR pin {avr_pin!r} (want e.g. PD4)")
+    return avr_pin[1:]
+
+
+def firmware_pin_map(firmware_dir: Path = FIRMWARE_DIR) -> PinMap:
+    """The pin map the firmware documents: servos from limits.csv (channel order), the STOP and
+    ARM buttons and the LCD from the "Pin map" table of firmware/README.md."""
+    from hil.protocol import load_limits
+
+    servos = tuple(_pin(j.pin) for j in load_limits(firmware_dir / "limits.csv"))
+    readme = firmware_dir / "README.md"
+    try:
+        text = readme.read_text()
+    except OSError as e:
+        raise SimError(f"cannot read the pin map in {readme}: {e}") from None
+    table: dict[str, str] = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 2 and cells[1].startswith("P") and len(cells[1]) == 3:
+            table[cells[0].lower()] = cells[1]
+    try:
+        buttons = {"stop": _pin(table["stop button"]), "arm": _pin(table["arm button"])}
+        lcd = tuple(_pin(table[f"lcd {n}"]) for n in ("rs", "e", "d4", "d5", "d6", "d7"))
+    except KeyError as e:
+        raise SimError(f"{readme} has no pin for {e.args[0]!r} in its Pin map") from None
+    return PinMap(servos=servos, buttons=buttons, lcd=lcd)
+
+
+def firmware_elf(firmware_dir: Path = FIRMWARE_DIR) -> Path:
+    """Build the firmware (make -C firmware, a no-op when up to date) and return its ELF."""
+    if not (firmware_dir / "Makefile").exists():
+        raise SimError(f"no {firmware_dir}/Makefile: the firmware is not there to build")
+    _make(firmware_dir)
+    elfs = sorted((firmware_dir / "build").glob("*.elf"), key=lambda f: f.stat().st_mtime)
+    if not elfs:
+        raise SimError(f"make -C {firmware_dir} built no .elf in {firmware_dir}/build")
+    return elfs[-1]
+
+
 def _make(directory: Path, *targets: str) -> None:
     if shutil.which("make") is None:
         raise SimError("make is not installed (run ./dev.sh setup)")
@@ -178,6 +221,11 @@ class SimulatedUno:
     def release(self, button: str) -> int:
         return int(self.command(f"release {button}")[0])
 
+    def burst(self, on: bool) -> int:
+        """Burst mode: bytes reach the chip 20x faster than the wire could carry them (to fill
+        the firmware's receive ring); off: back to wire speed. Returns the cycle."""
+        return int(self.command(f"burst {'on' if on else 'off'}")[0])
+
     def lcd(self) -> tuple[str, str]:
         """The two 16-character lines the HD44780 shows."""
         words = self.command("lcd")
@@ -255,6 +303,11 @@ class SimulatedUno:
     def last_edge(self, channel: int) -> int | None:
         edges = self.events().edges.get(channel, [])
         return edges[-1][0] if edges else None
+
+    @classmethod
+    def with_firmware(cls, **kw) -> SimulatedUno:
+        """The product firmware, built if needed, with its documented pin map."""
+        return cls(firmware_elf(), firmware_pin_map(), **kw)
 
     # -- life cycle -----------------------------------------------------------------------------
 
