@@ -23,11 +23,13 @@ import tomli_w
 
 FORMAT = "esaco-scenario/1"
 UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
+# File units per metre: loading divides by these (a correctly rounded division).
+PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
 ALGORITHMS = ("aco", "eaco", "esaco", "astar")
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
-# Significant digits kept when converting SI back to file units on save: enough for any value a
-# person types, and it makes load(save(s)) == s exact (the SI -> units -> SI trip can be 1 ulp off).
+# Significant digits tried first when converting SI back to file units on save: a value a person
+# typed comes back as they typed it, and `_to_units` makes load(save(s)) == s exact.
 _SAVE_DIGITS = 12
 
 Vec3 = tuple[float, float, float]
@@ -303,9 +305,10 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     name = c.string(data, "name", "", default_name) or default_name
     units = c.choice(data, "units", "", "cm", tuple(UNITS)) or "cm"
     s = UNITS[units]
+    per_m = PER_METRE[units]
 
     def si(v: Vec3 | None) -> Vec3 | None:
-        return None if v is None else (v[0] * s, v[1] * s, v[2] * s)
+        return None if v is None else (v[0] / per_m, v[1] / per_m, v[2] / per_m)
 
     # workspace
     workspace = None
@@ -329,7 +332,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                 elif cells < 2:
                     c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
         if wmin and wmax and res is not None and clear is not None and len(c.issues) == n_before:
-            workspace = Workspace(si(wmin), si(wmax), res * s, clear * s, si(origin))
+            workspace = Workspace(si(wmin), si(wmax), res / per_m, clear / per_m, si(origin))
 
     # obstacles
     boxes: list[Box] = []
@@ -436,7 +439,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         size = c.number(prt, "size", "part", lo=0.0, lo_open=True)
         mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True)
         if size is not None and mass is not None:
-            part = Part(size * s, mass)
+            part = Part(size / per_m, mass)
 
     if c.issues:
         raise ScenarioError(source, c.issues)
@@ -485,10 +488,10 @@ def load(path: str | os.PathLike) -> Scenario:
 
 def to_dict(s: Scenario) -> dict:
     """The scenario as a TOML-ready document in its own units."""
-    k = 1.0 / s.scale
+    per_m = PER_METRE[s.units]
 
     def num(v: float) -> float | int:
-        out = float(f"{v * k:.{_SAVE_DIGITS}g}")
+        out = _to_units(v, per_m)
         return int(out) if out.is_integer() and abs(out) < 2**53 else out
 
     def vec(v: Vec3) -> list:
@@ -510,6 +513,19 @@ def to_dict(s: Scenario) -> dict:
     if s.part is not None:
         doc["part"] = {"size": num(s.part.size), "mass_kg": s.part.mass_kg}
     return doc
+
+
+def _to_units(x: float, per_m: float) -> float:
+    """The shortest value in file units that loads back to exactly `x` metres."""
+    y = x * per_m
+    for digits in range(_SAVE_DIGITS, 18):
+        c = float(f"{y:.{digits}g}")
+        if c / per_m == x:
+            return c
+    for c in (y, math.nextafter(y, math.inf), math.nextafter(y, -math.inf)):
+        if c / per_m == x:
+            return c
+    return y
 
 
 def dumps(s: Scenario) -> str:

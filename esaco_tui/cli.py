@@ -7,6 +7,7 @@ new one is one new module. Exit status: 0 success, 1 no path / check failed, 2 b
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from esaco_tui import cli_check, cli_hil, cli_plan
@@ -38,6 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("esaco: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug, not bad input: one line for the user, the trace on request
+        if os.environ.get("ESACO_DEBUG"):
+            raise
+        print(f"esaco: internal error: {type(e).__name__}: {e} (run with ESACO_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return 70
 
 
 if __name__ == "__main__":

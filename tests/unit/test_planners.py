@@ -1,0 +1,147 @@
+"""Planners on the paper's scene and on hand-made edge cases."""
+
+from __future__ import annotations
+
+import statistics
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core import planners
+from core import scenario as sc
+from tests.independent import min_clearance_cm
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return sc.load(PAPER)
+
+
+def raw_boxes_cm(s):
+    return [(np.array(b.min) * 100, np.array(b.max) * 100) for b in s.obstacles]
+
+
+def test_grid_optimum_on_the_paper_scene_is_30_02_cm(paper):
+    r = planners.plan(paper, "astar")
+    assert r.success
+    assert r.path_length * 100 == pytest.approx(30.02, abs=0.005)
+
+
+@pytest.mark.parametrize("algorithm", ["aco", "eaco", "esaco", "astar"])
+def test_the_same_seed_gives_the_same_path_bit_for_bit(paper, algorithm):
+    a = planners.plan(paper, algorithm, seed=7)
+    b = planners.plan(paper, algorithm, seed=7)
+    assert a.waypoints.tobytes() == b.waypoints.tobytes()
+    assert a.path.tobytes() == b.path.tobytes()
+    assert a.convergence.tobytes() == b.convergence.tobytes()
+
+
+def test_different_seeds_explore_differently(paper):
+    paths = {planners.plan(paper, "aco", seed=s).waypoints.tobytes() for s in range(4)}
+    assert len(paths) > 1
+
+
+def test_esaco_fifteen_runs_all_succeed_clear_and_short(paper):
+    results = [planners.plan(paper, "esaco", seed=s) for s in range(1, 16)]
+    assert all(r.success and r.collision_free for r in results)
+    for r in results:
+        assert np.allclose(r.path[0], paper.start.position) and np.allclose(r.path[-1], paper.goal.position)
+        assert min_clearance_cm(r.path * 100, raw_boxes_cm(paper)) > 0.5
+    assert statistics.median(r.path_length * 100 for r in results) <= 28.5
+
+
+def test_esaco_is_shorter_than_aco_and_eaco(paper):
+    med = {
+        a: statistics.median(planners.plan(paper, a, seed=s).path_length for s in range(1, 6))
+        for a in ("aco", "eaco", "esaco")
+    }
+    assert med["esaco"] < med["aco"] and med["esaco"] < med["eaco"]
+
+
+@pytest.mark.parametrize("algorithm", ["aco", "eaco", "esaco"])
+def test_colony_grid_path_is_never_shorter_than_the_grid_optimum(paper, algorithm):
+    best = planners.plan(paper, "astar").path_length
+    for seed in range(3):
+        r = planners.plan(paper, algorithm, seed=seed)
+        grid_len = np.linalg.norm(np.diff(r.waypoints, axis=0), axis=1).sum()
+        if algorithm != "esaco":
+            assert grid_len >= best - 1e-12
+            assert r.path_length == pytest.approx(grid_len)
+
+
+def test_paper_heuristic_also_plans(paper):
+    s = paper.with_planner(heuristic="paper", iterations=10)
+    r = planners.plan(s, "aco", seed=1)
+    assert r.success and r.collision_free
+
+
+def test_dead_ends_die_option_still_returns_a_clear_answer(paper):
+    r = planners.plan(paper.with_planner(dead_end="die", iterations=10), "eaco", seed=3)
+    assert r.success == r.collision_free
+    if r.success:
+        assert min_clearance_cm(r.path * 100, raw_boxes_cm(paper)) > 0.5
+
+
+WALLED = """\
+format = "esaco-scenario/1"
+name = "walled"
+[workspace]
+min = [0, 0, 0]
+max = [12, 12, 12]
+resolution = 1.0
+clearance = 0.5
+[start]
+position = [1, 1, 1]
+[goal]
+position = [8, 8, 8]
+[[obstacles]]
+name = "floor"
+min = [5, 5, 5]
+max = [11, 11, 6]
+[[obstacles]]
+name = "roof"
+min = [5, 5, 10]
+max = [11, 11, 11]
+[[obstacles]]
+name = "west"
+min = [5, 5, 6]
+max = [6, 11, 10]
+[[obstacles]]
+name = "east"
+min = [10, 5, 6]
+max = [11, 11, 10]
+[[obstacles]]
+name = "south"
+min = [6, 5, 6]
+max = [10, 6, 10]
+[[obstacles]]
+name = "north"
+min = [6, 10, 6]
+max = [10, 11, 10]
+"""
+
+
+@pytest.mark.parametrize("algorithm", ["aco", "eaco", "esaco", "astar"])
+def test_goal_walled_in_on_all_sides_is_no_path(algorithm):
+    s = sc.loads(WALLED, "walled.toml")
+    r = planners.plan(s, algorithm)
+    assert not r.success
+    assert r.message.startswith("no path")
+
+
+def test_progress_is_reported_and_cancel_stops_the_run(paper):
+    seen = []
+    planners.plan(paper.with_planner(iterations=5), "esaco", progress=lambda i, n, b: seen.append((i, n)))
+    assert seen == [(i, 5) for i in range(1, 6)]
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 2
+
+    with pytest.raises(planners.Cancelled):
+        planners.plan(paper, "esaco", cancel=cancel)
