@@ -42,11 +42,15 @@ class BoxChecker:
         return free
 
     def segments_free(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return geometry.segments_free_np(np.asarray(p, float), np.asarray(q, float), self.boxes, self.tol)
+        return geometry.segments_free_np(
+            np.asarray(p, float), np.asarray(q, float), self.boxes, self.tol
+        )
 
     def segment_free(self, p, q) -> bool:
         return bool(
-            geometry.segment_free(np.asarray(p, np.float64), np.asarray(q, np.float64), self.boxes, self.tol)
+            geometry.segment_free(
+                np.asarray(p, np.float64), np.asarray(q, np.float64), self.boxes, self.tol
+            )
         )
 
     def path_free(self, points: np.ndarray) -> bool:
@@ -62,6 +66,8 @@ class BoxChecker:
             return None
         i = int(np.argmin(ok))
         for b, box in enumerate(self.boxes):
-            if not geometry.segments_free_np(pts[i : i + 1], pts[i + 1 : i + 2], box[None, :], self.tol)[0]:
+            if not geometry.segments_free_np(
+                pts[i : i + 1], pts[i + 1 : i + 2], box[None, :], self.tol
+            )[0]:
                 return i, self.names[b] if b < len(self.names) else f"box {b}"
         return i, "?"

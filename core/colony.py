@@ -26,8 +26,27 @@ def seed_rng(seed):
 
 
 @njit(cache=True)
-def _walk(nbr, eta_cell, eta_dir, tau, g, tau_min, tau_max, start, goal, alpha, beta, omega,
-          use_omega, die, stamp, mark, cells, dirs, max_steps):
+def _walk(
+    nbr,
+    eta_cell,
+    eta_dir,
+    tau,
+    g,
+    tau_min,
+    tau_max,
+    start,
+    goal,
+    alpha,
+    beta,
+    omega,
+    use_omega,
+    die,
+    stamp,
+    mark,
+    cells,
+    dirs,
+    max_steps,
+):
     """One ant from start to goal. Fills cells[:L] and dirs[:L-1]; returns L (0 if it failed).
 
     `eta_cell` and `eta_dir` arrive already raised to the power beta (their product is eta^beta).
@@ -155,10 +174,43 @@ def _deposit(nbr, tau, g, tau_max, start, dirs, n_moves, amount):
 
 
 @njit(cache=True)
-def colony_iteration(nbr, step_len, eta_cell, eta_dir, coords, boxes, tol, tau, state, tau_min,
-                     tau_max, start, goal, ants, alpha, beta, omega, use_omega, die, smooth, rho,
-                     deposit_q, theta2, elite, stamp, pos, pmark, walk_cells, walk_dirs, sm_cells,
-                     ant_dirs, ant_moves, ant_len, best_dirs, max_steps):
+def colony_iteration(
+    nbr,
+    step_len,
+    eta_cell,
+    eta_dir,
+    coords,
+    boxes,
+    tol,
+    tau,
+    state,
+    tau_min,
+    tau_max,
+    start,
+    goal,
+    ants,
+    alpha,
+    beta,
+    omega,
+    use_omega,
+    die,
+    smooth,
+    rho,
+    deposit_q,
+    theta2,
+    elite,
+    stamp,
+    pos,
+    pmark,
+    walk_cells,
+    walk_dirs,
+    sm_cells,
+    ant_dirs,
+    ant_moves,
+    ant_len,
+    best_dirs,
+    max_steps,
+):
     """Run the `ants` ants of one iteration, then update the pheromone.
 
     `state` is a float64 array [g, mark, best_len, best_moves, n_success]; `best_dirs` holds the
@@ -174,16 +226,36 @@ def colony_iteration(nbr, step_len, eta_cell, eta_dir, coords, boxes, tol, tau, 
     for k in range(ants):
         mark = int(state[1]) + 1
         state[1] = mark
-        L = _walk(nbr, eta_cell, eta_dir, tau, g, tau_min, tau_max, start, goal, alpha, beta,
-                  omega, use_omega, die, stamp, mark, walk_cells, walk_dirs, max_steps)
+        L = _walk(
+            nbr,
+            eta_cell,
+            eta_dir,
+            tau,
+            g,
+            tau_min,
+            tau_max,
+            start,
+            goal,
+            alpha,
+            beta,
+            omega,
+            use_omega,
+            die,
+            stamp,
+            mark,
+            walk_cells,
+            walk_dirs,
+            max_steps,
+        )
         if L == 0:
             ant_moves[k] = 0
             ant_len[k] = np.inf
             continue
         n_ok += 1
         if smooth:
-            m = _remove_loops(nbr, walk_cells, walk_dirs, L, pos, pmark, mark, sm_cells,
-                              ant_dirs[k])
+            m = _remove_loops(
+                nbr, walk_cells, walk_dirs, L, pos, pmark, mark, sm_cells, ant_dirs[k]
+            )
             length = sight_length(coords, sm_cells, m, boxes, tol)
             ant_moves[k] = m - 1
         else:

@@ -81,7 +81,9 @@ def polyline_free(points, boxes, tol) -> bool:
     return True
 
 
-def segments_free_np(p: np.ndarray, q: np.ndarray, boxes: np.ndarray, tol: float = TOUCH_TOL) -> np.ndarray:
+def segments_free_np(
+    p: np.ndarray, q: np.ndarray, boxes: np.ndarray, tol: float = TOUCH_TOL
+) -> np.ndarray:
     """Vectorised slab test for many segments: p, q of shape (S, 3) -> bool (S,), True when free."""
     free = np.ones(p.shape[0], dtype=bool)
     d = q - p

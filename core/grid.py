@@ -103,7 +103,9 @@ def _cm(p) -> str:
     return "(" + ", ".join(f"{v * 100:g}" for v in p) + ") cm"
 
 
-def build_grid(lo, hi, resolution: float, checker: BoxChecker, allowed: np.ndarray | None = None) -> Grid:
+def build_grid(
+    lo, hi, resolution: float, checker: BoxChecker, allowed: np.ndarray | None = None
+) -> Grid:
     """Build the grid over [lo, hi] (metres). `allowed`, if given, is an extra (N,) mask of cells
     the planner may use (for example, cells the arm can reach)."""
     lo = np.asarray(lo, dtype=np.float64)
@@ -121,6 +123,11 @@ def build_grid(lo, hi, resolution: float, checker: BoxChecker, allowed: np.ndarr
     strides = np.array([ny * nz, nz, 1], dtype=np.int64)
     free_idx = np.nonzero(free)[0]
     src_ijk = ijk[free_idx]
+    # Only a move from a cell within one spacing of a box can meet that box (a move spans at most
+    # one spacing per axis); moves from every other free cell to a free cell are clear.
+    near = np.zeros(n, dtype=bool)
+    for box in checker.boxes:
+        near |= np.all((coords >= box[:3] - resolution) & (coords <= box[3:] + resolution), axis=1)
     for d, off in enumerate(DIRECTIONS):
         dst_ijk = src_ijk + off
         inb = np.all((dst_ijk >= 0) & (dst_ijk < shape), axis=1)
@@ -128,7 +135,9 @@ def build_grid(lo, hi, resolution: float, checker: BoxChecker, allowed: np.ndarr
         dst = dst_ijk[inb] @ strides
         ok = free[dst]
         src, dst = src[ok], dst[ok]
-        clear = checker.segments_free(coords[src], coords[dst])
+        clear = np.ones(src.shape[0], dtype=bool)
+        test = near[src]
+        clear[test] = checker.segments_free(coords[src[test]], coords[dst[test]])
         neighbors[src[clear], d] = dst[clear]
     step = resolution * np.linalg.norm(DIRECTIONS.astype(np.float64), axis=1)
     return Grid(lo, resolution, shape, coords, free, neighbors, step, checker)

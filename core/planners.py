@@ -74,7 +74,9 @@ class PlanResult:
     runtime_s: float
     iterations_to_best: int
     collision_free: bool
-    convergence: np.ndarray = field(default_factory=lambda: np.zeros(0))  # best length per iteration
+    convergence: np.ndarray = field(
+        default_factory=lambda: np.zeros(0)
+    )  # best length per iteration
     extra: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
@@ -87,7 +89,9 @@ class PlanResult:
             "seed": self.seed,
             "success": self.success,
             "message": self.message,
-            "path_length_cm": round(self.path_length * 100, 6) if math.isfinite(self.path_length) else None,
+            "path_length_cm": round(self.path_length * 100, 6)
+            if math.isfinite(self.path_length)
+            else None,
             "runtime_s": round(self.runtime_s, 6),
             "iterations_to_best": self.iterations_to_best,
             "collision_free": self.collision_free,
@@ -103,16 +107,36 @@ class Cancelled(Exception):
     """Raised inside a planner when its cancel flag is set."""
 
 
-def failure(algorithm: str, seed: int, message: str, runtime: float, convergence=None) -> PlanResult:
+def failure(
+    algorithm: str, seed: int, message: str, runtime: float, convergence=None
+) -> PlanResult:
     empty = np.zeros((0, 3))
     return PlanResult(
-        algorithm, seed, False, message, empty, empty, math.inf, runtime, 0, False,
+        algorithm,
+        seed,
+        False,
+        message,
+        empty,
+        empty,
+        math.inf,
+        runtime,
+        0,
+        False,
         np.zeros(0) if convergence is None else np.asarray(convergence),
     )
 
 
-def finish(problem: Problem, algorithm: str, seed: int, waypoints: np.ndarray, path: np.ndarray,
-           runtime: float, iterations_to_best: int, convergence: np.ndarray, extra=None) -> PlanResult:
+def finish(
+    problem: Problem,
+    algorithm: str,
+    seed: int,
+    waypoints: np.ndarray,
+    path: np.ndarray,
+    runtime: float,
+    iterations_to_best: int,
+    convergence: np.ndarray,
+    extra=None,
+) -> PlanResult:
     """Check the final path exactly and build the result; a touching path is a failure."""
     hit = problem.checker.first_collision(path)
     ok = hit is None
@@ -120,8 +144,20 @@ def finish(problem: Problem, algorithm: str, seed: int, waypoints: np.ndarray, p
         msg = "path found"
     else:
         msg = f"final path touches obstacle {hit[1]} (segment {hit[0]}): not a success"
-    return PlanResult(algorithm, seed, ok, msg, waypoints, path, path_length(path), runtime,
-                      iterations_to_best, ok, convergence, extra or {})
+    return PlanResult(
+        algorithm,
+        seed,
+        ok,
+        msg,
+        waypoints,
+        path,
+        path_length(path),
+        runtime,
+        iterations_to_best,
+        ok,
+        convergence,
+        extra or {},
+    )
 
 
 # ------------------------------------------------------------------------------------------
@@ -136,14 +172,24 @@ class AntColonyPlanner:
         self.elite = name != "aco"
         self.smooth = name == "esaco"
 
-    def solve(self, problem: Problem, seed: int, config: PlannerConfig | None = None,
-              progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+    def solve(
+        self,
+        problem: Problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ) -> PlanResult:
         cfg = config or problem.scenario.planner
         grid = problem.grid
         t0 = time.perf_counter()
         if not grid.connected(problem.start_cell, problem.goal_cell):
-            return failure(self.name, seed, "no path: the goal cannot be reached from the start on the grid",
-                           time.perf_counter() - t0)
+            return failure(
+                self.name,
+                seed,
+                "no path: the goal cannot be reached from the start on the grid",
+                time.perf_counter() - t0,
+            )
         n = grid.n_cells
         goal_xyz = grid.coords[problem.goal_cell]
         if cfg.heuristic == "goal":
@@ -187,11 +233,41 @@ class AntColonyPlanner:
             if cancel is not None and cancel():
                 raise Cancelled()
             colony.colony_iteration(
-                grid.neighbors, step_u, eta_cell, eta_dir, coords_u, boxes_u, problem.checker.tol / unit,
-                tau, state, TAU_MIN, TAU_MAX, problem.start_cell, problem.goal_cell, cfg.ants,
-                cfg.alpha, cfg.beta, cfg.omega, self.elite, cfg.dead_end == "die", self.smooth,
-                cfg.rho, deposit_q, theta2, ELITE_WEIGHT if self.elite else 0.0, stamp, pos, pmark,
-                walk_cells, walk_dirs, sm_cells, ant_dirs, ant_moves, ant_len, best_dirs, 4 * n,
+                grid.neighbors,
+                step_u,
+                eta_cell,
+                eta_dir,
+                coords_u,
+                boxes_u,
+                problem.checker.tol / unit,
+                tau,
+                state,
+                TAU_MIN,
+                TAU_MAX,
+                problem.start_cell,
+                problem.goal_cell,
+                cfg.ants,
+                cfg.alpha,
+                cfg.beta,
+                cfg.omega,
+                self.elite,
+                cfg.dead_end == "die",
+                self.smooth,
+                cfg.rho,
+                deposit_q,
+                theta2,
+                ELITE_WEIGHT if self.elite else 0.0,
+                stamp,
+                pos,
+                pmark,
+                walk_cells,
+                walk_dirs,
+                sm_cells,
+                ant_dirs,
+                ant_moves,
+                ant_len,
+                best_dirs,
+                4 * n,
             )
             if state[2] < best_seen:
                 best_seen = state[2]
@@ -200,8 +276,13 @@ class AntColonyPlanner:
             if progress is not None:
                 progress(it + 1, cfg.iterations, convergence[it])
         if not math.isfinite(state[2]):
-            return failure(self.name, seed, f"no path: no ant reached the goal in {cfg.iterations} iterations",
-                           time.perf_counter() - t0, convergence)
+            return failure(
+                self.name,
+                seed,
+                f"no path: no ant reached the goal in {cfg.iterations} iterations",
+                time.perf_counter() - t0,
+                convergence,
+            )
         cells = colony.cells_of(grid.neighbors, problem.start_cell, best_dirs, int(state[3]))
         waypoints = problem.attach_ends(cells)
         if self.smooth:
@@ -209,8 +290,17 @@ class AntColonyPlanner:
         else:
             path = smoothing.densify(waypoints, grid.resolution / 4)
         runtime = time.perf_counter() - t0
-        return finish(problem, self.name, seed, waypoints, path, runtime, it_best, convergence,
-                      {"ants_arrived": int(state[4])})
+        return finish(
+            problem,
+            self.name,
+            seed,
+            waypoints,
+            path,
+            runtime,
+            it_best,
+            convergence,
+            {"ants_arrived": int(state[4])},
+        )
 
 
 class GridOptimumPlanner:
@@ -223,15 +313,26 @@ class GridOptimumPlanner:
 
     name = "astar"
 
-    def solve(self, problem: Problem, seed: int, config: PlannerConfig | None = None,
-              progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+    def solve(
+        self,
+        problem: Problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ) -> PlanResult:
         t0 = time.perf_counter()
         grid = problem.grid
         if not grid.connected(problem.start_cell, problem.goal_cell):
-            return failure(self.name, seed, "no path: the goal cannot be reached from the start on the grid",
-                           time.perf_counter() - t0)
-        dist, pred = dijkstra(grid.graph, directed=True, indices=problem.start_cell,
-                              return_predecessors=True)
+            return failure(
+                self.name,
+                seed,
+                "no path: the goal cannot be reached from the start on the grid",
+                time.perf_counter() - t0,
+            )
+        dist, pred = dijkstra(
+            grid.graph, directed=True, indices=problem.start_cell, return_predecessors=True
+        )
         cells = [problem.goal_cell]
         while cells[-1] != problem.start_cell:
             cells.append(int(pred[cells[-1]]))
@@ -241,8 +342,16 @@ class GridOptimumPlanner:
         runtime = time.perf_counter() - t0
         if progress is not None:
             progress(1, 1, path_length(waypoints))
-        return finish(problem, self.name, seed, waypoints, path, runtime, 1,
-                      np.array([path_length(waypoints)]))
+        return finish(
+            problem,
+            self.name,
+            seed,
+            waypoints,
+            path,
+            runtime,
+            1,
+            np.array([path_length(waypoints)]),
+        )
 
 
 PLANNERS: dict[str, Callable[[], object]] = {
@@ -274,7 +383,9 @@ def _cached_grid(key: tuple, scenario: Scenario) -> tuple[Grid, BoxChecker, floa
         return _GRIDS[key]
     t0 = time.perf_counter()
     checker = BoxChecker.for_scenario(scenario)
-    grid = build_grid(scenario.workspace.min, scenario.workspace.max, scenario.workspace.resolution, checker)
+    grid = build_grid(
+        scenario.workspace.min, scenario.workspace.max, scenario.workspace.resolution, checker
+    )
     _ = grid.components
     if len(_GRIDS) >= 4:
         _GRIDS.pop(next(iter(_GRIDS)))
@@ -320,8 +431,13 @@ def make_problem(scenario: Scenario, warm: bool = True) -> Problem:
     return Problem(scenario, grid, checker, start, goal, grid_s)
 
 
-def plan(scenario: Scenario, algorithm: str | None = None, seed: int | None = None,
-         progress: Progress | None = None, cancel: Callable[[], bool] | None = None) -> PlanResult:
+def plan(
+    scenario: Scenario,
+    algorithm: str | None = None,
+    seed: int | None = None,
+    progress: Progress | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> PlanResult:
     """Plan one run. `algorithm` and `seed` default to the scenario's planner table."""
     algorithm = algorithm or scenario.planner.algorithm
     seed = scenario.planner.seed if seed is None else seed

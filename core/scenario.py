@@ -205,7 +205,9 @@ class _Checker:
             return None
         return v
 
-    def integer(self, data: dict, key: str, prefix: str, default: int, lo: int | None = None) -> int | None:
+    def integer(
+        self, data: dict, key: str, prefix: str, default: int, lo: int | None = None
+    ) -> int | None:
         full = _join(prefix, key)
         if key not in data:
             return default
@@ -218,7 +220,9 @@ class _Checker:
             return None
         return v
 
-    def choice(self, data: dict, key: str, prefix: str, default: str, options: tuple[str, ...]) -> str | None:
+    def choice(
+        self, data: dict, key: str, prefix: str, default: str, options: tuple[str, ...]
+    ) -> str | None:
         full = _join(prefix, key)
         if key not in data:
             return default
@@ -266,7 +270,14 @@ def _join(prefix: str, key: str) -> str:
 
 
 def _kind(v: Any) -> str:
-    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array", dict: "a table"}
+    names = {
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "an array",
+        dict: "a table",
+    }
     return f"{names.get(type(v), type(v).__name__)} {_short(v)}"
 
 
@@ -293,7 +304,18 @@ def _inside(p: Vec3, lo: Vec3, hi: Vec3) -> bool:
 def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     """Validate a parsed TOML document and build a `Scenario` (SI units)."""
     c = _Checker()
-    top = {"format", "name", "units", "workspace", "start", "goal", "obstacles", "planner", "arm", "part"}
+    top = {
+        "format",
+        "name",
+        "units",
+        "workspace",
+        "start",
+        "goal",
+        "obstacles",
+        "planner",
+        "arm",
+        "part",
+    }
     c.unknown(data, top, "")
 
     fmt = data.get("format")
@@ -304,7 +326,6 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     default_name = Path(source).stem if source is not None else "scenario"
     name = c.string(data, "name", "", default_name) or default_name
     units = c.choice(data, "units", "", "cm", tuple(UNITS)) or "cm"
-    s = UNITS[units]
     per_m = PER_METRE[units]
 
     def si(v: Vec3 | None) -> Vec3 | None:
@@ -313,7 +334,12 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     # workspace
     workspace = None
     n_before = len(c.issues)
-    ws = c.table(data, "workspace", {"min", "max", "resolution", "clearance", "origin_in_base"}, required=True)
+    ws = c.table(
+        data,
+        "workspace",
+        {"min", "max", "resolution", "clearance", "origin_in_base"},
+        required=True,
+    )
     if ws is not None:
         wmin, wmax = c.vec3(ws, "min", "workspace"), c.vec3(ws, "max", "workspace")
         res = c.number(ws, "resolution", "workspace", lo=0.0, lo_open=True)
@@ -322,13 +348,19 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         if wmin and wmax:
             bad = [a for a, lo, hi in zip("xyz", wmin, wmax) if lo >= hi]
             if bad:
-                c.add("workspace", f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})")
+                c.add(
+                    "workspace",
+                    f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})",
+                )
             elif res:
                 cells = 1
                 for lo, hi in zip(wmin, wmax):
                     cells *= int((hi - lo) / res + 1e-9) + 1
                 if cells > 20_000_000:
-                    c.add("workspace.resolution", f"gives {cells:,} grid cells; at most 20,000,000 are supported")
+                    c.add(
+                        "workspace.resolution",
+                        f"gives {cells:,} grid cells; at most 20,000,000 are supported",
+                    )
                 elif cells < 2:
                     c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
         if wmin and wmax and res is not None and clear is not None and len(c.issues) == n_before:
@@ -366,7 +398,10 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                 continue
             bad = [a for a, lo, hi in zip("xyz", bmin, bmax) if lo >= hi]
             if bad:
-                c.add(prefix, f"min {_fmt3(bmin)} must be below max {_fmt3(bmax)} on every axis (not on {', '.join(bad)})")
+                c.add(
+                    prefix,
+                    f"min {_fmt3(bmin)} must be below max {_fmt3(bmax)} on every axis (not on {', '.join(bad)})",
+                )
                 continue
         if bname in seen:
             c.add(f"{prefix}.name", f"duplicate obstacle name (also obstacles[{seen[bname]}])")
@@ -389,12 +424,19 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         if workspace is not None:
             lo, hi = workspace.min, workspace.max
             if not all(lo[i] - 1e-12 <= p_si[i] <= hi[i] + 1e-12 for i in range(3)):
-                c.add(f"{key}.position", f"{_fmt3(p)} is outside the workspace {_fmt3(ws['min'])}..{_fmt3(ws['max'])}")
+                c.add(
+                    f"{key}.position",
+                    f"{_fmt3(p)} is outside the workspace {_fmt3(ws['min'])}..{_fmt3(ws['max'])}",
+                )
                 continue
             for b in boxes:
                 blo, bhi = b.inflated(workspace.clearance)
                 if _inside(p_si, blo, bhi):
-                    what = "inside obstacle" if _inside(p_si, b.min, b.max) else "within the clearance of obstacle"
+                    what = (
+                        "inside obstacle"
+                        if _inside(p_si, b.min, b.max)
+                        else "within the clearance of obstacle"
+                    )
                     c.add(f"{key}.position", f"{_fmt3(p)} is {what} {b.name}")
                     break
         rpy_rad = None if rpy is None else tuple(math.radians(a) for a in rpy)
@@ -444,7 +486,9 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     if c.issues:
         raise ScenarioError(source, c.issues)
     if poses["start"] and poses["goal"] and poses["start"].position == poses["goal"].position:
-        raise ScenarioError(source, [ScenarioIssue("goal.position", "is the same point as the start")])
+        raise ScenarioError(
+            source, [ScenarioIssue("goal.position", "is the same point as the start")]
+        )
     return Scenario(
         name=name,
         workspace=workspace,  # type: ignore[arg-type]
@@ -476,13 +520,17 @@ def load(path: str | os.PathLike) -> Scenario:
     except FileNotFoundError:
         raise ScenarioError(p, [ScenarioIssue("(file)", "no such file")]) from None
     except IsADirectoryError:
-        raise ScenarioError(p, [ScenarioIssue("(file)", "is a directory, not a scenario file")]) from None
+        raise ScenarioError(
+            p, [ScenarioIssue("(file)", "is a directory, not a scenario file")]
+        ) from None
     except OSError as e:
         raise ScenarioError(p, [ScenarioIssue("(file)", f"cannot be read: {e.strerror}")]) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise ScenarioError(p, [ScenarioIssue("(file)", f"is not UTF-8 text (byte {e.start})")]) from None
+        raise ScenarioError(
+            p, [ScenarioIssue("(file)", f"is not UTF-8 text (byte {e.start})")]
+        ) from None
     return loads(text, p)
 
 
@@ -499,13 +547,20 @@ def to_dict(s: Scenario) -> dict:
 
     ws = s.workspace
     doc: dict[str, Any] = {"format": FORMAT, "name": s.name, "units": s.units}
-    doc["workspace"] = {"min": vec(ws.min), "max": vec(ws.max), "resolution": num(ws.resolution), "clearance": num(ws.clearance)}
+    doc["workspace"] = {
+        "min": vec(ws.min),
+        "max": vec(ws.max),
+        "resolution": num(ws.resolution),
+        "clearance": num(ws.clearance),
+    }
     if ws.origin_in_base is not None:
         doc["workspace"]["origin_in_base"] = vec(ws.origin_in_base)
     for key, pose in (("start", s.start), ("goal", s.goal)):
         doc[key] = {"position": vec(pose.position)}
         if pose.orientation_rpy is not None:
-            doc[key]["orientation_rpy_deg"] = [float(f"{math.degrees(a):.{_SAVE_DIGITS}g}") for a in pose.orientation_rpy]
+            doc[key]["orientation_rpy_deg"] = [
+                float(f"{math.degrees(a):.{_SAVE_DIGITS}g}") for a in pose.orientation_rpy
+            ]
     doc["obstacles"] = [{"name": b.name, "min": vec(b.min), "max": vec(b.max)} for b in s.obstacles]
     doc["planner"] = {f.name: getattr(s.planner, f.name) for f in fields(PlannerConfig)}
     if s.arm is not None:

@@ -86,7 +86,7 @@ def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
     for _ in range(rounds):
         pts = _subdivide(pts, max_seg)
         n = pts.shape[0]
-        for sweep in range(4):
+        for _sweep in range(4):
             for i in range(1, n - 1):
                 a = pts[i - 1]
                 b = pts[i + 1]
@@ -132,7 +132,9 @@ def prune(points: np.ndarray, checker: BoxChecker) -> np.ndarray:
     return _prune(pts, checker.boxes, checker.tol)
 
 
-def tighten(points: np.ndarray, checker: BoxChecker, resolution: float, rounds: int = 60) -> np.ndarray:
+def tighten(
+    points: np.ndarray, checker: BoxChecker, resolution: float, rounds: int = 60
+) -> np.ndarray:
     """Taut path in the homotopy class of `points`, clear of `checker`'s boxes."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     if pts.shape[0] < 3:
@@ -140,7 +142,9 @@ def tighten(points: np.ndarray, checker: BoxChecker, resolution: float, rounds: 
     return _tighten(pts, checker.boxes, checker.tol, 0.5 * resolution, rounds, 1e-6 * resolution)
 
 
-def _corner_curve(a: np.ndarray, v: np.ndarray, b: np.ndarray, degree: int, samples: int) -> np.ndarray:
+def _corner_curve(
+    a: np.ndarray, v: np.ndarray, b: np.ndarray, degree: int, samples: int
+) -> np.ndarray:
     """A clamped B-spline from a to b, tangent to a->v at a and to v->b at b (Eqs. 17-19)."""
     if degree == 2:
         ctrl = np.array([a, v, b])
@@ -228,7 +232,9 @@ def smooth_path(
     if not checker.path_free(taut):
         taut = base
     # Corner radius: room for a cut of depth margin / 2 at a right-angle corner (depth ~ r/4 there).
-    rounded = round_corners(taut, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4)
+    rounded = round_corners(
+        taut, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4
+    )
     if checker.path_free(rounded):
         return rounded
     return densify(taut, resolution / 4)

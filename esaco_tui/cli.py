@@ -42,8 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:  # a bug, not bad input: one line for the user, the trace on request
         if os.environ.get("ESACO_DEBUG"):
             raise
-        print(f"esaco: internal error: {type(e).__name__}: {e} (run with ESACO_DEBUG=1 for the traceback)",
-              file=sys.stderr)
+        print(
+            f"esaco: internal error: {type(e).__name__}: {e} (run with ESACO_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
         return 70
 
 

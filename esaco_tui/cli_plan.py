@@ -17,15 +17,23 @@ ALGORITHMS = ("aco", "eaco", "esaco", "astar")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan a path for a scenario and print the result table (or JSON)")
+    p = sub.add_parser(
+        "plan", help="plan a path for a scenario and print the result table (or JSON)"
+    )
     p.add_argument("scenario", help="scenario file (TOML, esaco-scenario/1)")
-    p.add_argument("--algorithm", "-a", choices=ALGORITHMS, help="planner (default: the scenario's)")
+    p.add_argument(
+        "--algorithm", "-a", choices=ALGORITHMS, help="planner (default: the scenario's)"
+    )
     p.add_argument("--seed", type=int, help="first seed (default: the scenario's)")
     p.add_argument("--runs", type=int, default=1, help="runs with seeds seed..seed+N-1 (default 1)")
-    p.add_argument("--heuristic", choices=("goal", "paper"), help="override the scenario's heuristic")
+    p.add_argument(
+        "--heuristic", choices=("goal", "paper"), help="override the scenario's heuristic"
+    )
     p.add_argument("--ants", type=int, help="override the number of ants m")
     p.add_argument("--iterations", type=int, help="override the number of iterations N")
-    p.add_argument("--json", action="store_true", help="print one JSON object per run, one per line")
+    p.add_argument(
+        "--json", action="store_true", help="print one JSON object per run, one per line"
+    )
     p.set_defaults(run=run)
 
 
@@ -42,7 +50,11 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise CliError(f"esaco plan: --seed must be >= 0, got {args.seed}")
     s = load_scenario(args.scenario)
-    overrides = {k: getattr(args, k) for k in ("heuristic", "ants", "iterations") if getattr(args, k) is not None}
+    overrides = {
+        k: getattr(args, k)
+        for k in ("heuristic", "ants", "iterations")
+        if getattr(args, k) is not None
+    }
     if args.algorithm:
         overrides["algorithm"] = args.algorithm
     if overrides:
@@ -55,7 +67,12 @@ def run(args: argparse.Namespace) -> int:
     for i in range(args.runs):
         seed = first + i
         if show_progress:
-            print(f"\r  run {i + 1}/{args.runs} (seed {seed}) ...", end="", file=sys.stderr, flush=True)
+            print(
+                f"\r  run {i + 1}/{args.runs} (seed {seed}) ...",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
         r = plan(s, seed=seed)
         results.append(r)
         if show_progress:
@@ -77,16 +94,22 @@ def run(args: argparse.Namespace) -> int:
 def _header(s) -> None:
     ws = s.workspace
     p = s.planner
-    print(f"scenario {s.name}: {len(s.obstacles)} obstacles, grid {ws.resolution * 100:g} cm, clearance "
-          f"{ws.clearance * 100:g} cm; {p.algorithm} m={p.ants} N={p.iterations} heuristic={p.heuristic}")
-    print(f"{'run':>4} {'seed':>5}  {'success':<8}{'length/cm':>10} {'time/s':>8} {'iter-to-best':>13}  collision")
+    print(
+        f"scenario {s.name}: {len(s.obstacles)} obstacles, grid {ws.resolution * 100:g} cm, clearance "
+        f"{ws.clearance * 100:g} cm; {p.algorithm} m={p.ants} N={p.iterations} heuristic={p.heuristic}"
+    )
+    print(
+        f"{'run':>4} {'seed':>5}  {'success':<8}{'length/cm':>10} {'time/s':>8} {'iter-to-best':>13}  collision"
+    )
 
 
 def _row(i: int, r) -> None:
     length = f"{r.path_length * 100:10.3f}" if math.isfinite(r.path_length) else f"{'-':>10}"
     collision = "no" if r.collision_free else ("-" if len(r.path) == 0 else "YES")
-    print(f"{i:>4} {r.seed:>5}  {'yes' if r.success else 'no':<8}{length} {r.runtime_s:8.3f} "
-          f"{r.iterations_to_best:>13}  {collision}")
+    print(
+        f"{i:>4} {r.seed:>5}  {'yes' if r.success else 'no':<8}{length} {r.runtime_s:8.3f} "
+        f"{r.iterations_to_best:>13}  {collision}"
+    )
 
 
 def _summary(results) -> None:
@@ -97,8 +120,10 @@ def _summary(results) -> None:
         times = [r.runtime_s for r in results]
         sd = statistics.stdev(lengths) if len(lengths) > 1 else 0.0
         tsd = statistics.stdev(times) if len(times) > 1 else 0.0
-        print(f"; length/cm min {min(lengths):.3f} mean {statistics.fmean(lengths):.3f} "
-              f"median {statistics.median(lengths):.3f} std {sd:.3f}; time/s mean {statistics.fmean(times):.3f} "
-              f"median {statistics.median(times):.3f} std {tsd:.3f}")
+        print(
+            f"; length/cm min {min(lengths):.3f} mean {statistics.fmean(lengths):.3f} "
+            f"median {statistics.median(lengths):.3f} std {sd:.3f}; time/s mean {statistics.fmean(times):.3f} "
+            f"median {statistics.median(times):.3f} std {tsd:.3f}"
+        )
     else:
         print()

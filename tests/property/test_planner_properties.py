@@ -53,9 +53,15 @@ def ends_are_free(s: Scenario) -> bool:
     return True
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(
+    max_examples=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
 @given(scenes(), st.sampled_from(["aco", "eaco", "esaco", "astar"]), st.integers(0, 2**16))
-def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_box(s, algorithm, seed):
+def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_box(
+    s, algorithm, seed
+):
     if not ends_are_free(s):
         return
     r = planners.plan(s, algorithm, seed=seed)
@@ -63,7 +69,9 @@ def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_
         assert r.message.startswith("no path") or "touches" in r.message
         return
     assert np.allclose(r.path[0], s.start.position) and np.allclose(r.path[-1], s.goal.position)
-    assert np.allclose(r.waypoints[0], s.start.position) and np.allclose(r.waypoints[-1], s.goal.position)
+    assert np.allclose(r.waypoints[0], s.start.position) and np.allclose(
+        r.waypoints[-1], s.goal.position
+    )
     boxes_cm = [(np.array(b.min) * 100, np.array(b.max) * 100) for b in s.obstacles]
     if boxes_cm:
         assert min_clearance_cm(r.path * 100, boxes_cm) > s.workspace.clearance * 100

@@ -29,13 +29,27 @@ def valid_scenarios(draw):
     boxes = []
     for i in range(draw(st.integers(0, 3))):
         b_lo = [draw(coord) for _ in range(3)]
-        b_hi = [a + draw(st.decimals(min_value="0.1", max_value=5, places=2).map(float)) for a in b_lo]
+        b_hi = [
+            a + draw(st.decimals(min_value="0.1", max_value=5, places=2).map(float)) for a in b_lo
+        ]
         boxes.append({"name": f"box{i}", "min": b_lo, "max": b_hi})
     doc = {
-        "format": sc.FORMAT, "name": draw(st.text("abc-_xyz", min_size=1, max_size=8)), "units": units,
-        "workspace": {"min": lo, "max": hi, "resolution": res, "clearance": draw(st.sampled_from([0, 0.1, 0.25]))},
-        "start": {"position": lo}, "goal": {"position": hi}, "obstacles": boxes,
-        "planner": {"ants": draw(st.integers(1, 50)), "omega": draw(st.sampled_from([0.0, 0.3, 1.0]))},
+        "format": sc.FORMAT,
+        "name": draw(st.text("abc-_xyz", min_size=1, max_size=8)),
+        "units": units,
+        "workspace": {
+            "min": lo,
+            "max": hi,
+            "resolution": res,
+            "clearance": draw(st.sampled_from([0, 0.1, 0.25])),
+        },
+        "start": {"position": lo},
+        "goal": {"position": hi},
+        "obstacles": boxes,
+        "planner": {
+            "ants": draw(st.integers(1, 50)),
+            "omega": draw(st.sampled_from([0.0, 0.3, 1.0])),
+        },
     }
     if draw(st.booleans()):
         doc["part"] = {"size": 2.5, "mass_kg": 0.5}
@@ -66,10 +80,41 @@ def mutate(text: str, data) -> str:
         del lines[i]
     elif op == "replace_value" and "=" in lines[i]:
         key = lines[i].split("=")[0]
-        value = data.draw(st.sampled_from(['"x"', "-1", "0", "1e400", "[1, 2]", "[]", "true", "{a = 1}", "[1, 2, 3, 4]", "nan", "1e-30"]))
+        value = data.draw(
+            st.sampled_from(
+                [
+                    '"x"',
+                    "-1",
+                    "0",
+                    "1e400",
+                    "[1, 2]",
+                    "[]",
+                    "true",
+                    "{a = 1}",
+                    "[1, 2, 3, 4]",
+                    "nan",
+                    "1e-30",
+                ]
+            )
+        )
         lines[i] = f"{key}= {value}"
     elif op == "insert":
-        lines.insert(i, data.draw(st.sampled_from(["[planner]", "[[obstacles]]", "x = 1", "name = 3", "[arm]", "min = [1,1,1]", "max = [0,0,0]"])))
+        lines.insert(
+            i,
+            data.draw(
+                st.sampled_from(
+                    [
+                        "[planner]",
+                        "[[obstacles]]",
+                        "x = 1",
+                        "name = 3",
+                        "[arm]",
+                        "min = [1,1,1]",
+                        "max = [0,0,0]",
+                    ]
+                )
+            ),
+        )
     elif op == "truncate":
         return "\n".join(lines)[: data.draw(st.integers(0, len(text)))]
     else:
@@ -99,7 +144,9 @@ def test_bad_input_exits_2_with_one_line_from_the_real_command(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(PAPER_TEXT.replace("max = [7, 12, 8]", "max = [2, 12, 8]"))
     for cmd in (["check", str(f)], ["plan", str(f)]):
-        p = subprocess.run([sys.executable, "-m", "esaco_tui.cli", *cmd], capture_output=True, text=True)
+        p = subprocess.run(
+            [sys.executable, "-m", "esaco_tui.cli", *cmd], capture_output=True, text=True
+        )
         assert p.returncode == 2
         assert p.stderr.strip().count("\n") == 0
         assert f"{f}: obstacles[0] (B1): min (3, 8, 0) must be below max (2, 12, 8)" in p.stderr

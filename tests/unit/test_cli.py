@@ -14,13 +14,28 @@ from tests.unit.test_planners import WALLED
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
-KEYS = {"algorithm", "seed", "success", "path_length_cm", "runtime_s", "iterations_to_best",
-        "collision_free", "waypoints_cm", "path_cm", "convergence_cm"}
+KEYS = {
+    "algorithm",
+    "seed",
+    "success",
+    "path_length_cm",
+    "runtime_s",
+    "iterations_to_best",
+    "collision_free",
+    "waypoints_cm",
+    "path_cm",
+    "convergence_cm",
+}
 
 
 def esaco(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "esaco_tui.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "esaco_tui.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
 
 
 def test_plan_json_gives_one_object_per_run_with_the_contract_keys():
@@ -34,7 +49,10 @@ def test_plan_json_gives_one_object_per_run_with_the_contract_keys():
         assert r["success"] and r["collision_free"] and r["algorithm"] == "esaco"
         assert len(r["convergence_cm"]) == 50
         assert r["path_cm"][0] == [1, 10, 1] and r["path_cm"][-1] == [21, 8, 12]
-        assert abs(r["path_length_cm"] - np.linalg.norm(np.diff(r["path_cm"], axis=0), axis=1).sum()) < 1e-3
+        assert (
+            abs(r["path_length_cm"] - np.linalg.norm(np.diff(r["path_cm"], axis=0), axis=1).sum())
+            < 1e-3
+        )
         assert min_clearance_cm(r["path_cm"], boxes) > 0.5
 
 

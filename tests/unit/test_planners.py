@@ -49,7 +49,9 @@ def test_esaco_fifteen_runs_all_succeed_clear_and_short(paper):
     results = [planners.plan(paper, "esaco", seed=s) for s in range(1, 16)]
     assert all(r.success and r.collision_free for r in results)
     for r in results:
-        assert np.allclose(r.path[0], paper.start.position) and np.allclose(r.path[-1], paper.goal.position)
+        assert np.allclose(r.path[0], paper.start.position) and np.allclose(
+            r.path[-1], paper.goal.position
+        )
         assert min_clearance_cm(r.path * 100, raw_boxes_cm(paper)) > 0.5
     assert statistics.median(r.path_length * 100 for r in results) <= 28.5
 
@@ -135,7 +137,9 @@ def test_goal_walled_in_on_all_sides_is_no_path(algorithm):
 
 def test_progress_is_reported_and_cancel_stops_the_run(paper):
     seen = []
-    planners.plan(paper.with_planner(iterations=5), "esaco", progress=lambda i, n, b: seen.append((i, n)))
+    planners.plan(
+        paper.with_planner(iterations=5), "esaco", progress=lambda i, n, b: seen.append((i, n))
+    )
     assert seen == [(i, 5) for i in range(1, 6)]
     calls = []
 

@@ -55,7 +55,7 @@ def test_units_are_converted_once_to_si():
 
 
 def test_center_size_boxes_are_accepted():
-    text = VALID.replace('min = [4, 4, 0]\nmax = [6, 6, 8]', 'center = [5, 5, 4]\nsize = [2, 2, 8]')
+    text = VALID.replace("min = [4, 4, 0]\nmax = [6, 6, 8]", "center = [5, 5, 4]\nsize = [2, 2, 8]")
     s = sc.loads(text, "cs.toml")
     assert s.obstacles[0].min == pytest.approx((0.04, 0.04, 0.0))
     assert s.obstacles[0].max == pytest.approx((0.06, 0.06, 0.08))
@@ -69,27 +69,97 @@ def test_clearance_defaults_to_half_the_resolution():
 MALFORMED = [
     ("unknown top key", 'colour = "red"\n' + VALID, "colour", "unknown key"),
     ("unknown obstacle key", VALID + 'colour = "red"\n', "obstacles[0].colour", "unknown key"),
-    ("wrong type", VALID.replace("resolution = 1.0", 'resolution = "fine"'), "workspace.resolution", "must be a number"),
-    ("bool is not a number", VALID.replace("resolution = 1.0", "resolution = true"), "workspace.resolution", "must be a number"),
-    ("box min >= max", VALID.replace("max = [6, 6, 8]", "max = [6, 3, 8]"), "obstacles[0] (A)", "must be below max"),
-    ("start in obstacle", VALID.replace("position = [1, 1, 1]", "position = [5, 5, 2]"), "start.position", "inside obstacle A"),
-    ("goal in clearance", VALID.replace("position = [9, 9, 9]", "position = [6.3, 5, 2]"), "goal.position", "within the clearance of obstacle A"),
-    ("start outside", VALID.replace("position = [1, 1, 1]", "position = [1, 1, 11]"), "start.position", "outside the workspace"),
-    ("goal outside", VALID.replace("position = [9, 9, 9]", "position = [-1, 9, 9]"), "goal.position", "outside the workspace"),
-    ("missing workspace", VALID.replace("[workspace]", "[workspace_]"), "workspace", "missing table"),
+    (
+        "wrong type",
+        VALID.replace("resolution = 1.0", 'resolution = "fine"'),
+        "workspace.resolution",
+        "must be a number",
+    ),
+    (
+        "bool is not a number",
+        VALID.replace("resolution = 1.0", "resolution = true"),
+        "workspace.resolution",
+        "must be a number",
+    ),
+    (
+        "box min >= max",
+        VALID.replace("max = [6, 6, 8]", "max = [6, 3, 8]"),
+        "obstacles[0] (A)",
+        "must be below max",
+    ),
+    (
+        "start in obstacle",
+        VALID.replace("position = [1, 1, 1]", "position = [5, 5, 2]"),
+        "start.position",
+        "inside obstacle A",
+    ),
+    (
+        "goal in clearance",
+        VALID.replace("position = [9, 9, 9]", "position = [6.3, 5, 2]"),
+        "goal.position",
+        "within the clearance of obstacle A",
+    ),
+    (
+        "start outside",
+        VALID.replace("position = [1, 1, 1]", "position = [1, 1, 11]"),
+        "start.position",
+        "outside the workspace",
+    ),
+    (
+        "goal outside",
+        VALID.replace("position = [9, 9, 9]", "position = [-1, 9, 9]"),
+        "goal.position",
+        "outside the workspace",
+    ),
+    (
+        "missing workspace",
+        VALID.replace("[workspace]", "[workspace_]"),
+        "workspace",
+        "missing table",
+    ),
     ("bad format", VALID.replace("esaco-scenario/1", "esaco-scenario/9"), "format", "must be"),
     ("not toml", VALID + "[[obstacles]\n", "(syntax)", "not valid TOML"),
-    ("vector of two", VALID.replace("min = [0, 0, 0]", "min = [0, 0]"), "workspace.min", "three numbers"),
+    (
+        "vector of two",
+        VALID.replace("min = [0, 0, 0]", "min = [0, 0]"),
+        "workspace.min",
+        "three numbers",
+    ),
     ("bad units", VALID.replace('units = "cm"', 'units = "inch"'), "units", "must be one of"),
-    ("bad algorithm", VALID + '[planner]\nalgorithm = "dijkstra"\n', "planner.algorithm", "must be one of"),
+    (
+        "bad algorithm",
+        VALID + '[planner]\nalgorithm = "dijkstra"\n',
+        "planner.algorithm",
+        "must be one of",
+    ),
     ("rho out of range", VALID + "[planner]\nrho = 1.5\n", "planner.rho", "must be <"),
     ("ants zero", VALID + "[planner]\nants = 0\n", "planner.ants", "must be >= 1"),
     ("negative deposit", VALID + "[planner]\ntheta = 9.0\n", "planner.theta", "Eq. 15"),
     ("unknown planner key", VALID + "[planner]\nant = 3\n", "planner.ant", "unknown key"),
-    ("both box forms", VALID.replace('max = [6, 6, 8]', 'max = [6, 6, 8]\ncenter = [1, 1, 1]'), "obstacles[0] (A)", "not both"),
-    ("duplicate names", VALID + '[[obstacles]]\nname = "A"\nmin = [1, 6, 0]\nmax = [2, 7, 1]\n', "obstacles[1] (A).name", "duplicate"),
-    ("zero resolution", VALID.replace("resolution = 1.0", "resolution = 0"), "workspace.resolution", "must be >"),
-    ("start is goal", VALID.replace("position = [9, 9, 9]", "position = [1, 1, 1]"), "goal.position", "same point"),
+    (
+        "both box forms",
+        VALID.replace("max = [6, 6, 8]", "max = [6, 6, 8]\ncenter = [1, 1, 1]"),
+        "obstacles[0] (A)",
+        "not both",
+    ),
+    (
+        "duplicate names",
+        VALID + '[[obstacles]]\nname = "A"\nmin = [1, 6, 0]\nmax = [2, 7, 1]\n',
+        "obstacles[1] (A).name",
+        "duplicate",
+    ),
+    (
+        "zero resolution",
+        VALID.replace("resolution = 1.0", "resolution = 0"),
+        "workspace.resolution",
+        "must be >",
+    ),
+    (
+        "start is goal",
+        VALID.replace("position = [9, 9, 9]", "position = [1, 1, 1]"),
+        "goal.position",
+        "same point",
+    ),
     ("part mass", VALID + "[part]\nsize = 1.0\nmass_kg = -2\n", "part.mass_kg", "must be >"),
 ]
 
