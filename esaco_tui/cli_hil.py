@@ -1,16 +1,158 @@
-"""`esaco hil ...`: talk to a board (the simulated Uno by default, or a serial port)."""
+"""`esaco hil ...`: talk to a board (the simulated Uno by default, or a serial port).
+
+  esaco hil selftest [--port sim|PORT]   the core conformance checks, a pass/fail summary
+  esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO and STATUS
+  esaco hil ports                        list serial ports (pyserial list_ports)
+  esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N]
+                                         arm at home and stream a synthetic trajectory
+  esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("hil", help="talk to a board: the simulated Uno (--port sim) or a serial port")
+    hsub = p.add_subparsers(dest="hil_command", required=True, metavar="HIL_COMMAND")
+
+    def port_arg(sp):
+        sp.add_argument(
+            "--port", default="sim", help="'sim' (the simulated Uno, default) or a serial port"
+        )
+
+    sp = hsub.add_parser("selftest", help="run the core conformance checks and print a summary")
+    port_arg(sp)
+    sp = hsub.add_parser("hello", help="connect and print the board's HELLO and STATUS")
+    port_arg(sp)
+    hsub.add_parser("ports", help="list serial ports")
+    sp = hsub.add_parser("stream", help="arm at home and stream a synthetic trajectory")
+    port_arg(sp)
+    sp.add_argument("--duration", type=float, default=4.0, help="seconds (default 4)")
+    sp.add_argument("--dt", type=float, default=0.04, help="segment length in s (default 0.04)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--amplitude", type=float, default=30.0, help="degrees (default 30)")
+    sp = hsub.add_parser("sim", help="run a simulated Uno; print its pty; Ctrl-C to end")
+    sp.add_argument("--firmware", help="ELF to run (default: firmware/, built if needed)")
     p.set_defaults(run=run)
 
 
+def _fail(message: str) -> int:
+    print(f"esaco hil: {message}", file=sys.stderr)
+    return 1
+
+
 def run(args: argparse.Namespace) -> int:
-    print("esaco hil: not built yet", file=sys.stderr)
-    return 2
+    # imported here so that `esaco plan` does not pay for pyserial and the link
+    from hil.board import BoardError
+    from hil.link import LinkError
+    from hil.protocol import ProtocolError
+    from hil.sim import SimError
+
+    try:
+        return COMMANDS[args.hil_command](args)
+    except (LinkError, BoardError, SimError, ProtocolError, OSError) as e:
+        return _fail(str(e))
+
+
+def cmd_selftest(args) -> int:
+    from hil.selftest import run_selftest
+
+    print(f"esaco hil selftest on {args.port}")
+    start = time.monotonic()
+    results = run_selftest(args.port)
+    passed = sum(r.passed for r in results)
+    ok = passed == len(results)
+    print(f"{'PASS' if ok else 'FAIL'}: {passed}/{len(results)} checks passed "
+          f"in {time.monotonic() - start:.1f} s")
+    return 0 if ok else 1
+
+
+def _with_board(port: str, fn):
+    from hil.rig import Rig
+
+    with Rig(port) as rig, rig.connect() as board:
+        return fn(rig, board)
+
+
+def cmd_hello(args) -> int:
+    from hil.link import describe_reset
+
+    def show(rig, b):
+        h, st = b.hello, b.status()
+        print(f"port        {rig.port}{' (simulated Uno)' if rig.is_sim else ''}")
+        print(f"protocol    {h.version}")
+        print(f"build       {h.build_id:08x}")
+        print(f"reset cause {describe_reset(h.reset_cause)} (0x{h.reset_cause:02x})")
+        print(f"queue       {h.queue_depth} segments, window {h.rx_window} frames")
+        print(f"limits crc  {h.limits_crc:04x}")
+        print(f"state       {st.state_name}, last error {st.error_name}")
+        print(f"uptime      {st.uptime_ms} ms")
+        if rig.is_sim:
+            print("lcd         |" + "|\n            |".join(rig.uno.lcd()) + "|")
+        return 0
+
+    return _with_board(args.port, show)
+
+
+def cmd_ports(args) -> int:
+    from serial.tools import list_ports
+
+    ports = sorted(list_ports.comports(), key=lambda p: p.device)
+    if not ports:
+        print("no serial ports found (use --port sim for the simulated Uno)")
+    for p in ports:
+        print(f"{p.device:<16} {p.description}" + (f"  [{p.hwid}]" if p.hwid != "n/a" else ""))
+    return 0
+
+
+def cmd_stream(args) -> int:
+    import numpy as np
+
+    from hil.board import synthetic_trajectory
+
+    if args.duration <= 0 or args.dt <= 0.001:
+        return _fail("--duration must be > 0 and --dt > 0.001")
+    t, q = synthetic_trajectory(args.duration, args.dt, amplitude_deg=args.amplitude,
+                                seed=args.seed)
+
+    def go(rig, b):
+        b.arm(np.zeros(6), 45.0)
+        rep = b.stream(t, q, 45.0)
+        st = b.status()
+        print(f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion) in "
+              f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}")
+        print(f"board: {st.state_name}, executed {st.segments_executed}, "
+              f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}")
+        return 0
+
+    return _with_board(args.port, go)
+
+
+def cmd_sim(args) -> int:
+    from hil.sim import SimulatedUno, firmware_elf, firmware_pin_map
+
+    elf = args.firmware or firmware_elf()
+    with SimulatedUno(elf, firmware_pin_map()) as uno:
+        print(f"simulated Uno running {elf}")
+        print(f"serial port: {uno.port}   (opening it resets the chip, as on an Uno)")
+        print("Ctrl-C to stop")
+        sys.stdout.flush()
+        try:
+            while uno.running:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+COMMANDS = {
+    "selftest": cmd_selftest,
+    "hello": cmd_hello,
+    "ports": cmd_ports,
+    "stream": cmd_stream,
+    "sim": cmd_sim,
+}

@@ -247,6 +247,16 @@ class Board:
                 raise BoardError(f"the board was still {st.state_name} after {timeout_s:.0f} s")
             time.sleep(poll_s)
 
+    def keep_alive(self, seconds: float, poll_s: float = 0.05) -> p.Status:
+        """Poll STATUS for `seconds` (host time): the board sees a frame well inside its 250 ms
+        silence limit while it runs its queue. Returns the last STATUS."""
+        end = time.monotonic() + seconds
+        st = self.status()
+        while time.monotonic() < end:
+            time.sleep(poll_s)
+            st = self.status()
+        return st
+
     def status(self) -> p.Status:
         try:
             return self.link.request_status()

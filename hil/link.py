@@ -178,6 +178,19 @@ class Link:
                 self._cv.wait(0.01)
             self._check()
 
+    def write_raw(self, data: bytes) -> None:
+        """Bytes straight onto the wire, outside the window (diagnostics and fault tests)."""
+        self._write(data)
+
+    def pulse_dtr(self) -> None:
+        """Drop and raise DTR: on a real Uno this resets the board."""
+        try:
+            self._serial.dtr = False
+            time.sleep(0.05)
+            self._serial.dtr = True
+        except (serial.SerialException, OSError) as e:
+            raise LinkError(f"cannot pulse DTR on {self.port}: {_one_line(e)}") from None
+
     def send_stop(self, times: int = 3) -> None:
         """The real-time STOP byte, outside any frame, three times (PROTOCOL.md section 3)."""
         self._write(bytes([p.STOP_BYTE]) * times)

@@ -78,7 +78,13 @@ def firmware_pin_map(firmware_dir: Path = FIRMWARE_DIR) -> PinMap:
 
 
 def firmware_elf(firmware_dir: Path = FIRMWARE_DIR) -> Path:
-    """Build the firmware (make -C firmware, a no-op when up to date) and return its ELF."""
+    """Build the firmware (make -C firmware, a no-op when up to date) and return its ELF.
+    ESACO_FIRMWARE_ELF names another image to run instead (no build)."""
+    override = os.environ.get("ESACO_FIRMWARE_ELF")
+    if override:
+        if not Path(override).is_file():
+            raise SimError(f"ESACO_FIRMWARE_ELF={override}: no such file")
+        return Path(override)
     if not (firmware_dir / "Makefile").exists():
         raise SimError(f"no {firmware_dir}/Makefile: the firmware is not there to build")
     _make(firmware_dir)

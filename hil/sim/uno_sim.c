@@ -30,6 +30,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -322,17 +323,31 @@ static int poll_control(void)
 	return 0;
 }
 
+/* A program opened the pty: the Uno's DTR auto-reset. */
+static void port_opened(void)
+{
+	slave_open = 1;
+	rxq_head = rxq_tail = 0;
+	txlen = 0;
+	fprintf(events, "O %llu 1\n", (unsigned long long)avr->cycle);
+	if (reset_on_open)
+		chip_reset(EXTRF);
+}
+
+/*
+ * Opens are seen two ways, because a close and a quick reopen can fall between two polls:
+ *  - POLLHUP on the master goes away (nobody had the pty open, now somebody has);
+ *  - the master runs in packet mode (TIOCPKT), and pyserial flushes the port's input on every
+ *    open: a flush that no HUP->open transition explains is a reopen we did not see.
+ */
+static int expect_open_flush;
+
 static void poll_pty(short revents)
 {
 	int open_now = !(revents & POLLHUP);
 	if (open_now && !slave_open) {
-		slave_open = 1;
-		tcflush(pty_master, TCIOFLUSH);
-		rxq_head = rxq_tail = 0;
-		txlen = 0;
-		fprintf(events, "O %llu 1\n", (unsigned long long)avr->cycle);
-		if (reset_on_open)
-			chip_reset(EXTRF);   /* the Uno's DTR auto-reset */
+		expect_open_flush = 1;
+		port_opened();
 	} else if (!open_now && slave_open) {
 		slave_open = 0;
 		txlen = 0;
@@ -340,16 +355,27 @@ static void poll_pty(short revents)
 	}
 	if (slave_open && (revents & POLLIN)) {
 		size_t room = (rxq_tail + RXQ_SIZE - rxq_head - 1) % RXQ_SIZE;
-		uint8_t buf[4096];
-		if (room > sizeof buf)
-			room = sizeof buf;
+		uint8_t buf[4097];
+		if (room > sizeof buf - 1)
+			room = sizeof buf - 1;
 		if (room) {
-			ssize_t n = read(pty_master, buf, room);
-			for (ssize_t i = 0; i < n; i++) {
-				rxq[rxq_head] = buf[i];
-				rxq_head = (rxq_head + 1) % RXQ_SIZE;
+			ssize_t n = read(pty_master, buf, room + 1);
+			if (n > 0 && buf[0] != TIOCPKT_DATA) {
+				if (buf[0] & (TIOCPKT_FLUSHREAD | TIOCPKT_FLUSHWRITE)) {
+					if (expect_open_flush)
+						expect_open_flush = 0;
+					else
+						port_opened();
+				}
+			} else {
+				for (ssize_t i = 1; i < n; i++) {
+					rxq[rxq_head] = buf[i];
+					rxq_head = (rxq_head + 1) % RXQ_SIZE;
+				}
+				if (n > 1)
+					expect_open_flush = 0;
+				start_feeding();
 			}
-			start_feeding();
 		}
 	}
 	if (slave_open && txlen) {
@@ -512,6 +538,9 @@ int main(int argc, char **argv)
 	tcsetattr(slave, TCSANOW, &tio);
 	close(slave);   /* from now on POLLHUP on the master means nobody has the port open */
 	fcntl(pty_master, F_SETFL, fcntl(pty_master, F_GETFL) | O_NONBLOCK);
+	int one = 1;
+	if (ioctl(pty_master, TIOCPKT, &one) < 0)
+		die("cannot put the pty in packet mode: %s", strerror(errno));
 	fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
 
 	fprintf(ctl, "PTY %s\n", pty_name);
