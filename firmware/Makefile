@@ -1,0 +1,100 @@
+# ESACO firmware: Arduino Uno (ATmega328P, 16 MHz), built with Debian's avr-gcc and avr-libc,
+# no Arduino core (make/main.cpp calls the sketch's setup() and loop()).
+#
+#   make                       build/esaco.elf and build/esaco.hex
+#   make size                  avr-size of the image (flash, RAM)
+#   make upload PORT=/dev/ttyACM0   flash a Uno through its bootloader (optiboot, 115200)
+#   make test                  build and run the host unit tests of the portable logic
+#   make fuzz [FUZZ_RUNS=200000]    libFuzzer on the frame parser + protocol (clang)
+#   make clean
+
+MCU      ?= atmega328p
+F_CPU    ?= 16000000UL
+PORT     ?= /dev/ttyACM0
+UPLOAD_BAUD ?= 115200
+FUZZ_RUNS ?= 200000
+FUZZ_SEED ?= 1
+
+CC       := avr-gcc
+CXX      := avr-g++
+OBJCOPY  := avr-objcopy
+SIZE     := avr-size
+HOSTCC   ?= gcc
+FUZZCC   ?= clang
+
+BUILD    ?= build
+GIT_ID   := $(shell git rev-parse --short=8 HEAD 2>/dev/null)
+BUILD_ID := 0x$(if $(GIT_ID),$(GIT_ID),0)UL
+
+# portable logic (also built for the host) and the AVR-only drivers
+PORTABLE := frame.c motion.c protocol.c display.c
+AVR_ONLY := servo.c serial.c buttons.c lcd.c esaco.c
+HEADERS  := $(wildcard *.h)
+
+COMMON   := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBUILD_ID=$(BUILD_ID) -Os -g -Wall -Wextra \
+            -ffunction-sections -fdata-sections -I.
+CFLAGS   := $(COMMON) -std=gnu11
+CXXFLAGS := $(COMMON) -std=gnu++11 -fno-exceptions -fno-rtti
+LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
+
+OBJS := $(addprefix $(BUILD)/avr/,$(PORTABLE:.c=.o) $(AVR_ONLY:.c=.o)) \
+        $(BUILD)/avr/firmware.ino.o $(BUILD)/avr/main.o
+
+.PHONY: all size upload test fuzz clean
+
+all: $(BUILD)/esaco.elf $(BUILD)/esaco.hex
+
+$(BUILD)/avr/%.o: %.c $(HEADERS) | $(BUILD)/avr
+	$(CC) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/avr/firmware.ino.o: firmware.ino $(HEADERS) | $(BUILD)/avr
+	$(CXX) $(CXXFLAGS) -x c++ -c $< -o $@
+
+$(BUILD)/avr/main.o: make/main.cpp | $(BUILD)/avr
+	$(CXX) $(CXXFLAGS) -c $< -o $@
+
+$(BUILD)/esaco.elf: $(OBJS)
+	$(CC) $(LDFLAGS) $^ -o $@
+
+$(BUILD)/esaco.hex: $(BUILD)/esaco.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+$(BUILD)/avr $(BUILD)/host $(BUILD)/fuzz:
+	mkdir -p $@
+
+size: $(BUILD)/esaco.elf
+	$(SIZE) $<
+	$(SIZE) -C --mcu=$(MCU) $< 2>/dev/null || true
+
+upload: $(BUILD)/esaco.hex
+	avrdude -p $(MCU) -c arduino -P $(PORT) -b $(UPLOAD_BAUD) -D -U flash:w:$<:i
+
+# ---- host tests -------------------------------------------------------------------------
+HOST_CFLAGS := -std=gnu11 -O1 -g -Wall -Wextra -I. -fsanitize=address,undefined \
+               -fno-sanitize-recover=all
+HOST_SRCS   := $(PORTABLE) test/hal_host.c
+
+$(BUILD)/host/test_host: test/test_host.c $(HOST_SRCS) $(HEADERS) test/hal_host.h | $(BUILD)/host
+	$(HOSTCC) $(HOST_CFLAGS) test/test_host.c $(HOST_SRCS) -o $@
+
+test: $(BUILD)/host/test_host
+	$(BUILD)/host/test_host vectors/frames.txt codes.csv limits.csv
+
+# ---- fuzzing ----------------------------------------------------------------------------
+FUZZ_CFLAGS := -std=gnu11 -O1 -g -I. -Itest -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+
+$(BUILD)/fuzz/fuzz_frame: fuzz/fuzz_frame.c $(HOST_SRCS) $(HEADERS) test/hal_host.h | $(BUILD)/fuzz
+	$(FUZZCC) $(FUZZ_CFLAGS) fuzz/fuzz_frame.c $(HOST_SRCS) -o $@
+
+$(BUILD)/fuzz/corpus/.stamp: vectors/frames.txt $(BUILD)/host/test_host | $(BUILD)/fuzz
+	rm -rf $(BUILD)/fuzz/corpus && mkdir -p $(BUILD)/fuzz/corpus
+	$(BUILD)/host/test_host --corpus $(BUILD)/fuzz/corpus vectors/frames.txt
+	touch $@
+
+fuzz: $(BUILD)/fuzz/fuzz_frame $(BUILD)/fuzz/corpus/.stamp
+	rm -rf $(BUILD)/fuzz/work && cp -r $(BUILD)/fuzz/corpus $(BUILD)/fuzz/work
+	$(BUILD)/fuzz/fuzz_frame -runs=$(FUZZ_RUNS) -seed=$(FUZZ_SEED) -max_len=512 \
+	    -print_final_stats=1 -artifact_prefix=$(BUILD)/fuzz/ $(BUILD)/fuzz/work
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,66 @@
+/* config.h - every tunable of the ESACO firmware in one place (GRBL style).
+ *
+ * The joint table must match limits.csv row for row: the host tests compare them, and the CRC of
+ * the table is reported in HELLO (PROTOCOL.md section 7).
+ */
+#ifndef ESACO_CONFIG_H
+#define ESACO_CONFIG_H
+
+#include <stdint.h>
+
+#define PROTOCOL_VERSION 1
+#define N_JOINTS 7              /* q1..q6 and the gripper */
+
+#ifndef BUILD_ID
+#define BUILD_ID 0x00000000UL   /* the Makefile passes the git commit; 0 from the Arduino IDE */
+#endif
+
+/* ---- serial ---------------------------------------------------------------------------- */
+#define BAUD 250000UL           /* exact at 16 MHz with U2X: UBRR = 7 */
+#define RX_RING_SIZE 128        /* power of two */
+#define TX_RING_SIZE 128        /* power of two */
+#define RX_WINDOW 8             /* frames the host may have unacknowledged (HELLO) */
+
+/* ---- motion ---------------------------------------------------------------------------- */
+#define QUEUE_DEPTH 16          /* segments (HELLO queue_depth) */
+#define SERVO_FRAME_MS 20       /* 50 Hz */
+#define HOST_TIMEOUT_MS 250     /* no good frame this long while MOVING -> HOLD */
+#define NAK_HOLDOFF_MS 40       /* no second NAK for the same expected seq within this */
+
+/* Joint limits (paper Table 3), speed limits and pulse calibration.
+ * Angles in deci-degrees, speeds in deci-degrees per second, pulses in microseconds;
+ * us_per_100deg is the servo gain in microseconds per 100 degrees (us/deg * 100). */
+typedef struct {
+    int16_t min_ddeg, max_ddeg;
+    uint16_t max_speed_ddeg_s;
+    uint16_t centre_us;         /* pulse at angle 0 */
+    uint16_t us_per_100deg;
+    uint16_t min_us, max_us;    /* pulse clamp */
+} joint_cfg_t;
+
+#define JOINT_TABLE {                                            \
+    /* q1 */      {-1700, 1700, 1200, 1500,  550,  565, 2435 },  \
+    /* q2 */      { -700, 1200,  900, 1500,  800,  940, 2460 },  \
+    /* q3 */      {-1100,  700, 1200, 1500,  900,  510, 2130 },  \
+    /* q4 */      {-1800, 1800, 1800, 1500,  550,  510, 2490 },  \
+    /* q5 */      {-1200, 1200, 1800, 1500,  800,  540, 2460 },  \
+    /* q6 */      {-3600, 3600, 2400, 1500,  275,  510, 2490 },  \
+    /* gripper */ {    0,  900, 1800, 1000, 1111, 1000, 2000 },  \
+}
+
+extern const joint_cfg_t joint_cfg[N_JOINTS];
+
+/* ---- pins (README.md "Pin map"; do not change, the simulator launcher wires these) -------- */
+/* servos q1..q4 on PD4..PD7, q5, q6, gripper on PB0..PB2 */
+#define SERVO_PORTD_MASK 0xF0
+#define SERVO_PORTB_MASK 0x07
+#define LED_PORTB_BIT 5         /* PB5, D13: on while pulses are on */
+#define STOP_BUTTON_PIND_BIT 2  /* PD2, INT0 */
+#define ARM_BUTTON_PIND_BIT 3   /* PD3, polled */
+#define LCD_RS_BIT 0            /* PC0 */
+#define LCD_E_BIT 1             /* PC1 */
+#define LCD_D4_BIT 2            /* PC2..PC5 = D4..D7 */
+
+#define WATCHDOG_TIMEOUT WDTO_250MS
+
+#endif
