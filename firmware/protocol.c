@@ -82,9 +82,16 @@ static void send_ack(uint8_t seq, uint8_t flags)
     send(T_ACK, p, LEN_ACK);
 }
 
+/* last_error records refusals and safety events; while STOPPED it keeps the STOP cause. Link
+ * errors that a resend repairs (NAK: BAD_CRC, SEQ_GAP, QUEUE_FULL) are counted, not recorded. */
+static void set_error(uint8_t code)
+{
+    if (board.state != ST_STOPPED)
+        board.last_error = code;
+}
+
 static void send_nak(uint8_t code)
 {
-    board.last_error = code;
     if (board.nak_valid && board.nak_expected == board.expected_seq &&
         board.now_ms - board.nak_ms < NAK_HOLDOFF_MS)
         return;                          /* rate limit: one NAK per gap per 40 ms */
@@ -98,7 +105,7 @@ static void send_nak(uint8_t code)
 
 static void send_reject(uint8_t seq, uint8_t code, uint8_t detail, uint16_t seg_id)
 {
-    board.last_error = code;
+    set_error(code);
     board.c.rejected++;
     uint8_t p[LEN_REJECT] = {seq, code, detail, credit(), board.state,
                              (uint8_t)seg_id, (uint8_t)(seg_id >> 8)};
@@ -181,22 +188,20 @@ void proto_arm_button(void)
 {
     if (board.state == ST_STOPPED || board.state == ST_DISARMED) {
         if (!board.have_position) {
-            board.last_error = ERR_NO_POSITION;
+            set_error(ERR_NO_POSITION);
             return;
         }
         int16_t q[N_JOINTS];
         for (uint8_t j = 0; j < N_JOINTS; j++)
             q[j] = proto_pos(j);
-        uint8_t err = do_arm(q);
-        if (err)
-            board.last_error = err;
+        do_arm(q);                       /* refused while the STOP button is held */
     }
 }
 
 void proto_rx_overrun(uint16_t lost)
 {
     board.c.rx_overruns = (uint16_t)(board.c.rx_overruns + lost);
-    board.last_error = ERR_RX_OVERRUN;
+    set_error(ERR_RX_OVERRUN);
 }
 
 void proto_rx_bad(void)

@@ -42,16 +42,21 @@ ISR(USART_RX_vect)
         stop_latch(ERR_STOP_BYTE);       /* with interrupts still off: nothing runs before this */
         return;
     }
-    sei();                               /* let the servo interrupt in: keeps pulse jitter low */
+    /* Let the servo interrupt in (keeps pulse jitter low), but not this one again: a byte that
+     * arrives at once (simavr's burst mode) would otherwise nest without bound. */
+    UCSR0B &= (uint8_t)~_BV(RXCIE0);
+    sei();
     if (st & (_BV(FE0) | _BV(DOR0)))
         rx_lost++;
     uint8_t h = rx_head, n = (uint8_t)((h + 1) & RX_MASK);
     if (n == rx_tail) {
         rx_lost++;                       /* ring full: the byte is lost, the frame fails its CRC */
-        return;
+    } else {
+        rx_buf[h] = c;
+        rx_head = n;
     }
-    rx_buf[h] = c;
-    rx_head = n;
+    cli();
+    UCSR0B |= _BV(RXCIE0);
 }
 
 ISR(USART_UDRE_vect)

@@ -900,6 +900,7 @@ static void test_damaged_frame_is_naked_bad_crc_and_counted(void)
     CHECK_EQ(r.p[1], ERR_BAD_CRC);
     CHECK_EQ(board.c.bad_crc, 1);
     CHECK_EQ(board.c.segments_queued, 0);
+    CHECK_EQ(board.last_error, ERR_NONE);      /* a resend repairs it: counted, not recorded */
 }
 
 static void test_queue_full_naks_without_consuming_the_seq(void)
@@ -1007,6 +1008,12 @@ static void test_stop_freezes_the_widths_and_latches_until_arm(void)
     CHECK_EQ(expect(T_REJECT).p[1], ERR_STOPPED_LATCHED);
     send_frame(3, T_RESUME, NULL, 0);
     CHECK_EQ(expect(T_REJECT).p[1], ERR_STOPPED_LATCHED);
+    vec_t *bad = find_vec("bad_crc_payload_bit");
+    if (bad)
+        feed(bad->wire, bad->wn);
+    CHECK_EQ(expect(T_NAK).p[1], ERR_BAD_CRC);
+    proto_rx_overrun(3);
+    CHECK_EQ(board.last_error, ERR_STOP_BYTE); /* the LCD keeps saying why it stopped */
     int16_t here[N_JOINTS] = {frozen_deg, 0, 0, 0, 0, 0, 450};
     send_arm(4, here);
     CHECK_EQ(expect(T_ACK).p[2], ST_IDLE);
