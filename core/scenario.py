@@ -25,7 +25,9 @@ FORMAT = "esaco-scenario/1"
 UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
 # File units per metre: loading divides by these (a correctly rounded division).
 PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
-ALGORITHMS = ("aco", "eaco", "esaco", "astar")
+# The planner names of the contract (DESIGN 4); any "ompl-..." name is accepted too and checked
+# against the planner registry when a plan is made.
+ALGORITHMS = ("aco", "eaco", "esaco", "astar", "ga", "pso", "gwo", "woa")
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
 # Significant digits tried first when converting SI back to file units on save: a value a person
@@ -265,6 +267,13 @@ class _Checker:
         return (float(v[0]), float(v[1]), float(v[2]))
 
 
+def _algorithm(c: _Checker, table: dict, default: str) -> str | None:
+    v = table.get("algorithm", default)
+    if isinstance(v, str) and v.startswith("ompl-") and len(v) > 5:
+        return v
+    return c.choice(table, "algorithm", "planner", default, ALGORITHMS + ("ompl-...",))
+
+
 def _join(prefix: str, key: str) -> str:
     return f"{prefix}.{key}" if prefix else key
 
@@ -448,7 +457,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     if pt is not None:
         d = PlannerConfig()
         values = dict(
-            algorithm=c.choice(pt, "algorithm", "planner", d.algorithm, ALGORITHMS),
+            algorithm=_algorithm(c, pt, d.algorithm),
             ants=c.integer(pt, "ants", "planner", d.ants, lo=1),
             iterations=c.integer(pt, "iterations", "planner", d.iterations, lo=1),
             alpha=c.number(pt, "alpha", "planner", d.alpha, lo=0.0),

@@ -22,7 +22,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("scenario", help="scenario file (TOML, esaco-scenario/1)")
     p.add_argument(
-        "--algorithm", "-a", choices=ALGORITHMS, help="planner (default: the scenario's)"
+        "--algorithm",
+        "-a",
+        metavar="NAME",
+        help=f"planner: {', '.join(ALGORITHMS)} or another registered one (default: the scenario's)",
     )
     p.add_argument("--seed", type=int, help="first seed (default: the scenario's)")
     p.add_argument("--runs", type=int, default=1, help="runs with seeds seed..seed+N-1 (default 1)")
@@ -49,6 +52,11 @@ def run(args: argparse.Namespace) -> int:
         _positive(name, getattr(args, name))
     if args.seed is not None and args.seed < 0:
         raise CliError(f"esaco plan: --seed must be >= 0, got {args.seed}")
+    from core.planners import PLANNERS
+
+    if args.algorithm is not None and args.algorithm not in PLANNERS:
+        known = ", ".join(PLANNERS)
+        raise CliError(f"esaco plan: unknown algorithm {args.algorithm!r}; known: {known}")
     s = load_scenario(args.scenario)
     overrides = {
         k: getattr(args, k)
