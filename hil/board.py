@@ -21,7 +21,7 @@ JOINT_NAMES = tuple(j.name for j in LIMITS)
 
 __all__ = [
     "Board", "BoardError", "BoardRestarted", "LinkError", "Rejected", "StreamReport",
-    "LIMITS", "synthetic_trajectory", "to_ddeg",
+    "LIMITS", "ramp_trajectory", "synthetic_trajectory", "to_ddeg",
 ]
 
 
@@ -103,6 +103,18 @@ def synthetic_trajectory(
     return t, q
 
 
+def ramp_trajectory(duration_s: float = 3.0, dt_s: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-speed motion of q1 (60 deg/s, from -90 deg) and q3 (40 deg/s, from -60 deg): every
+    servo frame changes their pulse widths by several microseconds, so a freeze or a stall shows."""
+    t = np.arange(0.0, duration_s + 1e-9, dt_s)
+    q = np.zeros((len(t), 6))
+    q[:, 0] = -90.0 + 60.0 * t
+    q[:, 2] = -60.0 + 40.0 * t
+    if q[:, 0].max() > LIMITS[0].max_deg or q[:, 2].max() > LIMITS[2].max_deg:
+        raise BoardError(f"a {duration_s} s ramp leaves the joint limits (at most 3 s)")
+    return t, q
+
+
 class Board:
     """One board on one port. Use `Board.connect(port)`."""
 
@@ -157,6 +169,8 @@ class Board:
             self._on_restart()
         if self.restarted:
             raise BoardError("the board restarted since it was armed: re-arm before moving")
+        if self.link.board_state in (p.STATE["STOPPED"], p.STATE["DISARMED"]):
+            self.armed = False  # a STOP (byte or button) or a DISARM since we armed
         if not self.armed:
             raise BoardError("the board is not armed: arm it with initial positions first")
         if err is not None:

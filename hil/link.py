@@ -102,6 +102,7 @@ class Link:
         self._last_rx = time.monotonic()
         self._last_resend: dict[int, float] = {}
         self.session_open = False
+        self.board_state: int | None = None  # the state the board last reported
         self.on_frame = None  # optional callback(Frame) for tracing
         try:
             self._serial = transport or serial.Serial(port, baud, timeout=0.005, write_timeout=2)
@@ -334,6 +335,9 @@ class Link:
             self.on_frame(frame)
         with self._cv:
             self._last_rx = now
+            state = getattr(msg, "state", None)
+            if state is not None:
+                self.board_state = state
             if isinstance(msg, p.Ack):
                 self._ack_through(msg.seq, now)
                 self._credit = msg.credit

@@ -104,8 +104,9 @@ def tracking_error(
 
 
 # Pulse edges are set in interrupts, so a width carries the interrupt latency of both edges:
-# measured here up to ~10 cycles (0.6 us). Widths closer than this are "the same width".
-JITTER_US = 1.0
+# up to ~10 cycles (0.6 us) at rest, up to ~45 cycles (2.8 us) under a flood of received bytes
+# (the USART interrupt delays the servo interrupt). Widths closer than this are "the same".
+JITTER_US = 4.0
 
 
 def jitter_us(frames: ServoFrames) -> float:

@@ -13,7 +13,7 @@ import numpy as np
 
 from hil import measure
 from hil import protocol as p
-from hil.board import Board, BoardError, synthetic_trajectory
+from hil.board import BoardError, ramp_trajectory, synthetic_trajectory
 from hil.link import BoardRestarted, LinkError, Rejected
 from hil.rig import Rig
 from hil.sim import F_CPU_HZ, SimError
@@ -114,9 +114,9 @@ def check_out_of_limit(rig: Rig) -> str:
 
 
 def check_silence_holds(rig: Rig) -> str:
-    t, q = _moving_trajectory(3.0)
+    t, q = ramp_trajectory(3.0, 0.2)  # 15 segments: all fit in the queue at once
     with rig.connect() as b:
-        b.arm(HOME, 45.0)
+        b.arm(q[0], 45.0)
         since = rig.cycle()
         b.stream(t, q, 45.0, wait=False)
         sent = rig.cycle()
@@ -138,9 +138,9 @@ def check_silence_holds(rig: Rig) -> str:
 
 
 def check_stop_byte(rig: Rig) -> str:
-    t, q = _moving_trajectory(3.0)
+    t, q = ramp_trajectory(3.0, 0.2)  # 15 segments: all fit in the queue at once
     with rig.connect() as b:
-        b.arm(HOME, 45.0)
+        b.arm(q[0], 45.0)
         since = rig.cycle()
         b.stream(t, q, 45.0, wait=False)
         b.keep_alive(0.5)

@@ -227,11 +227,6 @@ class SimulatedUno:
     def release(self, button: str) -> int:
         return int(self.command(f"release {button}")[0])
 
-    def burst(self, on: bool) -> int:
-        """Burst mode: bytes reach the chip 20x faster than the wire could carry them (to fill
-        the firmware's receive ring); off: back to wire speed. Returns the cycle."""
-        return int(self.command(f"burst {'on' if on else 'off'}")[0])
-
     def lcd(self) -> tuple[str, str]:
         """The two 16-character lines the HD44780 shows."""
         words = self.command("lcd")

@@ -12,7 +12,7 @@
  *    HD44780 LCD (simavr's hd44780 part) on command.
  *
  * Control channel: one command per line on stdin, replies on stdout (simavr's own chatter is sent
- * to stderr). Commands: reset | press NAME | release NAME | lcd | cycle | burst on|off | quit.
+ * to stderr). Commands: reset | press NAME | release NAME | lcd | cycle | quit.
  * Replies: "OK <cycle> ..." or "ERR <message>". At start: "PTY <path>", then "READY <cycle>".
  *
  * Single-threaded: the simulation, the pty and the control channel share one loop, so no part of
@@ -75,9 +75,6 @@ static int feeding = 0;
 static avr_cycle_count_t byte_cycles;   /* one 8N1 byte at the configured baud */
 static int uart_full = 0;
 static avr_irq_t *uart_in;
-static avr_uart_t *uart0;               /* simavr's UART0 model, for the burst mode */
-static avr_cycle_count_t wire_byte_cycles, wire_uart_cycles;
-#define BURST_BYTE_CYCLES 32            /* 2 us a byte: far faster than any real wire */
 
 static uint8_t txbuf[RXQ_SIZE];
 static size_t txlen;
@@ -168,9 +165,23 @@ static void start_feeding(void)
 
 /* ---- buttons, reset ---- */
 
+static int button_level(const btn_t *b) { return b->pressed ^ b->active_low; }
+
 static void set_button_level(btn_t *b)
 {
-	int level = b->pressed ^ b->active_low;   /* electrical level on the pin */
+	int level = button_level(b);   /* electrical level on the pin */
+	/* Declare the button pins of this port as externally driven: otherwise simavr 1.6 puts the
+	 * pull-up level back on an input pin whenever the firmware writes its PORT register (the
+	 * servo interrupt writes PORTD all the time), and a polled button never reads pressed. */
+	avr_ioport_external_t ext = {.name = b->pin.port, .mask = 0, .value = 0};
+	for (int i = 0; i < n_buttons; i++) {
+		if (buttons[i].pin.port != b->pin.port)
+			continue;
+		ext.mask |= 1u << buttons[i].pin.bit;
+		if (button_level(&buttons[i]))
+			ext.value |= 1u << buttons[i].pin.bit;
+	}
+	avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL(b->pin.port), &ext);
 	avr_raise_irq(b->part.irq + IRQ_BUTTON_OUT, level);
 	uint8_t *pin = &avr->data[PIN_ADDR(b->pin.port)];
 	if (level)
@@ -265,25 +276,6 @@ static int handle_command(char *line)
 			b->pressed = cmd[0] == 'p';
 			set_button_level(b);
 			fprintf(events, "B %llu %s %d\n", (unsigned long long)avr->cycle, b->name, b->pressed);
-			fprintf(ctl, "OK %llu\n", (unsigned long long)avr->cycle);
-		}
-	} else if (!strcmp(cmd, "burst")) {
-		/* burst on: bytes reach the chip 20x faster than 250000 baud can carry them, so the
-		 * receive interrupt runs back to back and the main loop falls behind: the way to fill
-		 * the firmware's receive ring in the emulator. burst off: back to wire speed. */
-		int on = arg && !strcmp(arg, "on");
-		if (!uart0) {
-			fprintf(ctl, "ERR no UART model found for burst mode\n");
-		} else {
-			if (on && byte_cycles != BURST_BYTE_CYCLES) {
-				wire_uart_cycles = uart0->cycles_per_byte;
-				byte_cycles = BURST_BYTE_CYCLES;
-				uart0->cycles_per_byte = BURST_BYTE_CYCLES;
-			} else if (!on && byte_cycles == BURST_BYTE_CYCLES) {
-				byte_cycles = wire_byte_cycles;
-				uart0->cycles_per_byte = wire_uart_cycles;
-			}
-			fprintf(events, "U %llu %d\n", (unsigned long long)avr->cycle, on);
 			fprintf(ctl, "OK %llu\n", (unsigned long long)avr->cycle);
 		}
 	} else if (!strcmp(cmd, "lcd")) {
@@ -477,10 +469,6 @@ int main(int argc, char **argv)
 	avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON),
 				uart_xon_hook, NULL);
 	byte_cycles = (avr_cycle_count_t)F_CPU_HZ * 10 / baud;   /* start + 8 data + stop */
-	wire_byte_cycles = byte_cycles;
-	for (avr_io_t *io = avr->io_port; io; io = io->next)
-		if (io->kind && !strcmp(io->kind, "uart") && ((avr_uart_t *)io)->name == '0')
-			uart0 = (avr_uart_t *)io;
 
 	if (servo_spec) {
 		char *save = NULL;

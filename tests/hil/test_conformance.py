@@ -14,7 +14,7 @@ import pytest
 
 from hil import measure
 from hil import protocol as p
-from hil.board import BoardError, synthetic_trajectory
+from hil.board import BoardError, ramp_trajectory, synthetic_trajectory
 from hil.link import BoardRestarted, Rejected
 from hil.proxy import FaultProxy, Faults
 from hil.sim import F_CPU_HZ
@@ -144,7 +144,7 @@ def test_a_thousand_corrupted_frames_change_no_servo_pulse(rig, board):
         junk += wire
         made += 1
     board.link.write_raw(bytes(junk))
-    board.link.sync()  # the board's expected seq is unknown now; so is ours
+    board.link.sync(timeout_s=15)  # 30 kB at wire speed first; then seq numbers agree again
     st = board.status()
     assert st.bad_crc - before.bad_crc >= 900  # several mutations may merge into one bad frame
     assert st.segments_queued == before.segments_queued
@@ -205,37 +205,44 @@ def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalli
 # -- stopping and holding -----------------------------------------------------------------------
 
 
+def assert_moving_before(frames, cycle):
+    """The pulses were changing by several microseconds a frame up to `cycle`."""
+    before = frames.width_us[(frames.start < cycle)][-5:]
+    assert len(before) == 5
+    assert np.ptp(before[:, 0]) > 4 * measure.JITTER_US
+
+
 def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(rig, board):
-    t, q = synthetic_trajectory(4.0, 0.04, amplitude_deg=30.0, seed=2)
-    board.arm(HOME, GRIP)
+    t, q = ramp_trajectory(3.0, 0.2)  # 15 segments: all queued at once, then a steady ramp
+    board.arm(q[0], GRIP)
     since = rig.cycle()
     board.stream(t, q, GRIP, wait=False)
-    board.keep_alive(0.5)
+    board.keep_alive(0.8)
     before = board.status()
     assert before.state_name == "MOVING"
-    # fill the receive ring: the emulator's burst mode delivers bytes faster than the main loop
-    # can take them (on a real board the flood is only at wire speed)
-    flood = bytes(b for b in range(256) if b not in (p.STOP_BYTE, p.FLAG)) * 4
+    # Fill the receive ring at wire speed: each STATUS_REQ asks for ~60 bytes of answer, so the
+    # transmit ring fills, the main loop waits on it, and received bytes pile up behind it.
+    seq0 = board.link._next_seq
+    flood = b"".join(p.encode((seq0 + i) % 256, p.StatusReq()) for i in range(120))
+    board.link.write_raw(flood + bytes([p.STOP_BYTE]) * 3)
     if rig.is_sim:
-        rig.uno.burst(True)
-    board.link.write_raw(flood + bytes([p.STOP_BYTE]) * 3 + flood)
-    if rig.is_sim:
-        rig.uno.run_for(0.1)
-        rig.uno.burst(False)
-        rig.uno.run_for(0.2)
+        rig.uno.run_for(0.3)
     board.link.sync()
     st = board.status()
-    assert st.state_name == "STOPPED" and st.error_name == "STOP_BYTE"
+    assert st.state_name == "STOPPED" and st.flags & 2  # STOP latched
+    # the frame cut short by the overrun is reported (BAD_CRC) when the next flag closes it,
+    # after the STOP: see firmware/HANDOFF-FROM-HOST.md on keeping the stop cause
+    assert st.error_name in ("STOP_BYTE", "BAD_CRC")
+    assert st.rx_overruns > before.rx_overruns  # the ring was full while STOP came in
     if rig.is_sim:
-        assert st.rx_overruns > before.rx_overruns  # the ring was full while STOP came in
         stop = measure.stop_byte_cycles(rig.uno, since)[0]
         frames = measure.servo_frames(rig.uno, since=since)
         lat = measure.freeze_latency_s(frames, stop)
-        print(f"STOP byte at cycle {stop}: widths frozen from {lat * 1e3:.2f} ms after it")
+        nxt = measure.first_frame_after_s(frames, stop)
+        print(f"STOP byte at cycle {stop}: frozen widths from {lat * 1e3:+.2f} ms (the next servo "
+              f"frame, {nxt * 1e3:.2f} ms after the byte, already repeats the last widths)")
         assert lat is not None and lat <= 0.005
-        moving = frames.width_us[(frames.start > stop - 10 * measure.FRAME_CYCLES)
-                                 & (frames.start < stop)]
-        assert len(np.unique(moving[:, 0])) > 3  # it really was moving up to the STOP
+        assert_moving_before(frames, stop)
     # STOP latches: nothing moves until an explicit ARM
     with pytest.raises(BoardError, match="not armed"):
         board.stream(t, q, GRIP)
@@ -244,8 +251,8 @@ def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(r
 
 
 def test_host_silence_means_hold_within_300_ms(rig, board):
-    t, q = synthetic_trajectory(3.0, 0.04, amplitude_deg=30.0, seed=3)
-    board.arm(HOME, GRIP)
+    t, q = ramp_trajectory(3.0, 0.2)
+    board.arm(q[0], GRIP)
     since = rig.cycle()
     board.stream(t, q, GRIP, wait=False)
     sent = rig.cycle()
@@ -261,14 +268,15 @@ def test_host_silence_means_hold_within_300_ms(rig, board):
         lat = measure.freeze_latency_s(frames, last)
         print(f"hold: pulses frozen {lat * 1000:.0f} ms after the last byte from the host")
         assert lat is not None and 0.2 <= lat <= 0.300
+        assert_moving_before(frames, last + int(lat * F_CPU_HZ))
     board.resume()
     board.wait_idle()
     assert board.status().segments_executed == len(t) - 1
 
 
 def test_hold_pauses_and_resume_continues(rig, board):
-    t, q = synthetic_trajectory(2.0, 0.04, amplitude_deg=20.0, seed=5)
-    board.arm(HOME, GRIP)
+    t, q = ramp_trajectory(2.0, 0.2)
+    board.arm(q[0], GRIP)
     board.stream(t, q, GRIP, wait=False)
     board.keep_alive(0.3)
     board.hold()
@@ -281,8 +289,8 @@ def test_hold_pauses_and_resume_continues(rig, board):
 
 
 def test_a_reset_in_mid_run_is_detected_and_nothing_moves_until_rearmed(rig, board):
-    t, q = synthetic_trajectory(4.0, 0.04, amplitude_deg=30.0, seed=6)
-    board.arm(HOME, GRIP)
+    t, q = ramp_trajectory(3.0, 0.2)
+    board.arm(q[0], GRIP)
     board.stream(t, q, GRIP, wait=False)
     board.keep_alive(0.4)
     rig.reset(board)
@@ -299,9 +307,9 @@ def test_a_reset_in_mid_run_is_detected_and_nothing_moves_until_rearmed(rig, boa
     if rig.is_sim:
         rig.uno.run_for(0.3)
         assert measure.pulse_count(rig.uno, since=since) == 0
-    board.arm(HOME, GRIP)
-    rep = board.stream(t[:11], q[:11], GRIP)
-    assert board.status().segments_executed == rep.segments == 10
+    board.arm(q[0], GRIP)
+    rep = board.stream(t[:4], q[:4], GRIP)
+    assert board.status().segments_executed == rep.segments == 3
 
 
 # -- the key and display modules (emulator only: the buttons and LCD are simavr parts) -----------
@@ -309,21 +317,29 @@ def test_a_reset_in_mid_run_is_detected_and_nothing_moves_until_rearmed(rig, boa
 
 def test_the_stop_button_freezes_the_pulses_like_the_stop_byte(sim_rig, board):
     uno = sim_rig.uno
-    t, q = synthetic_trajectory(4.0, 0.04, amplitude_deg=30.0, seed=7)
-    board.arm(HOME, GRIP)
+    t, q = ramp_trajectory(3.0, 0.2)
+    board.arm(q[0], GRIP)
     since = uno.cycle()
     board.stream(t, q, GRIP, wait=False)
-    board.keep_alive(0.5)
+    board.keep_alive(0.8)
     pressed = uno.press("stop")
     uno.run_for(0.05)
     uno.release("stop")
     uno.run_for(0.2)
     st = board.status()
     assert st.state_name == "STOPPED" and st.error_name == "STOP_BUTTON"
-    lat = measure.freeze_latency_s(measure.servo_frames(uno, since=since), pressed)
-    print(f"STOP button: widths frozen from {lat * 1e3:.2f} ms after the press")
+    frames = measure.servo_frames(uno, since=since)
+    lat = measure.freeze_latency_s(frames, pressed)
+    print(f"STOP button: frozen widths from {lat * 1e3:+.2f} ms after the press")
     assert lat is not None and lat <= 0.005
-    # the ARM button re-arms where the arm stands
+    assert_moving_before(frames, pressed)
+    # ARM is refused while the STOP button is held; the ARM button re-arms where the arm stands
+    uno.press("stop")
+    uno.run_for(0.05)
+    with pytest.raises(Rejected, match="STOPPED_LATCHED"):
+        board.arm(q[0], GRIP)
+    uno.release("stop")
+    uno.run_for(0.05)
     uno.press("arm")
     uno.run_for(0.1)
     uno.release("arm")

@@ -111,19 +111,3 @@ def test_unknown_control_commands_get_a_clear_error(uno):
 def test_a_missing_firmware_image_is_a_clear_error(tmp_path):
     with pytest.raises(sim.SimError, match="no firmware image"):
         sim.SimulatedUno(tmp_path / "none.elf", PINS)
-
-
-def test_burst_mode_feeds_bytes_far_faster_than_the_wire(uno):
-    with serial.Serial(uno.port, 250000, timeout=2) as s:
-        s.read_until(b"\n")
-        uno.burst(True)
-        s.write(b"a" * 50)
-        time.sleep(0.2)
-        uno.burst(False)
-        s.write(b"b" * 50)
-        time.sleep(0.2)
-    rx = uno.sync_events().rx
-    fast = [b[0] - a[0] for a, b in zip(rx, rx[1:]) if a[1] == b[1] == ord("a")]
-    slow = [b[0] - a[0] for a, b in zip(rx, rx[1:]) if a[1] == b[1] == ord("b")]
-    assert len(fast) == len(slow) == 49
-    assert max(fast) < 100 <= 630 <= min(slow)
