@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev clang)
+APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev clang arduino-core-avr)
 PY=${PYTHON:-python3}
 VENV=.venv
 

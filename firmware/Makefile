@@ -6,6 +6,8 @@
 #   make upload PORT=/dev/ttyACM0   flash a Uno through its bootloader (optiboot, 115200)
 #   make test                  build and run the host unit tests of the portable logic
 #   make fuzz [FUZZ_RUNS=200000]    libFuzzer on the frame parser + protocol (clang)
+#   make arduino               build the sketch the way the Arduino IDE does, against the Arduino
+#                              core (Debian arduino-core-avr): proves it opens and links there
 #   make clean
 
 MCU      ?= atmega328p
@@ -40,7 +42,7 @@ LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
 OBJS := $(addprefix $(BUILD)/avr/,$(PORTABLE:.c=.o) $(AVR_ONLY:.c=.o)) \
         $(BUILD)/avr/firmware.ino.o $(BUILD)/avr/main.o
 
-.PHONY: all size upload test fuzz clean
+.PHONY: all size upload test fuzz arduino clean
 
 all: $(BUILD)/esaco.elf $(BUILD)/esaco.hex
 
@@ -95,6 +97,48 @@ fuzz: $(BUILD)/fuzz/fuzz_frame $(BUILD)/fuzz/corpus/.stamp
 	rm -rf $(BUILD)/fuzz/work && cp -r $(BUILD)/fuzz/corpus $(BUILD)/fuzz/work
 	$(BUILD)/fuzz/fuzz_frame -runs=$(FUZZ_RUNS) -seed=$(FUZZ_SEED) -max_len=512 \
 	    -print_final_stats=1 -artifact_prefix=$(BUILD)/fuzz/ $(BUILD)/fuzz/work
+
+# ---- the Arduino IDE's build, reproduced (core as an archive, .ino with Arduino.h on top) ---
+ARDUINO_DIR ?= /usr/share/arduino/hardware/arduino/avr
+ARDUINO_CORE := $(ARDUINO_DIR)/cores/arduino
+ARDUINO_DEFS := -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR -DDECIMAL_DIG=17
+ARDUINO_INC  := -I$(ARDUINO_CORE) -I$(ARDUINO_DIR)/variants/standard
+ARD_COMMON   := -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(ARDUINO_DEFS) $(ARDUINO_INC) -Os -w \
+                -ffunction-sections -fdata-sections -I.
+ARD_BUILD    := $(BUILD)/arduino
+CORE_C   := $(wildcard $(ARDUINO_CORE)/*.c)
+CORE_CPP := $(wildcard $(ARDUINO_CORE)/*.cpp)
+CORE_S   := $(wildcard $(ARDUINO_CORE)/*.S)
+CORE_OBJS := $(patsubst $(ARDUINO_CORE)/%,$(ARD_BUILD)/core/%.o,$(CORE_C) $(CORE_CPP) $(CORE_S))
+SKETCH_OBJS := $(addprefix $(ARD_BUILD)/sketch/,$(PORTABLE:.c=.o) $(AVR_ONLY:.c=.o)) \
+               $(ARD_BUILD)/sketch/firmware.ino.cpp.o
+
+$(ARD_BUILD)/core/%.c.o: $(ARDUINO_CORE)/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(ARD_COMMON) -std=gnu11 -c $< -o $@
+$(ARD_BUILD)/core/%.cpp.o: $(ARDUINO_CORE)/%.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(ARD_COMMON) -std=gnu++11 -fno-exceptions -fno-threadsafe-statics -c $< -o $@
+$(ARD_BUILD)/core/%.S.o: $(ARDUINO_CORE)/%.S
+	@mkdir -p $(dir $@)
+	$(CC) $(ARD_COMMON) -x assembler-with-cpp -c $< -o $@
+$(ARD_BUILD)/core.a: $(CORE_OBJS)
+	rm -f $@ && avr-gcc-ar rcs $@ $^
+
+$(ARD_BUILD)/sketch/%.o: %.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(ARD_COMMON) -std=gnu11 -c $< -o $@
+$(ARD_BUILD)/sketch/firmware.ino.cpp: firmware.ino
+	@mkdir -p $(dir $@)
+	printf '#include <Arduino.h>\n#line 1 "firmware.ino"\n' > $@ && cat $< >> $@
+$(ARD_BUILD)/sketch/firmware.ino.cpp.o: $(ARD_BUILD)/sketch/firmware.ino.cpp $(HEADERS)
+	$(CXX) $(ARD_COMMON) -std=gnu++11 -fno-exceptions -fno-threadsafe-statics -c $< -o $@
+
+$(ARD_BUILD)/firmware.ino.elf: $(SKETCH_OBJS) $(ARD_BUILD)/core.a
+	$(CC) -Os -Wl,--gc-sections -mmcu=$(MCU) $(SKETCH_OBJS) $(ARD_BUILD)/core.a -lm -o $@
+
+arduino: $(ARD_BUILD)/firmware.ino.elf
+	$(SIZE) $<
 
 clean:
 	rm -rf $(BUILD)

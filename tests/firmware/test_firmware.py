@@ -182,3 +182,19 @@ def test_sketch_opens_in_the_arduino_ide():
         text = src.read_text()
         assert not re.search(r"\bint\s+main\s*\(", text), src.name
         assert not re.search(r"\bSerial\b", text), src.name
+
+
+ARDUINO_CORE = Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino")
+
+
+@needs_avr
+def test_sketch_builds_and_links_against_the_arduino_core_like_the_ide(build_dir: Path):
+    if not ARDUINO_CORE.is_dir():
+        pytest.skip("arduino-core-avr not installed (./dev.sh setup installs it)")
+    r = make(build_dir, "arduino")
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    elf = build_dir / "arduino" / "firmware.ino.elf"
+    syms = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+    # the core's own serial driver (and its USART interrupt) must not have been pulled in
+    assert not re.search(r"\bSerial\b|HardwareSerial", syms)
+    assert re.search(r"\bserial_init\b", syms) and re.search(r"\b__vector_18\b", syms)
