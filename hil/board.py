@@ -104,14 +104,15 @@ def synthetic_trajectory(
 
 
 def ramp_trajectory(duration_s: float = 3.0, dt_s: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
-    """Constant-speed motion of q1 (60 deg/s, from -90 deg) and q3 (40 deg/s, from -60 deg): every
-    servo frame changes their pulse widths by several microseconds, so a freeze or a stall shows."""
+    """Constant-speed motion of q1 (100 deg/s from -150), q2 (60 deg/s from -65) and q3 (45 deg/s
+    from -70): every servo frame changes their pulse widths by 9 to 11 us, so a freeze or a stall
+    shows plainly above the interrupt jitter. At most 3 s (the joint limits)."""
     t = np.arange(0.0, duration_s + 1e-9, dt_s)
     q = np.zeros((len(t), 6))
-    q[:, 0] = -90.0 + 60.0 * t
-    q[:, 2] = -60.0 + 40.0 * t
-    if q[:, 0].max() > LIMITS[0].max_deg or q[:, 2].max() > LIMITS[2].max_deg:
-        raise BoardError(f"a {duration_s} s ramp leaves the joint limits (at most 3 s)")
+    for j, (start, speed) in {0: (-150.0, 100.0), 1: (-65.0, 60.0), 2: (-70.0, 45.0)}.items():
+        q[:, j] = start + speed * t
+        if q[-1, j] > LIMITS[j].max_deg:
+            raise BoardError(f"a {duration_s} s ramp leaves the joint limits (at most 3 s)")
     return t, q
 
 

@@ -104,9 +104,10 @@ def tracking_error(
 
 
 # Pulse edges are set in interrupts, so a width carries the interrupt latency of both edges:
-# up to ~10 cycles (0.6 us) at rest, up to ~45 cycles (2.8 us) under a flood of received bytes
-# (the USART interrupt delays the servo interrupt). Widths closer than this are "the same".
-JITTER_US = 4.0
+# ~10 cycles (0.6 us) at rest, ~45 cycles (2.8 us) under a flood of received bytes, ~80 cycles
+# (5 us) when the STOP button's INT0 handler delays the servo interrupt. Widths closer than this
+# are "the same"; the test motions change a width by 9 us or more per servo frame.
+JITTER_US = 7.0
 
 
 def jitter_us(frames: ServoFrames) -> float:

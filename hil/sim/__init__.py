@@ -88,10 +88,10 @@ def firmware_elf(firmware_dir: Path = FIRMWARE_DIR) -> Path:
     if not (firmware_dir / "Makefile").exists():
         raise SimError(f"no {firmware_dir}/Makefile: the firmware is not there to build")
     _make(firmware_dir)
-    elfs = sorted((firmware_dir / "build").glob("*.elf"), key=lambda f: f.stat().st_mtime)
-    if not elfs:
-        raise SimError(f"make -C {firmware_dir} built no .elf in {firmware_dir}/build")
-    return elfs[-1]
+    elf = firmware_dir / "build" / "esaco.elf"
+    if not elf.is_file():
+        raise SimError(f"make -C {firmware_dir} built no {elf}")
+    return elf
 
 
 def _make(directory: Path, *targets: str) -> None:

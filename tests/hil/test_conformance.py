@@ -157,13 +157,13 @@ def test_a_thousand_corrupted_frames_change_no_servo_pulse(rig, board):
 
 
 def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalling(rig):
-    # 40 ms segments; q1 moves at a steady 15 deg/s (a triangle wave), so any stall shows in
+    # 40 ms segments; q1 moves at a steady 40 deg/s (a triangle wave), so any stall shows in
     # its pulse width, and every segment's target differs from the one before
     n = 500
     t = np.arange(n + 1) * 0.04
     tri = 2 * np.abs(((t / 8.0) % 1.0) - 0.5)  # 0..1, period 8 s
     q = np.zeros((n + 1, 6))
-    q[:, 0] = 60.0 * (0.5 - tri)  # -30..30 deg, 15 deg/s
+    q[:, 0] = 160.0 * (0.5 - tri)  # -80..80 deg at 40 deg/s: 4.4 us of pulse width a frame
     q[:, 2] = 20.0 * np.sin(2 * np.pi * t / 5.0)
     faults = Faults(drop=0.01, flip=0.001)
     with FaultProxy(rig.port, seed=11, to_board=faults, to_host=faults) as proxy:
@@ -230,9 +230,7 @@ def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(r
     board.link.sync()
     st = board.status()
     assert st.state_name == "STOPPED" and st.flags & 2  # STOP latched
-    # the frame cut short by the overrun is reported (BAD_CRC) when the next flag closes it,
-    # after the STOP: see firmware/HANDOFF-FROM-HOST.md on keeping the stop cause
-    assert st.error_name in ("STOP_BYTE", "BAD_CRC")
+    assert st.error_name == "STOP_BYTE"  # kept while STOPPED, whatever damage followed
     assert st.rx_overruns > before.rx_overruns  # the ring was full while STOP came in
     if rig.is_sim:
         stop = measure.stop_byte_cycles(rig.uno, since)[0]
