@@ -1,0 +1,7 @@
+"""Plain data behind the terminal app: no Textual here (STYLE: frogmouth's `data/`).
+
+`document` edits a scenario as a TOML-ready dict and checks it with `core.scenario.parse`;
+`projection` turns a scenario and a path into character cells; `results` summarises runs like
+the paper's Tables 4-5; `trajectory` gives a joint trajectory for the board; `board_session`
+owns one board connection; `recording` wraps `core.recording` when it exists.
+"""

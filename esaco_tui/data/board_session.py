@@ -1,0 +1,156 @@
+"""One board connection for the app: the simulated Uno (`sim`) or a serial port.
+
+Plain code the app's thread workers call: `connect`, `arm`, `send` (blocks while segments go out),
+`poll` (one STATUS: the telemetry), `stop` (the real-time STOP byte; safe from any thread while
+`send` runs, the link serialises writes), `close`. Every failure is raised as `BoardSessionError`
+with a one-line message.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+SIM = "sim"
+
+
+class BoardSessionError(RuntimeError):
+    """A board action failed; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    state: str
+    last_error: str
+    queue_fill: int
+    queue_depth: int
+    q_deg: tuple[float, ...]  # six joints and the gripper
+    segments_executed: int
+    segments_queued: int
+    frames_ok: int
+    bad_crc: int
+    naks: int
+    frames_sent: int
+    resends: int
+    timeouts: int
+    uptime_ms: int
+    at: float  # monotonic time of the reading
+
+
+def list_targets() -> list[tuple[str, str]]:
+    """(label, target) pairs: the simulated Uno first, then pyserial's list_ports."""
+    out = [("simulated Uno (sim)", SIM)]
+    try:
+        from serial.tools import list_ports
+
+        for p in sorted(list_ports.comports(), key=lambda p: p.device):
+            out.append((f"{p.device} {p.description}", p.device))
+    except Exception:  # a broken port enumeration must not hide the simulator
+        pass
+    return out
+
+
+def _errors():
+    from hil.board import BoardError
+    from hil.link import LinkError
+    from hil.protocol import ProtocolError
+    from hil.sim import SimError
+
+    return (BoardError, LinkError, SimError, ProtocolError, OSError, ValueError)
+
+
+class BoardSession:
+    def __init__(self) -> None:
+        self.rig = None
+        self.board = None
+        self.target: str | None = None
+        self._lock = threading.Lock()  # connect/close against poll
+
+    @property
+    def connected(self) -> bool:
+        return self.board is not None
+
+    def _call(self, what: str, fn, *args, **kw):
+        try:
+            return fn(*args, **kw)
+        except _errors() as e:
+            raise BoardSessionError(f"{what}: {e}") from None
+
+    def connect(self, target: str = SIM):
+        """Open the target (starting the simulated Uno for `sim`); returns the board's HELLO."""
+        from hil.board import Board
+        from hil.rig import Rig
+
+        self.close()
+        with self._lock:
+            if target == SIM:
+                rig = self._call("cannot start the simulated Uno", Rig, SIM)
+                try:
+                    board = self._call(f"cannot connect to {rig.port}", rig.connect)
+                except BoardSessionError:
+                    rig.close()
+                    raise
+                self.rig = rig
+            else:
+                board = self._call(f"cannot connect to {target}", Board.connect, target)
+            self.board = board
+            self.target = target
+            return board.hello
+
+    def _need(self):
+        if self.board is None:
+            raise BoardSessionError("no board connected: connect first")
+        return self.board
+
+    def arm(self, q_deg=None, gripper_deg: float = 45.0) -> None:
+        b = self._need()
+        q = np.zeros(6) if q_deg is None else np.asarray(q_deg, float)
+        self._call("arm failed", b.arm, q, gripper_deg)
+
+    def send(self, t_s, q_deg, gripper_deg: float = 45.0):
+        """Stream a trajectory; returns once every segment is acknowledged (the board then runs
+        its queue). Returns hil's StreamReport."""
+        b = self._need()
+        return self._call("send failed", b.stream, t_s, q_deg, gripper_deg, wait=False)
+
+    def poll(self) -> Telemetry:
+        with self._lock:
+            b = self._need()
+            st = self._call("telemetry failed", b.status)
+            s = b.link.stats
+            return Telemetry(
+                state=st.state_name,
+                last_error=st.error_name,
+                queue_fill=st.queue_fill,
+                queue_depth=b.hello.queue_depth,
+                q_deg=tuple(v / 10 for v in st.q_ddeg),
+                segments_executed=st.segments_executed,
+                segments_queued=st.segments_queued,
+                frames_ok=st.frames_ok,
+                bad_crc=st.bad_crc,
+                naks=st.naks,
+                frames_sent=s.frames_sent,
+                resends=s.resends,
+                timeouts=s.timeouts,
+                uptime_ms=st.uptime_ms,
+                at=time.monotonic(),
+            )
+
+    def stop(self) -> None:
+        b = self._need()
+        self._call("STOP failed", b.stop)
+
+    def close(self) -> None:
+        with self._lock:
+            board, rig = self.board, self.rig
+            self.board = self.rig = None
+            self.target = None
+        for thing in (board, rig):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception:
+                    pass

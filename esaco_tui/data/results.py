@@ -1,0 +1,123 @@
+"""Run results in the shape of the paper's Tables 4 and 5 (plain data, centimetres and seconds).
+
+Table 4 lists every run: path length, running time, iterations to the best, collision, success.
+Table 5 sums each planner up: minimum, mean and standard deviation of the length (over the runs
+that succeeded), mean and standard deviation of the time (over all runs). The standard deviation
+is the sample one, as `esaco plan` prints it.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RunRow:
+    planner: str
+    seed: int
+    length_cm: float | None
+    time_s: float
+    iterations_to_best: int
+    collision: bool | None  # None: no path to judge
+    success: bool
+    message: str
+
+
+def row_of(result) -> RunRow:
+    length = result.path_length * 100 if math.isfinite(result.path_length) else None
+    collision = None if len(result.path) == 0 else (not result.collision_free)
+    return RunRow(
+        result.algorithm,
+        result.seed,
+        length,
+        result.runtime_s,
+        result.iterations_to_best,
+        collision,
+        result.success,
+        result.message,
+    )
+
+
+def table4_cells(r: RunRow) -> tuple[str, ...]:
+    return (
+        r.planner,
+        str(r.seed),
+        "-" if r.length_cm is None else f"{r.length_cm:.3f}",
+        f"{r.time_s:.3f}",
+        str(r.iterations_to_best),
+        "-" if r.collision is None else ("1" if r.collision else "0"),
+        "yes" if r.success else "no",
+    )
+
+
+TABLE4_COLUMNS = ("planner", "seed", "length/cm", "time/s", "iter-to-best", "collision", "success")
+TABLE5_COLUMNS = (
+    "planner",
+    "runs",
+    "success",
+    "min len/cm",
+    "mean len/cm",
+    "std len",
+    "mean time/s",
+    "std time",
+    "mean iter",
+)
+
+
+@dataclass(frozen=True)
+class Summary:
+    planner: str
+    runs: int
+    successes: int
+    min_length_cm: float | None
+    mean_length_cm: float | None
+    std_length_cm: float | None
+    mean_time_s: float
+    std_time_s: float
+    mean_iterations: float
+
+
+def _sd(v: list[float]) -> float:
+    return statistics.stdev(v) if len(v) > 1 else 0.0
+
+
+def summarise(rows: list[RunRow]) -> list[Summary]:
+    """One Table 5 line per planner, in the order the planners first appear."""
+    out = []
+    for name in dict.fromkeys(r.planner for r in rows):
+        mine = [r for r in rows if r.planner == name]
+        ok = [r.length_cm for r in mine if r.success and r.length_cm is not None]
+        times = [r.time_s for r in mine]
+        out.append(
+            Summary(
+                name,
+                len(mine),
+                sum(r.success for r in mine),
+                min(ok) if ok else None,
+                statistics.fmean(ok) if ok else None,
+                _sd(ok) if ok else None,
+                statistics.fmean(times),
+                _sd(times),
+                statistics.fmean(r.iterations_to_best for r in mine),
+            )
+        )
+    return out
+
+
+def table5_cells(s: Summary) -> tuple[str, ...]:
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3f}"
+
+    return (
+        s.planner,
+        str(s.runs),
+        f"{s.successes}/{s.runs}",
+        f(s.min_length_cm),
+        f(s.mean_length_cm),
+        f(s.std_length_cm),
+        f"{s.mean_time_s:.3f}",
+        f"{s.std_time_s:.3f}",
+        f"{s.mean_iterations:.1f}",
+    )

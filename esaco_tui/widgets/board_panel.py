@@ -1,0 +1,119 @@
+"""The board tab: target, connect, arm, send the selected result's trajectory, live telemetry."""
+
+from __future__ import annotations
+
+from rich.table import Table
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Button, Label, Log, ProgressBar, Select, Static
+
+from esaco_tui.data.board_session import SIM, Telemetry, list_targets
+
+JOINTS = ("q1", "q2", "q3", "q4", "q5", "q6", "gripper")
+
+
+def joint_bar(value: float, lo: float, hi: float, width: int = 24) -> Text:
+    frac = 0.0 if hi <= lo else min(1.0, max(0.0, (value - lo) / (hi - lo)))
+    pos = round(frac * (width - 1))
+    zero = round(min(1.0, max(0.0, (0 - lo) / (hi - lo))) * (width - 1)) if hi > lo else 0
+    t = Text()
+    for i in range(width):
+        if i == pos:
+            t.append("█", "bold #ffd75f")
+        elif i == zero:
+            t.append("┊", "#808080")
+        else:
+            t.append("─", "#4e4e4e")
+    return t
+
+
+class BoardPanel(Vertical):
+    def compose(self) -> ComposeResult:
+        with Horizontal(classes="board-row"):
+            yield Label("target", classes="field-label")
+            yield Select(
+                [(label, t) for label, t in list_targets()],
+                value=SIM,
+                allow_blank=False,
+                compact=True,
+                id="target",
+            )
+            yield Button("Refresh ports", id="refresh-ports", compact=True)
+        with Horizontal(classes="board-row"):
+            yield Button("Connect", id="connect", variant="primary", compact=True)
+            yield Button("Disconnect", id="disconnect", compact=True, disabled=True)
+            yield Button("Arm", id="arm", compact=True, disabled=True)
+            yield Button("Send", id="send", compact=True, disabled=True)
+            yield Button("STOP (f9)", id="stop", variant="error", compact=True)
+        yield Static("not connected", id="hello")
+        yield Static("trajectory: select a result in the runs tab", id="trajectory")
+        yield Static("", id="telemetry")
+        with Horizontal(classes="board-row"):
+            yield Label("queue", classes="field-label")
+            yield ProgressBar(total=16, show_eta=False, show_percentage=False, id="queue")
+            yield Label("", id="queue-text")
+        yield Static("", id="health")
+        yield Log(id="board-log", max_lines=200)
+
+    def on_mount(self) -> None:
+        self.set_connected(False)
+
+    def refresh_targets(self) -> None:
+        sel = self.query_one("#target", Select)
+        current = sel.value
+        targets = list_targets()
+        sel.set_options([(label, t) for label, t in targets])
+        sel.value = current if current in [t for _, t in targets] else SIM
+
+    @property
+    def target(self) -> str:
+        v = self.query_one("#target", Select).value
+        return v if isinstance(v, str) else SIM
+
+    def set_connected(self, connected: bool, busy: bool = False) -> None:
+        self.query_one("#connect", Button).disabled = connected or busy
+        self.query_one("#disconnect", Button).disabled = not connected
+        self.query_one("#arm", Button).disabled = not connected
+        self.query_one("#send", Button).disabled = not connected
+        self.query_one("#target", Select).disabled = connected or busy
+
+    def log(self, line: str) -> None:
+        self.query_one("#board-log", Log).write_line(line)
+
+    def show_hello(self, text: str) -> None:
+        self.query_one("#hello", Static).update(text)
+
+    def show_trajectory(self, text: str) -> None:
+        self.query_one("#trajectory", Static).update(text)
+
+    def show_telemetry(self, tm: Telemetry, limits) -> None:
+        table = Table.grid(padding=(0, 1))
+        table.add_column(justify="left", style="bold")
+        table.add_column(justify="right")
+        table.add_column()
+        for name, v, lim in zip(JOINTS, tm.q_deg, limits):
+            table.add_row(name, f"{v:+7.1f}°", joint_bar(v, lim.min_deg, lim.max_deg))
+        state_style = {"STOPPED": "bold red", "MOVING": "bold green"}.get(tm.state, "bold")
+        head = Text.assemble(
+            ("state ", "bold"),
+            (tm.state, state_style),
+            f"   last error {tm.last_error}   uptime {tm.uptime_ms / 1000:.1f} s",
+        )
+        from rich.console import Group
+
+        self.query_one("#telemetry", Static).update(Group(head, table))
+        q = self.query_one("#queue", ProgressBar)
+        q.update(total=max(1, tm.queue_depth), progress=tm.queue_fill)
+        self.query_one("#queue-text", Label).update(
+            f"{tm.queue_fill}/{tm.queue_depth}  executed {tm.segments_executed}/{tm.segments_queued}"
+        )
+        healthy = tm.bad_crc == 0 and tm.timeouts == 0
+        self.query_one("#health", Static).update(
+            Text.assemble(
+                ("link ", "bold"),
+                ("ok" if healthy else "degraded", "green" if healthy else "yellow"),
+                f"  frames sent {tm.frames_sent}  ok at board {tm.frames_ok}  resends {tm.resends}"
+                f"  NAKs {tm.naks}  bad CRC {tm.bad_crc}  timeouts {tm.timeouts}",
+            )
+        )
