@@ -1,9 +1,10 @@
 """The ant colony on the grid: transition (Eqs. 11 and 14), deposit (Eqs. 12-13 and 15-16).
 
 The walk is compiled with numba (`cache=True`, so the compile is paid once per machine, not once per
-process). One call of `colony_iteration` runs every ant of one iteration and then updates the
-pheromone; the Python loop around it (core.planners) reports progress and honours cancel between
-iterations. See docs/algorithm.md for every equation and how the paper is read.
+process). Each iteration, `walk_ants` runs the ants (on one or more threads: it releases the GIL)
+and `update_pheromone` then keeps the best path and updates the pheromone; the Python loop around
+them (core.planners) reports progress and honours cancel between iterations. See
+docs/algorithm.md for every equation and how the paper is read.
 
 Pheromone lives on directed edges `(cell, move)`. Evaporation is applied lazily through one global
 factor `g` (tau_effective = tau_raw * g), so an iteration costs what its ants touch, not the size of
@@ -20,9 +21,33 @@ from core.geometry import segment_free
 N_MOVES = 26
 
 
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True, inline="always")
+def _mix(z):
+    """SplitMix64's output function: a bijective scramble of a 64-bit word."""
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def _rand(rng):
+    """Uniform [0, 1) from a SplitMix64 stream (state in rng[0]). SplitMix64 is a tiny, well-tested
+    generator; numba's np.random has one stream per thread, which would make results depend on
+    how ants are spread over threads."""
+    rng[0] = rng[0] + _GOLDEN
+    return np.float64(_mix(rng[0]) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
 @njit(cache=True)
-def seed_rng(seed):
-    np.random.seed(seed)
+def stream_seed(seed, index):
+    """The starting state of stream `index` of a run seeded with `seed`. Both are scrambled, so
+    streams of neighbouring indices start at unrelated points of the SplitMix64 sequence."""
+    return _mix(_mix(np.uint64(seed) + _GOLDEN) ^ _mix(np.uint64(index) * _GOLDEN + _MIX1))
 
 
 @njit(cache=True)
@@ -46,6 +71,7 @@ def _walk(
     cells,
     dirs,
     max_steps,
+    rng,
 ):
     """One ant from start to goal. Fills cells[:L] and dirs[:L-1]; returns L (0 if it failed).
 
@@ -65,7 +91,7 @@ def _walk(
     steps = 0
     while cells[n_cells - 1] != goal:
         cur = cells[n_cells - 1]
-        heuristic_only = use_omega and np.random.random() <= omega
+        heuristic_only = use_omega and _rand(rng) <= omega
         n = 0
         total = 0.0
         for d in range(N_MOVES):
@@ -96,7 +122,7 @@ def _walk(
             continue
         pick = n - 1
         if total > 0.0 and np.isfinite(total):
-            r = np.random.random() * total
+            r = _rand(rng) * total
             acc = 0.0
             for t_i in range(n):
                 acc += w[t_i]
@@ -104,7 +130,7 @@ def _walk(
                     pick = t_i
                     break
         else:
-            pick = int(np.random.random() * n)
+            pick = int(_rand(rng) * n)
             if pick >= n:
                 pick = n - 1
         dirs[n_cells - 1] = cand_d[pick]
@@ -173,8 +199,12 @@ def _deposit(nbr, tau, g, tau_max, start, dirs, n_moves, amount):
         cur = nbr[cur, d]
 
 
-@njit(cache=True)
-def colony_iteration(
+@njit(cache=True, nogil=True)
+def walk_ants(
+    k0,
+    k1,
+    iteration,
+    seed,
     nbr,
     step_len,
     eta_cell,
@@ -183,7 +213,7 @@ def colony_iteration(
     boxes,
     tol,
     tau,
-    state,
+    g,
     tau_min,
     tau_max,
     start,
@@ -195,10 +225,6 @@ def colony_iteration(
     use_omega,
     die,
     smooth,
-    rho,
-    deposit_q,
-    theta2,
-    elite,
     stamp,
     pos,
     pmark,
@@ -208,24 +234,20 @@ def colony_iteration(
     ant_dirs,
     ant_moves,
     ant_len,
-    best_dirs,
     max_steps,
 ):
-    """Run the `ants` ants of one iteration, then update the pheromone.
+    """Walk ants k0..k1-1 of one iteration (the pheromone is only read), scoring each one.
 
-    `state` is a float64 array [g, mark, best_len, best_moves, n_success]; `best_dirs` holds the
-    moves of the best path so far (elitism: it is kept across iterations and, with `elite` > 0,
-    deposits again every iteration). Deposit per ant: (deposit_q - theta2) / L_k on its edges,
-    where ACO passes deposit_q = Q, theta2 = 0 (Eq. 13) and EACO passes deposit_q = (1 - rho) Q,
-    theta2 = theta^2 (Eq. 15 as read in docs/algorithm.md). Returns the best length of this
-    iteration (inf when no ant arrived).
+    Each ant draws from its own random stream, seeded from (seed, iteration, ant), and uses its
+    own tabu mark, so ants can walk on several threads (this function releases the GIL) and the
+    result is the same bit for bit whatever the number of threads. The buffers (stamp, pos, pmark,
+    walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and ant_len
+    are written only at rows k0..k1-1.
     """
-    g = state[0]
-    it_best = np.inf
-    n_ok = 0
-    for k in range(ants):
-        mark = int(state[1]) + 1
-        state[1] = mark
+    rng = np.empty(1, np.uint64)
+    for k in range(k0, k1):
+        mark = iteration * ants + k + 1
+        rng[0] = stream_seed(seed, mark)
         L = _walk(
             nbr,
             eta_cell,
@@ -246,35 +268,67 @@ def colony_iteration(
             walk_cells,
             walk_dirs,
             max_steps,
+            rng,
         )
         if L == 0:
             ant_moves[k] = 0
             ant_len[k] = np.inf
             continue
-        n_ok += 1
         if smooth:
             m = _remove_loops(
                 nbr, walk_cells, walk_dirs, L, pos, pmark, mark, sm_cells, ant_dirs[k]
             )
-            length = sight_length(coords, sm_cells, m, boxes, tol)
+            ant_len[k] = sight_length(coords, sm_cells, m, boxes, tol)
             ant_moves[k] = m - 1
         else:
             length = 0.0
             for i in range(L - 1):
                 ant_dirs[k, i] = walk_dirs[i]
                 length += step_len[walk_dirs[i]]
+            ant_len[k] = length
             ant_moves[k] = L - 1
-        ant_len[k] = length
-        if length < it_best:
-            it_best = length
-        if length < state[2]:
-            state[2] = length
+
+
+@njit(cache=True)
+def update_pheromone(
+    nbr,
+    tau,
+    state,
+    tau_max,
+    start,
+    ants,
+    rho,
+    deposit_q,
+    theta2,
+    elite,
+    ant_dirs,
+    ant_moves,
+    ant_len,
+    best_dirs,
+):
+    """After all ants of an iteration have walked: keep the best path so far, evaporate, deposit.
+
+    `state` is a float64 array [g, unused, best_len, best_moves, n_arrived]; `best_dirs` holds the
+    moves of the best path so far (elitism: it is kept across iterations and, with `elite` > 0,
+    deposits again every iteration). Deposit per ant: (deposit_q - theta2) / L_k on its edges,
+    where ACO passes deposit_q = Q, theta2 = 0 (Eq. 13) and EACO passes deposit_q = (1 - rho) Q,
+    theta2 = theta^2 (Eq. 15 as read in docs/algorithm.md). Returns the best length of this
+    iteration (inf when no ant arrived). Ants are taken in order, so ties go to the lowest index.
+    """
+    it_best = np.inf
+    for k in range(ants):
+        if ant_moves[k] == 0:
+            continue
+        state[4] += 1
+        if ant_len[k] < it_best:
+            it_best = ant_len[k]
+        if ant_len[k] < state[2]:
+            state[2] = ant_len[k]
             state[3] = ant_moves[k]
             for i in range(ant_moves[k]):
                 best_dirs[i] = ant_dirs[k, i]
-    state[4] += n_ok
-    # Evaporation everywhere (lazily), then the deposits of this iteration's ants.
-    g *= 1.0 - rho
+    # Evaporation everywhere (lazily, through g), then the deposits of this iteration's ants.
+    g = state[0] * (1.0 - rho)
     if g < 1e-150:
         for i in range(tau.shape[0]):
             for d in range(N_MOVES):
@@ -300,4 +354,15 @@ def cells_of(nbr, start, dirs, n_moves):
     for i in range(n_moves):
         cur = nbr[cur, dirs[i]]
         out[i + 1] = cur
+    return out
+
+
+@njit(cache=True)
+def stream_draws(seed, index, n):
+    """The first n uniforms of one ant's stream (for tests and for inspecting the generator)."""
+    rng = np.empty(1, np.uint64)
+    rng[0] = stream_seed(seed, index)
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _rand(rng)
     return out

@@ -9,8 +9,10 @@ is never reported as a success.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -163,12 +165,34 @@ def finish(
 # ------------------------------------------------------------------------------------------
 
 
+_POOL: ThreadPoolExecutor | None = None
+
+
+def default_threads() -> int:
+    """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 1.
+
+    Measured on a 2-core machine (docs/benchmarks.md): two threads pay for their hand-off only when
+    both cores are idle, so one is the default; the path is the same bit for bit either way.
+    """
+    env = os.environ.get("ESACO_THREADS", "")
+    return int(env) if env.isdigit() and int(env) > 0 else 1
+
+
+def _ant_pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=8, thread_name_prefix="esaco-ants")
+    return _POOL
+
+
 class AntColonyPlanner:
     """ACO (Eqs. 11-13), EACO (Eqs. 14-16) and ESACO (EACO + smoothing, Eqs. 17-19)."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, threads: int | None = None):
         assert name in ("aco", "eaco", "esaco")
         self.name = name
+        # The ants of an iteration walk on this many threads; the result does not depend on it.
+        self.threads = default_threads() if threads is None else threads
         self.elite = name != "aco"
         self.smooth = name == "esaco"
 
@@ -205,12 +229,20 @@ class AntColonyPlanner:
         eta_dir = eta_dir**cfg.beta
         tau = np.full((n, colony.N_MOVES), TAU0)
         state = np.array([1.0, 0.0, math.inf, 0.0, 0.0])
-        stamp = np.zeros(n, np.int64)
-        pos = np.zeros(n, np.int64)
-        pmark = np.zeros(n, np.int64)
-        walk_cells = np.zeros(n + 1, np.int64)
-        walk_dirs = np.zeros(n + 1, np.int8)
-        sm_cells = np.zeros(n + 1, np.int64)
+        threads = max(1, min(self.threads, cfg.ants))
+        # Per-thread buffers: tabu stamps, positions on the walk, the walk and its loop-free copy.
+        buffers = [
+            (
+                np.zeros(n, np.int64),
+                np.zeros(n, np.int64),
+                np.zeros(n, np.int64),
+                np.zeros(n + 1, np.int64),
+                np.zeros(n + 1, np.int8),
+                np.zeros(n + 1, np.int64),
+            )
+            for _ in range(threads)
+        ]
+        bounds = np.linspace(0, cfg.ants, threads + 1).round().astype(int)
         ant_dirs = np.zeros((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
         ant_len = np.zeros(cfg.ants)
@@ -225,23 +257,27 @@ class AntColonyPlanner:
         coords_u = grid.coords / unit
         boxes_u = problem.checker.boxes / unit
         step_u = grid.step_length / unit
-        colony.seed_rng(seed)
         convergence = np.full(cfg.iterations, math.inf)
         it_best = 0
         best_seen = math.inf
-        for it in range(cfg.iterations):
-            if cancel is not None and cancel():
-                raise Cancelled()
-            colony.colony_iteration(
+        tol_u = problem.checker.tol / unit
+        die = cfg.dead_end == "die"
+
+        def walk(it: int, t: int) -> None:
+            colony.walk_ants(
+                int(bounds[t]),
+                int(bounds[t + 1]),
+                it,
+                seed,
                 grid.neighbors,
                 step_u,
                 eta_cell,
                 eta_dir,
                 coords_u,
                 boxes_u,
-                problem.checker.tol / unit,
+                tol_u,
                 tau,
-                state,
+                state[0],
                 TAU_MIN,
                 TAU_MAX,
                 problem.start_cell,
@@ -251,23 +287,39 @@ class AntColonyPlanner:
                 cfg.beta,
                 cfg.omega,
                 self.elite,
-                cfg.dead_end == "die",
+                die,
                 self.smooth,
+                *buffers[t],
+                ant_dirs,
+                ant_moves,
+                ant_len,
+                4 * n,
+            )
+
+        pool = _ant_pool() if threads > 1 else None
+        for it in range(cfg.iterations):
+            if cancel is not None and cancel():
+                raise Cancelled()
+            if pool is None:
+                walk(it, 0)
+            else:
+                for f in [pool.submit(walk, it, t) for t in range(threads)]:
+                    f.result()
+            colony.update_pheromone(
+                grid.neighbors,
+                tau,
+                state,
+                TAU_MAX,
+                problem.start_cell,
+                cfg.ants,
                 cfg.rho,
                 deposit_q,
                 theta2,
                 ELITE_WEIGHT if self.elite else 0.0,
-                stamp,
-                pos,
-                pmark,
-                walk_cells,
-                walk_dirs,
-                sm_cells,
                 ant_dirs,
                 ant_moves,
                 ant_len,
                 best_dirs,
-                4 * n,
             )
             if state[2] < best_seen:
                 best_seen = state[2]
@@ -360,6 +412,16 @@ PLANNERS: dict[str, Callable[[], object]] = {
     "esaco": lambda: AntColonyPlanner("esaco"),
     "astar": GridOptimumPlanner,
 }
+
+
+def _register_experiments() -> None:
+    """GA/PSO/GWO/WOA and the OMPL peers of `esaco bench`, made lazily (core/experiments)."""
+    from core.experiments.registry import FACTORIES
+
+    PLANNERS.update(FACTORIES)
+
+
+_register_experiments()
 
 
 def get_planner(name: str):
