@@ -135,6 +135,9 @@ class SimulatedUno:
     ) -> None:
         self.elf = Path(elf)
         self.pins = pins
+        if not self.elf.is_file():
+            raise SimError(f"no firmware image at {self.elf}")
+        launcher = build_launcher()
         self._lock = threading.Lock()
         self._events = Events()
         self._partial = b""
@@ -142,9 +145,6 @@ class SimulatedUno:
         self._tmp = tempfile.TemporaryDirectory(prefix="esaco-uno-")
         self.events_path = Path(self._tmp.name) / "events.txt"
         self.log_path = Path(self._tmp.name) / "uno_sim.log"
-        if not self.elf.is_file():
-            raise SimError(f"no firmware image at {self.elf}")
-        launcher = build_launcher()
         cmd = [str(launcher), "--events", str(self.events_path)]
         if pins.servos:
             cmd += ["--servo", ",".join(pins.servos)]
@@ -163,8 +163,12 @@ class SimulatedUno:
         )
         self._lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=self._read_stdout, daemon=True).start()
-        self.port = self._expect("PTY", start_timeout_s)[0]
-        self._expect("READY", start_timeout_s)
+        try:
+            self.port = self._expect("PTY", start_timeout_s)[0]
+            self._expect("READY", start_timeout_s)
+        except SimError:
+            self.close()
+            raise
 
     # -- control channel ------------------------------------------------------------------------
 
