@@ -52,10 +52,32 @@ void esaco_setup(void)
     sei();
 }
 
+uint16_t hal_ms_since_tick(void)
+{
+    uint16_t f, ticks;
+    servo_frame_phase(&f, &ticks);
+    return (uint16_t)((uint16_t)(f - last_frames) * SERVO_FRAME_MS + ticks / 2000u);
+}
+
+static void tick(void)
+{
+    uint16_t f = servo_frame_count();
+    if (f == last_frames)
+        return;
+    uint16_t df = (uint16_t)(f - last_frames);
+    last_frames = f;
+    proto_tick((uint16_t)(df * SERVO_FRAME_MS));
+    if (arm_button_poll())
+        proto_arm_button();
+    display_format(lcd_text, board.state, board.c.segments_executed, board.last_error);
+    lcd_show(lcd_text);
+}
+
 void esaco_loop(void)
 {
     uint8_t c, cause;
     wdt_reset();
+    tick();                              /* first, so a segment arriving now sees a fresh tick */
 
     for (uint8_t n = 0; n < 64; n++) {   /* bounded, so the tick below is never starved */
         if (serial_stop_poll(&cause))
@@ -77,15 +99,6 @@ void esaco_loop(void)
         last_lost = lost;
     }
 
-    uint16_t f = servo_frame_count();
-    if (f != last_frames) {
-        uint16_t df = (uint16_t)(f - last_frames);
-        last_frames = f;
-        proto_tick((uint16_t)(df * SERVO_FRAME_MS));
-        if (arm_button_poll())
-            proto_arm_button();
-        display_format(lcd_text, board.state, board.c.segments_executed, board.last_error);
-        lcd_show(lcd_text);
-    }
+    tick();
     lcd_step();
 }

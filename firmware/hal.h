@@ -13,6 +13,9 @@ void hal_tx(uint8_t b);
 void hal_publish(const uint16_t ticks[N_JOINTS], const int16_t ddeg[N_JOINTS], uint8_t pulses_on);
 /* the angles the servo interrupt is really putting out now (what a STOP froze) */
 void hal_read_active(int16_t ddeg[N_JOINTS]);
+/* milliseconds since the start of the servo frame that proto_tick() was last called for (a
+ * segment that starts from rest starts now, not at the next frame boundary) */
+uint16_t hal_ms_since_tick(void);
 /* may ARM clear the STOP latch? 0 while a STOP is still pending (received but not yet handled
  * by the main loop) or the STOP button is held down */
 uint8_t hal_stop_clearable(void);

@@ -217,6 +217,18 @@ static void get_q(const uint8_t *p, int16_t q[N_JOINTS])
         q[j] = (int16_t)get16(p + 2 * j);
 }
 
+static void advance(uint16_t dt);
+
+/* The queue was empty and the arm at rest: start the segment now rather than at the next servo
+ * frame. The widths already published are for the next frame start, which is lead ms away, so
+ * the segment is advanced by lead and the widths are replaced at once. */
+static void start_from_rest(void)
+{
+    uint16_t since = hal_ms_since_tick();
+    advance(since >= SERVO_FRAME_MS ? 0 : (uint16_t)(SERVO_FRAME_MS - since));
+    publish();
+}
+
 /* 0: handled (answer sent, seq consumed); 1: NAK QUEUE_FULL sent, seq not consumed */
 static uint8_t on_segment(uint8_t seq, uint8_t len, const uint8_t *p)
 {
@@ -262,8 +274,10 @@ static uint8_t on_segment(uint8_t seq, uint8_t len, const uint8_t *p)
     board.have_last_id = 1;
     board.last_id = s.id;
     board.c.segments_queued++;
-    if (board.state == ST_IDLE)
+    if (board.state == ST_IDLE) {
         board.state = ST_MOVING;
+        start_from_rest();
+    }
     send_ack(seq, 0);
     return 0;
 }

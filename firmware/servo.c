@@ -5,9 +5,9 @@
  * compare-A interrupt starts the next slot. The port values for that slot were computed by the
  * interrupt before, so the very first thing the interrupt does is two OUT instructions: the fall
  * of one pulse and the rise of the next are written at a fixed number of cycles after the
- * compare, and the compare times themselves are exact sums of widths (OCR1A += width). The
- * width error is then only the variation of the interrupt latency (another interrupt running:
- * the receive interrupt re-enables interrupts after a few cycles to keep that short).
+ * compare, and the compare times themselves are exact sums of widths (OCR1A += width). Before
+ * those two writes the interrupt waits until a fixed delay after the compare match, so a late
+ * start (another interrupt was running) does not change any width.
  *
  * New widths are loaded only at a frame start and only while STOP is not latched; the on/off
  * state is taken at the start of the gap (it decides whether q1 rises at the next frame start).
@@ -35,6 +35,11 @@ static volatile uint16_t frames;
 static uint8_t slot, next_d, next_b;
 static uint16_t frame_start;
 
+/* longer than the worst interrupt latency: the longest section with interrupts off (the transmit
+ * interrupt, the start of the receive interrupt, an atomic block: about 50 cycles) plus this
+ * interrupt's own prologue (about 37 cycles) */
+#define EDGE_DELAY_TICKS 12              /* 6 us */
+
 #define PORTD_KEEP (_BV(STOP_BUTTON_PIND_BIT) | _BV(ARM_BUTTON_PIND_BIT)) /* button pull-ups */
 
 static const uint8_t slot_d[8] = {_BV(4), _BV(5), _BV(6), _BV(7), 0, 0, 0, 0};
@@ -42,9 +47,14 @@ static const uint8_t slot_b[8] = {0, 0, 0, 0, _BV(0), _BV(1), _BV(2), 0};
 
 ISR(TIMER1_COMPA_vect)
 {
+    uint16_t t = OCR1A;
+    /* Align the edges to EDGE_DELAY_TICKS after the compare match, whatever delayed this
+     * interrupt (another interrupt, an atomic block): both edges of a pulse move by the same
+     * amount, so the width is exact to one pass of this loop (about 9 cycles, 0.6 us). */
+    while ((uint16_t)(TCNT1 - t) < EDGE_DELAY_TICKS)
+        ;
     PORTD = next_d;                      /* end the previous pulse, start this slot's */
     PORTB = next_b;
-    uint16_t t = OCR1A;
     uint8_t s = slot;
     if (s == 0) {
         frame_start = t;
@@ -97,6 +107,15 @@ uint16_t servo_frame_count(void)
     uint16_t f;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { f = frames; }
     return f;
+}
+
+void servo_frame_phase(uint16_t *count, uint16_t *ticks)
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        *count = frames;
+        *ticks = (uint16_t)(TCNT1 - frame_start); /* >= 40000 if a frame start is pending */
+    }
 }
 
 void hal_publish(const uint16_t ticks[N_JOINTS], const int16_t ddeg[N_JOINTS], uint8_t pulses_on)

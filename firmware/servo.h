@@ -13,5 +13,7 @@ extern volatile uint8_t servo_stop_latched;
 void servo_init(void);
 /* servo frames started since boot (wraps) */
 uint16_t servo_frame_count(void);
+/* the same count and the Timer1 ticks since that frame started, read together */
+void servo_frame_phase(uint16_t *count, uint16_t *ticks);
 
 #endif

@@ -9,6 +9,7 @@ size_t host_tx_n;
 host_set_t host_published, host_active;
 uint8_t host_pub_new, host_latched, host_stop_pending, host_button_held;
 unsigned host_publishes;
+uint16_t host_ms_since_tick = SERVO_FRAME_MS;
 
 void host_reset(void)
 {
@@ -17,7 +18,10 @@ void host_reset(void)
     memset(&host_active, 0, sizeof host_active);
     host_pub_new = host_latched = host_stop_pending = host_button_held = 0;
     host_publishes = 0;
+    host_ms_since_tick = SERVO_FRAME_MS; /* by default a frame arrives just before a frame start */
 }
+
+uint16_t hal_ms_since_tick(void) { return host_ms_since_tick; }
 
 void hal_tx(uint8_t b)
 {

@@ -20,6 +20,7 @@ extern size_t host_tx_n;
 extern host_set_t host_published, host_active;
 extern uint8_t host_pub_new, host_latched, host_stop_pending, host_button_held;
 extern unsigned host_publishes;
+extern uint16_t host_ms_since_tick;      /* what hal_ms_since_tick() answers; reset to 20 */
 
 void host_reset(void);
 /* what the servo interrupt does at a frame start (widths) and gap start (on/off) */

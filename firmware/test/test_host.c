@@ -732,7 +732,7 @@ static void test_segment_moves_linearly_and_ends_exactly_on_target(void)
     send_segment(1, 7, 1000, q);
     reply_t r = expect(T_ACK);
     CHECK_EQ(r.p[0], 1);
-    CHECK_EQ(r.p[1], QUEUE_DEPTH - 1);
+    CHECK_EQ(r.p[1], QUEUE_DEPTH);           /* from rest it starts at once: out of the queue */
     CHECK_EQ(r.p[2], ST_MOVING);
     for (int k = 1; k <= 49; k++) {
         frames(1);
@@ -752,6 +752,27 @@ static void test_segment_moves_linearly_and_ends_exactly_on_target(void)
         CHECK_EQ(proto_pos(j), q[j]);
     frames(1);
     CHECK_EQ(host_active.ticks[6], motion_ticks(6, 900 * 64));
+}
+
+static void test_segment_from_rest_starts_when_it_arrives_not_at_the_next_frame(void)
+{
+    armed();
+    frames(3);
+    int16_t q[N_JOINTS] = {1000, 0, 0, 0, 0, 0, 450};
+    host_ms_since_tick = 7;                  /* 7 ms into a servo frame: the next starts in 13 */
+    send_segment(1, 1, 1000, q);
+    expect(T_ACK);
+    /* the widths for the next frame start are replaced at once, 13 ms into the segment */
+    CHECK_EQ(board.elapsed_ms, 13);
+    CHECK_EQ(host_published.ticks[0], motion_ticks(0, motion_lerp64(0, 1000, 13, 1000)));
+    frames(1);
+    CHECK_EQ(host_active.ticks[0], motion_ticks(0, motion_lerp64(0, 1000, 13, 1000)));
+    CHECK_EQ(board.elapsed_ms, 33);
+    /* a frame start the main loop has not ticked yet: start with that frame */
+    armed();
+    host_ms_since_tick = 25;
+    send_segment(1, 1, 1000, q);
+    CHECK_EQ(board.elapsed_ms, 0);
 }
 
 static void test_segment_time_carries_over_so_durations_add_up(void)
@@ -908,25 +929,26 @@ static void test_queue_full_naks_without_consuming_the_seq(void)
     armed();
     int16_t q[N_JOINTS] = {0, 0, 0, 0, 0, 0, 450};
     uint8_t seq = 1;
-    for (int i = 0; i < QUEUE_DEPTH + 1; i++) {
+    for (int i = 0; i < QUEUE_DEPTH + 2; i++) {
         q[0] = (int16_t)(10 * (i + 1));
-        send_segment(seq++, (uint16_t)(i + 1), 1000, q);
+        send_segment(seq++, (uint16_t)(i + 1), 100, q);
     }
-    /* the first goes straight to execution at the next tick: it is still queued now */
+    /* the first starts at once (from rest), the next 16 fill the queue, the 18th does not fit */
     reply_t r;
-    for (int i = 0; i < QUEUE_DEPTH; i++)
+    for (int i = 0; i < QUEUE_DEPTH + 1; i++)
         r = expect(T_ACK);
     CHECK_EQ(r.p[1], 0);
     r = expect(T_NAK);
-    CHECK_EQ(r.p[0], QUEUE_DEPTH + 1);
+    CHECK_EQ(r.p[0], QUEUE_DEPTH + 2);
     CHECK_EQ(r.p[1], ERR_QUEUE_FULL);
-    CHECK_EQ(board.expected_seq, QUEUE_DEPTH + 1);
-    frames(1);                               /* one segment starts: a slot frees */
-    q[0] = (int16_t)(10 * (QUEUE_DEPTH + 1));
-    send_segment(QUEUE_DEPTH + 1, QUEUE_DEPTH + 1, 1000, q);
+    CHECK_EQ(board.expected_seq, QUEUE_DEPTH + 2);
+    frames(5);                               /* 100 ms: the first ends, the next starts */
+    q[0] = (int16_t)(10 * (QUEUE_DEPTH + 2));
+    send_segment(QUEUE_DEPTH + 2, QUEUE_DEPTH + 2, 100, q);
     r = expect(T_ACK);
-    CHECK_EQ(r.p[0], QUEUE_DEPTH + 1);
-    CHECK_EQ(board.c.segments_queued, QUEUE_DEPTH + 1);
+    CHECK_EQ(r.p[0], QUEUE_DEPTH + 2);
+    CHECK_EQ(r.p[1], 0);
+    CHECK_EQ(board.c.segments_queued, QUEUE_DEPTH + 2);
 }
 
 static void test_host_silence_while_moving_means_hold_within_260ms(void)
@@ -1213,6 +1235,7 @@ int main(int argc, char **argv)
     RUN(test_arm_turns_pulses_on_at_the_given_positions);
     RUN(test_arm_out_of_limit_is_refused_with_the_joint);
     RUN(test_segment_moves_linearly_and_ends_exactly_on_target);
+    RUN(test_segment_from_rest_starts_when_it_arrives_not_at_the_next_frame);
     RUN(test_segment_time_carries_over_so_durations_add_up);
     RUN(test_out_of_limit_segment_is_refused_and_nothing_moves);
     RUN(test_over_speed_segment_is_refused);
