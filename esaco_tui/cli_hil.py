@@ -1,11 +1,11 @@
 """`esaco hil ...`: talk to a board (the simulated Uno by default, or a serial port).
 
-  esaco hil selftest [--port sim|PORT]   the core conformance checks, a pass/fail summary
-  esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO and STATUS
-  esaco hil ports                        list serial ports (pyserial list_ports)
-  esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N]
-                                         arm at home and stream a synthetic trajectory
-  esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
+esaco hil selftest [--port sim|PORT]   the core conformance checks, a pass/fail summary
+esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO and STATUS
+esaco hil ports                        list serial ports (pyserial list_ports)
+esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N]
+                                       arm at home and stream a synthetic trajectory
+esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
 """
 
 from __future__ import annotations
@@ -16,7 +16,9 @@ import time
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("hil", help="talk to a board: the simulated Uno (--port sim) or a serial port")
+    p = sub.add_parser(
+        "hil", help="talk to a board: the simulated Uno (--port sim) or a serial port"
+    )
     hsub = p.add_subparsers(dest="hil_command", required=True, metavar="HIL_COMMAND")
 
     def port_arg(sp):
@@ -66,8 +68,10 @@ def cmd_selftest(args) -> int:
     results = run_selftest(args.port)
     passed = sum(r.passed for r in results)
     ok = passed == len(results)
-    print(f"{'PASS' if ok else 'FAIL'}: {passed}/{len(results)} checks passed "
-          f"in {time.monotonic() - start:.1f} s")
+    print(
+        f"{'PASS' if ok else 'FAIL'}: {passed}/{len(results)} checks passed "
+        f"in {time.monotonic() - start:.1f} s"
+    )
     return 0 if ok else 1
 
 
@@ -116,17 +120,22 @@ def cmd_stream(args) -> int:
 
     if args.duration <= 0 or args.dt <= 0.001:
         return _fail("--duration must be > 0 and --dt > 0.001")
-    t, q = synthetic_trajectory(args.duration, args.dt, amplitude_deg=args.amplitude,
-                                seed=args.seed)
+    t, q = synthetic_trajectory(
+        args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed
+    )
 
     def go(rig, b):
         b.arm(np.zeros(6), 45.0)
         rep = b.stream(t, q, 45.0)
         st = b.status()
-        print(f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion) in "
-              f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}")
-        print(f"board: {st.state_name}, executed {st.segments_executed}, "
-              f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}")
+        print(
+            f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion) in "
+            f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}"
+        )
+        print(
+            f"board: {st.state_name}, executed {st.segments_executed}, "
+            f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}"
+        )
         return 0
 
     return _with_board(args.port, go)

@@ -20,8 +20,16 @@ LIMITS = p.load_limits()
 JOINT_NAMES = tuple(j.name for j in LIMITS)
 
 __all__ = [
-    "Board", "BoardError", "BoardRestarted", "LinkError", "Rejected", "StreamReport",
-    "LIMITS", "ramp_trajectory", "synthetic_trajectory", "to_ddeg",
+    "Board",
+    "BoardError",
+    "BoardRestarted",
+    "LinkError",
+    "Rejected",
+    "StreamReport",
+    "LIMITS",
+    "ramp_trajectory",
+    "synthetic_trajectory",
+    "to_ddeg",
 ]
 
 
@@ -52,7 +60,9 @@ def _joints7(q_deg: np.ndarray, gripper_deg) -> np.ndarray:
     if q.shape[1] == 7:
         return q
     if q.shape[1] != 6:
-        raise BoardError(f"joint angles must have 6 (or 7 with the gripper) columns, got {q.shape[1]}")
+        raise BoardError(
+            f"joint angles must have 6 (or 7 with the gripper) columns, got {q.shape[1]}"
+        )
     g = np.broadcast_to(np.asarray(45.0 if gripper_deg is None else gripper_deg, float), (len(q),))
     return np.column_stack([q, g])
 
@@ -222,8 +232,9 @@ class Board:
         try:
             for k in range(len(dur)):
                 seg_id = (self._next_id - 1) % 65535 + 1
-                self.link.send(p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k])),
-                               timeout_s=5.0)
+                self.link.send(
+                    p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k])), timeout_s=5.0
+                )
                 self._next_id = seg_id + 1
                 self._last_target = targets[k]
             self.link.flush(timeout_s=5.0)

@@ -31,7 +31,9 @@ class BoardRestarted(LinkError):
 
     def __init__(self, hello: p.Hello):
         cause = describe_reset(hello.reset_cause)
-        super().__init__(f"the board restarted (reset cause {cause}); it is disarmed until re-armed")
+        super().__init__(
+            f"the board restarted (reset cause {cause}); it is disarmed until re-armed"
+        )
         self.hello = hello
 
 
@@ -146,7 +148,9 @@ class Link:
                 now = time.monotonic()
                 if now > deadline:
                     what = "window" if not room else "queue credit"
-                    raise LinkError(f"no {what} from the board on {self.port} for {timeout_s:.1f} s")
+                    raise LinkError(
+                        f"no {what} from the board on {self.port} for {timeout_s:.1f} s"
+                    )
                 if room and not self._unacked and now - last_probe > 0.03:
                     # waiting for queue credit with nothing in flight: ask, which also keeps the
                     # board from its 250 ms silence hold
@@ -159,9 +163,7 @@ class Link:
         seq = self._next_seq
         self._next_seq = (seq + 1) % 256
         wire = p.encode(seq, message)
-        self._unacked.append(
-            _Pending(seq, message, wire, now, now, isinstance(message, p.Segment))
-        )
+        self._unacked.append(_Pending(seq, message, wire, now, now, isinstance(message, p.Segment)))
         self.stats.frames_sent += 1
         self._write(wire)
         return seq
@@ -326,7 +328,9 @@ class Link:
             return
         for _ in range(seqs.index(seq) + 1):
             done = self._unacked.popleft()
-            self.stats.longest_ack_wait_s = max(self.stats.longest_ack_wait_s, now - done.first_sent)
+            self.stats.longest_ack_wait_s = max(
+                self.stats.longest_ack_wait_s, now - done.first_sent
+            )
 
     def _on_frame(self, frame: p.Frame, now: float) -> None:
         msg = frame.message

@@ -48,7 +48,9 @@ class Codes:
 
 
 def load_codes(path: Path = CODES_CSV) -> Codes:
-    tables: dict[str, dict[str, int]] = {k: {} for k in ("byte", "state", "error", "frame", "reset")}
+    tables: dict[str, dict[str, int]] = {
+        k: {} for k in ("byte", "state", "error", "frame", "reset")
+    }
     lcd: dict[tuple[str, int], str] = {}
     try:
         with open(path, newline="") as f:
@@ -319,7 +321,20 @@ class Status(Message):
 
 MESSAGE_TYPES: dict[int, type[Message]] = {
     cls.TYPE: cls
-    for cls in (Sync, Arm, Segment, Hold, Resume, StatusReq, Disarm, Hello, Ack, Nak, Reject, Status)
+    for cls in (
+        Sync,
+        Arm,
+        Segment,
+        Hold,
+        Resume,
+        StatusReq,
+        Disarm,
+        Hello,
+        Ack,
+        Nak,
+        Reject,
+        Status,
+    )
 }
 
 
@@ -381,7 +396,9 @@ def unstuff(data: bytes) -> bytes:
                 raise ProtocolError("frame ends with an escape byte")
             v = nxt ^ ESC_MASK
             if v not in ESCAPED:
-                raise ProtocolError(f"escape of 0x{nxt:02x} gives 0x{v:02x}, which is never escaped")
+                raise ProtocolError(
+                    f"escape of 0x{nxt:02x} gives 0x{v:02x}, which is never escaped"
+                )
             out.append(v)
         elif b in ESCAPED:
             raise ProtocolError(f"unescaped reserved byte 0x{b:02x} inside a frame")

@@ -78,14 +78,17 @@ def check_stream(rig: Rig) -> str:
         _require(n == rep.segments, f"{n} segments executed of {rep.segments}")
         detail = f"{rep.segments} segments executed"
         if rig.uno:
-            first = next(c for c, f in measure.rx_frames(rig.uno, since)
-                         if isinstance(f.message, p.Segment))
+            first = next(
+                c for c, f in measure.rx_frames(rig.uno, since) if isinstance(f.message, p.Segment)
+            )
             frames = measure.servo_frames(rig.uno, since=since)
             q7 = np.column_stack([q, np.full(len(q), 45.0)])
             tr = measure.tracking_error(frames, first, t, q7)
             _require(tr.rms_deg <= 0.5, f"tracking error {tr.rms_deg:.3f} deg RMS")
             _require(tr.lag_s <= 0.020, f"lag {tr.lag_s * 1000:.0f} ms")
-            detail += f"; pulses follow it within {tr.rms_deg:.3f} deg RMS, lag {tr.lag_s * 1000:.0f} ms"
+            detail += (
+                f"; pulses follow it within {tr.rms_deg:.3f} deg RMS, lag {tr.lag_s * 1000:.0f} ms"
+            )
         return detail
 
 

@@ -46,9 +46,14 @@ def cycles_to_s(cycles: float) -> float:
 
 
 def _pin(avr_pin: str) -> str:
-    """"PD4" -> "D4" (the launcher's spelling: port letter and bit)."""
+    """ "PD4" -> "D4" (the launcher's spelling: port letter and bit)."""
     avr_pin = avr_pin.strip()
-    if len(avr_pin) != 3 or avr_pin[0] != "P" or avr_pin[1] not in "BCD" or not avr_pin[2].isdigit():
+    if (
+        len(avr_pin) != 3
+        or avr_pin[0] != "P"
+        or avr_pin[1] not in "BCD"
+        or not avr_pin[2].isdigit()
+    ):
         raise SimError(f"cannot read AVR pin {avr_pin!r} (want e.g. PD4)")
     return avr_pin[1:]
 
@@ -97,7 +102,9 @@ def firmware_elf(firmware_dir: Path = FIRMWARE_DIR) -> Path:
 def _make(directory: Path, *targets: str) -> None:
     if shutil.which("make") is None:
         raise SimError("make is not installed (run ./dev.sh setup)")
-    r = subprocess.run(["make", "-s", "-C", str(directory), *targets], capture_output=True, text=True)
+    r = subprocess.run(
+        ["make", "-s", "-C", str(directory), *targets], capture_output=True, text=True
+    )
     if r.returncode != 0:
         tail = (r.stderr or r.stdout).strip().splitlines()[-5:]
         raise SimError(f"make -C {directory} failed: " + " | ".join(tail))
@@ -159,7 +166,12 @@ class SimulatedUno:
         cmd.append(str(self.elf))
         self._log = open(self.log_path, "wb")
         self._proc = subprocess.Popen(
-            cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, text=True, bufsize=1
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._log,
+            text=True,
+            bufsize=1,
         )
         self._lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=self._read_stdout, daemon=True).start()
@@ -253,7 +265,9 @@ class SimulatedUno:
 
     def run_for(self, seconds: float, timeout_s: float | None = None) -> int:
         """Let `seconds` of emulated time pass."""
-        return self.wait_cycle(self.cycle() + int(seconds * F_CPU_HZ), timeout_s or 10 + 5 * seconds)
+        return self.wait_cycle(
+            self.cycle() + int(seconds * F_CPU_HZ), timeout_s or 10 + 5 * seconds
+        )
 
     # -- event log ------------------------------------------------------------------------------
 

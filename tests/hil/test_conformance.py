@@ -76,8 +76,10 @@ def test_streamed_trajectory_is_followed_within_half_a_degree_rms_and_20_ms(rig,
     if rig.is_sim:
         frames = measure.servo_frames(rig.uno, since=since)
         tr = measure.tracking_error(frames, first_segment_cycle(rig.uno, since), t, q7(q))
-        print(f"tracking: {tr.rms_deg:.3f} deg RMS, max {tr.max_abs_deg:.3f} deg, "
-              f"lag {tr.lag_s * 1000:.0f} ms over {tr.frames} servo frames")
+        print(
+            f"tracking: {tr.rms_deg:.3f} deg RMS, max {tr.max_abs_deg:.3f} deg, "
+            f"lag {tr.lag_s * 1000:.0f} ms over {tr.frames} servo frames"
+        )
         assert tr.rms_deg <= 0.5
         assert tr.lag_s <= 0.020
         # and the final pose is the trajectory's last sample, to the pulse resolution
@@ -177,8 +179,10 @@ def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalli
         finally:
             board.close()
     print(f"proxy: to board {proxy.stats.to_board}, to host {proxy.stats.to_host}")
-    print(f"link: {rep}; board: executed {st.segments_executed}, queued {st.segments_queued}, "
-          f"duplicates {st.duplicates}, bad frames {st.bad_crc}, naks {st.naks}")
+    print(
+        f"link: {rep}; board: executed {st.segments_executed}, queued {st.segments_queued}, "
+        f"duplicates {st.duplicates}, bad frames {st.bad_crc}, naks {st.naks}"
+    )
     assert proxy.stats.to_board.dropped > 50 and proxy.stats.to_host.dropped > 5
     assert st.segments_queued - before.segments_queued == n
     assert st.segments_executed - before.segments_executed == n
@@ -189,14 +193,20 @@ def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalli
         frames = measure.servo_frames(rig.uno, since=since)
         tr = measure.tracking_error(frames, start, t, q7(q))
         moving = measure.ServoFrames(
-            frames.start[(frames.start >= start + 2 * measure.FRAME_CYCLES)
-                         & (frames.start < start + int(t[-1] * F_CPU_HZ))],
-            frames.width_us[(frames.start >= start + 2 * measure.FRAME_CYCLES)
-                            & (frames.start < start + int(t[-1] * F_CPU_HZ))],
+            frames.start[
+                (frames.start >= start + 2 * measure.FRAME_CYCLES)
+                & (frames.start < start + int(t[-1] * F_CPU_HZ))
+            ],
+            frames.width_us[
+                (frames.start >= start + 2 * measure.FRAME_CYCLES)
+                & (frames.start < start + int(t[-1] * F_CPU_HZ))
+            ],
         )
         stall = measure.longest_constant_run_s(moving, 0)
-        print(f"tracking through the proxy {tr.rms_deg:.3f} deg RMS, lag {tr.lag_s * 1000:.0f} ms;"
-              f" longest stall of q1 {stall * 1000:.0f} ms")
+        print(
+            f"tracking through the proxy {tr.rms_deg:.3f} deg RMS, lag {tr.lag_s * 1000:.0f} ms;"
+            f" longest stall of q1 {stall * 1000:.0f} ms"
+        )
         # in order and once each: the pulses follow the trajectory as sent
         assert tr.rms_deg <= 0.5 and tr.lag_s <= 0.020
         assert stall < 0.250
@@ -237,8 +247,10 @@ def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(r
         frames = measure.servo_frames(rig.uno, since=since)
         lat = measure.freeze_latency_s(frames, stop)
         nxt = measure.first_frame_after_s(frames, stop)
-        print(f"STOP byte at cycle {stop}: frozen widths from {lat * 1e3:+.2f} ms (the next servo "
-              f"frame, {nxt * 1e3:.2f} ms after the byte, already repeats the last widths)")
+        print(
+            f"STOP byte at cycle {stop}: frozen widths from {lat * 1e3:+.2f} ms (the next servo "
+            f"frame, {nxt * 1e3:.2f} ms after the byte, already repeats the last widths)"
+        )
         assert lat is not None and lat <= 0.005
         assert_moving_before(frames, stop)
     # STOP latches: nothing moves until an explicit ARM
@@ -382,7 +394,9 @@ def test_the_lcd_shows_the_state_the_board_reports(sim_rig, board):
 def test_esaco_hil_selftest_on_sim_passes_and_prints_a_summary(firmware_image):
     r = subprocess.run(
         [sys.executable, "-m", "esaco_tui.cli", "hil", "selftest", "--port", "sim"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     print(r.stdout)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -393,7 +407,9 @@ def test_esaco_hil_selftest_on_sim_passes_and_prints_a_summary(firmware_image):
 def test_esaco_hil_on_a_port_that_does_not_exist_is_one_clear_line():
     r = subprocess.run(
         [sys.executable, "-m", "esaco_tui.cli", "hil", "hello", "--port", "/dev/ttyNOPE9"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and "cannot open /dev/ttyNOPE9" in r.stderr

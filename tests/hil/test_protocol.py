@@ -77,7 +77,12 @@ def test_vector_decodes_to_its_listed_frames(name):
 @pytest.mark.parametrize("name", _vector_ids())
 def test_encoding_the_decoded_frame_gives_the_vector_bytes(name):
     rec = next(r for r in read_vectors() if r.get("name") == name)
-    if int(rec["ok"]) != 1 or int(rec["bad"]) or int(rec["stops"]) or bytes.fromhex(rec["wire"]).count(p.FLAG) != 2:
+    if (
+        int(rec["ok"]) != 1
+        or int(rec["bad"])
+        or int(rec["stops"])
+        or bytes.fromhex(rec["wire"]).count(p.FLAG) != 2
+    ):
         pytest.skip("vector is not a single clean frame")
     (frame,) = p.FrameDecoder().feed(bytes.fromhex(rec["wire"]))
     assert p.encode(frame.seq, frame.message).hex().upper() == rec["wire"].upper()
@@ -88,9 +93,15 @@ def test_encoding_the_decoded_frame_gives_the_vector_bytes(name):
 q7 = st.tuples(*[st.integers(-32768, 32767)] * 7)
 u8, u16 = st.integers(0, 255), st.integers(0, 65535)
 messages = st.one_of(
-    st.builds(p.Sync), st.builds(p.Hold), st.builds(p.Resume), st.builds(p.StatusReq),
-    st.builds(p.Disarm), st.builds(p.Arm, q7), st.builds(p.Segment, u16, u16, q7),
-    st.builds(p.Ack, u8, u8, u8, u8), st.builds(p.Nak, u8, u8, u8, u8),
+    st.builds(p.Sync),
+    st.builds(p.Hold),
+    st.builds(p.Resume),
+    st.builds(p.StatusReq),
+    st.builds(p.Disarm),
+    st.builds(p.Arm, q7),
+    st.builds(p.Segment, u16, u16, q7),
+    st.builds(p.Ack, u8, u8, u8, u8),
+    st.builds(p.Nak, u8, u8, u8, u8),
     st.builds(p.Reject, u8, u8, u8, u8, u8, u16),
     st.builds(p.Hello, u8, st.integers(0, 2**32 - 1), u8, u8, u8, u16, u8, u8, u8),
     st.builds(p.Status, u8, u8, u8, u8, u8, u8, q7, *[u16] * 9, st.integers(0, 2**32 - 1)),
