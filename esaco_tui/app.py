@@ -145,6 +145,8 @@ class EsacoApp(App):
         self.record_dir = record_dir or str(Path.cwd() / "recordings")
         self.last_recording: str | None = None
         self._jobs: list[tuple[str, int]] = []
+        self._scene_key = object()
+        self.progress_log: list[tuple[int, int, int]] = []  # (run, iteration, of), as reported
 
     # -- layout ---------------------------------------------------------------------------------
 
@@ -225,6 +227,10 @@ class EsacoApp(App):
             note = "scenario has problems: showing the last valid one"
         self.query_one("#view-note", Static).update(note)
         scene = Scene.of(scn, path) if scn is not None else None
+        key = None if scene is None else scene.key()
+        if key == self._scene_key:
+            return  # nothing drawn has changed (a name, a planner parameter)
+        self._scene_key = key
         for v in ("xy", "xz", "yz"):
             self.query_one(f"#view-{v}", CellView).scene = scene
 
@@ -468,14 +474,14 @@ class EsacoApp(App):
 
     @on(RunProgressed)
     def _run_progressed(self, m: RunProgressed) -> None:
+        self.progress_log.append((m.index, m.iteration, m.of))
         row = self.query_one(RunsPanel).progress_row(m.index)
         if row:
             row.advance(m.iteration, m.of)
         plot = self.query_one(ConvergencePlot)
         if plot.live is not None:
             plot.live[1].append(m.best_m * 100)
-            if m.iteration == m.of or m.iteration % 5 == 0:
-                plot.redraw()
+            plot.redraw_soon()
 
     @on(RunFinished)
     def _run_finished(self, m: RunFinished) -> None:

@@ -47,6 +47,11 @@ class Scene:
             None if path is None or len(path) == 0 else np.asarray(path, dtype=float),
         )
 
+    def key(self) -> tuple:
+        """Equal keys draw the same picture."""
+        path = None if self.path is None else (self.path.shape, self.path.tobytes())
+        return (self.lo, self.hi, self.boxes, self.start, self.goal, path)
+
 
 def project(scene: Scene, view: str, width: int, height: int) -> list[list[Cell]]:
     """The scene seen along the third axis, `width` x `height` cells; row 0 is the top."""

@@ -41,6 +41,7 @@ class CellView(Widget):
         for r, row in enumerate(project(self.scene, self.view, w, h)):
             if r:
                 out.append("\n")
+            run, run_style = [], None
             for cell in row:
                 if cell.style == "obstacle":
                     style = BOX_COLOURS[cell.index % len(BOX_COLOURS)]
@@ -48,5 +49,11 @@ class CellView(Widget):
                     style = f"bold #ffffff on {BOX_COLOURS[cell.index % len(BOX_COLOURS)]}"
                 else:
                     style = STYLES[cell.style]
-                out.append(cell.char, style)
+                if style != run_style and run:
+                    out.append("".join(run), run_style)
+                    run = []
+                run_style = style
+                run.append(cell.char)
+            if run:
+                out.append("".join(run), run_style)
         return out

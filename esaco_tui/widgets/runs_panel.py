@@ -4,6 +4,7 @@ results in the shape of the paper's Table 4 (every run) and Table 5 (per planner
 from __future__ import annotations
 
 import math
+import time
 
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical, VerticalScroll
@@ -54,6 +55,7 @@ class ConvergencePlot(PlotextPlot):
     def on_mount(self) -> None:
         self.series: list[tuple[str, list[float]]] = []
         self.live: tuple[str, list[float]] | None = None
+        self._drawn = 0.0
         self.redraw()
 
     def clear_series(self) -> None:
@@ -61,7 +63,13 @@ class ConvergencePlot(PlotextPlot):
         self.live = None
         self.redraw()
 
+    def redraw_soon(self) -> None:
+        """Redraw at most four times a second while a run streams its progress."""
+        if time.monotonic() - self._drawn > 0.25:
+            self.redraw()
+
     def redraw(self) -> None:
+        self._drawn = time.monotonic()
         plt = self.plt
         plt.clear_data()
         plt.title("convergence: best length/cm")

@@ -108,6 +108,8 @@ class ScenarioEditor(VerticalScroll):
             yield Button("Delete", id="ob-delete", compact=True, variant="error")
 
     def on_mount(self) -> None:
+        self._fields = {key: self.query_one("#" + fid(key)) for key in KIND}
+        self._errors = {key: self.query_one("#" + fid(key) + "-error", Static) for key in KIND}
         self.load(self.document)
 
     # -- showing the document -------------------------------------------------------------------
@@ -163,10 +165,13 @@ class ScenarioEditor(VerticalScroll):
         """Put every issue next to its field; mark fields with problems."""
         for key in KIND:
             msgs = check.for_field(key)
-            err = self.query_one("#" + fid(key) + "-error", Static)
-            err.update("\n".join(msgs))
-            err.display = bool(msgs)
-            self.query_one("#" + fid(key)).set_class(bool(msgs), "invalid")
+            err = self._errors[key]
+            text = "\n".join(msgs)
+            if err.display != bool(msgs) or text != getattr(err, "_shown", ""):
+                err.update(text)
+                err._shown = text
+                err.display = bool(msgs)
+            self._fields[key].set_class(bool(msgs), "invalid")
         general = check.general()
         g = self.query_one("#general-issues", Static)
         g.update("\n".join(general))

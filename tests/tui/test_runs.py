@@ -1,0 +1,111 @@
+"""Pilot tests of the runs: ESACO in a worker with progress, a result row, a raising planner."""
+
+from __future__ import annotations
+
+import numpy as np
+from textual.widgets import DataTable, Input, SelectionList
+
+from core import planners
+from esaco_tui.app import EsacoApp
+from esaco_tui.data.document import ScenarioDocument
+from tests.tui.conftest import run_async, wait_for
+
+SIZE = (120, 40)
+
+
+def choose(app, *names: str) -> None:
+    sl = app.query_one("#planners", SelectionList)
+    sl.deselect_all()
+    for n in names:
+        sl.select(n)
+
+
+def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(paper_copy):
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            choose(app, "esaco")
+            app.query_one("#runs-per-planner", Input).value = "2"
+            await pilot.press("ctrl+r")
+            table = app.query_one("#table4", DataTable)
+            await wait_for(pilot, lambda: table.row_count == 2, 60, "two ESACO result rows")
+            await wait_for(pilot, lambda: not app.query_one("#run").disabled, 10, "runs done")
+            # progress advanced iteration by iteration up to N = 50
+            its = [i for run, i, _ in app.progress_log if run == 0]
+            assert its[0] == 1 and max(its) == 50 and len(its) >= 50
+            row = table.get_row_at(0)
+            assert row[0] == "esaco" and row[1] == "1" and row[-1] == "yes"
+            assert float(row[2]) > 22.9  # longer than the blocked straight segment
+            summary = app.query_one("#table5", DataTable).get_row_at(0)
+            assert summary[0] == "esaco" and summary[2] == "2/2"
+            # selecting a row shows that run's path in the views
+            table.focus()
+            table.move_cursor(row=1)
+            await pilot.pause()
+            assert app.selected == 1
+            scene = app.query_one("#view-xz").scene
+            assert np.array_equal(scene.path, app.results[1].path)
+            bar = app.query_one("#run-1").query_one("ProgressBar")
+            assert bar.progress == bar.total == 50
+
+    run_async(go())
+
+
+class ExplodingPlanner:
+    """A planner that fails inside the worker, as a buggy new planner would."""
+
+    def solve(self, problem, seed, config=None, progress=None, cancel=None):
+        if progress:
+            progress(1, 10, float("inf"))
+        raise RuntimeError("the pheromone matrix caught fire")
+
+
+def test_a_planner_that_raises_shows_an_error_and_keeps_the_edits(paper_copy, monkeypatch):
+    monkeypatch.setitem(planners.PLANNERS, "exploding", ExplodingPlanner)
+
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            name = app.query_one("#f-name", Input)
+            name.value = "edited-before-the-run"
+            await pilot.pause()
+            choose(app, "exploding", "astar")
+            app.query_one("#runs-per-planner", Input).value = "1"
+            await pilot.press("ctrl+r")
+            await wait_for(pilot, lambda: not app.query_one("#run").disabled, 30, "runs done")
+            status = str(app.query_one("#run-status").render())
+            assert "exploding seed 1 raised RuntimeError: the pheromone matrix caught fire" in (
+                " ".join(n.message for n in app._notifications)
+            )
+            assert "finished" in status
+            # the other planner still ran; the edit is still there and still unsaved
+            assert [r.algorithm for r in app.results] == ["astar"]
+            assert name.value == "edited-before-the-run"
+            assert app.document.doc["name"] == "edited-before-the-run" and app.document.dirty
+            assert app.is_running
+
+    run_async(go())
+
+
+def test_cancel_stops_a_long_run(paper_copy):
+    async def go():
+        doc = ScenarioDocument.open(paper_copy)
+        doc.set_text("planner.iterations", "100000")
+        app = EsacoApp(doc, record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            choose(app, "aco")
+            app.query_one("#runs-per-planner", Input).value = "1"
+            await pilot.press("ctrl+r")
+            bar = None
+            await wait_for(pilot, lambda: app.query("#run-0"), 10, "the progress row")
+            bar = app.query_one("#run-0").query_one("ProgressBar")
+            await wait_for(pilot, lambda: (bar.progress or 0) > 2, 30, "some iterations")
+            await pilot.press("f8")
+            await wait_for(pilot, lambda: not app.query_one("#run").disabled, 20, "cancel")
+            assert "cancelled" in str(app.query_one("#run-status").render())
+            assert app.results == []
+
+    run_async(go())
