@@ -35,10 +35,10 @@ static volatile uint16_t frames;
 static uint8_t slot, next_d, next_b;
 static uint16_t frame_start;
 
-/* longer than the worst interrupt latency: the longest section with interrupts off (the transmit
- * interrupt, the start of the receive interrupt, an atomic block: about 50 cycles) plus this
- * interrupt's own prologue (about 37 cycles) */
-#define EDGE_DELAY_TICKS 12              /* 6 us */
+/* longer than the worst interrupt latency: the longest section with interrupts off (INT0, the
+ * transmit interrupt, the start of the receive interrupt, an atomic block: at most about 70
+ * cycles) plus this interrupt's own prologue (about 37 cycles) */
+#define EDGE_DELAY_TICKS 14              /* 7 us = 112 cycles */
 
 #define PORTD_KEEP (_BV(STOP_BUTTON_PIND_BIT) | _BV(ARM_BUTTON_PIND_BIT)) /* button pull-ups */
 
