@@ -1,0 +1,298 @@
+"""The bench's PNG plots (matplotlib, Agg backend; imported only when plots are made).
+
+Fig. 4 (length per run), Fig. 5 (time per run), the Table 6 convergence curves, the best path of
+each planner in 3D per scene, the sensitivity sweep, and, when the arm model gives a joint
+trajectory and energy, Fig. 9 (joint angles along the best ACO, EACO and ESACO paths) and Fig. 10
+(their energy).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from core.experiments import paper
+
+COLORS = {
+    "ACO": "tab:red",
+    "EACO": "tab:orange",
+    "ESACO": "tab:green",
+    "A*": "black",
+    "GA": "tab:purple",
+    "PSO": "tab:brown",
+    "GWO": "tab:pink",
+    "WOA": "tab:olive",
+    "RRTConnect": "tab:cyan",
+    "RRT*": "tab:blue",
+    "BIT*": "navy",
+}
+DPI = 80
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _best(recs: list[dict]) -> dict | None:
+    ok = [r for r in recs if r["success"]]
+    return min(ok, key=lambda r: (r["length_cm"], r["seed"])) if ok else None
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    _plt().close(fig)
+    return path
+
+
+def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Path]], list[str]]:
+    from core.experiments.bench import COLONY, HEURISTICS, LABELS
+
+    plt = _plt()
+    images: list[tuple[str, Path]] = []
+    notes: list[str] = []
+    paper_recs = [r for r in records if r["group"] == "paper"]
+
+    # Fig. 4 and Fig. 5: per run.
+    for key, ylabel, fname, title, col in (
+        (
+            "length_cm",
+            "path length / cm",
+            "fig4_length_per_run.png",
+            "Fig. 4: path length per run",
+            0,
+        ),
+        (
+            "runtime_s",
+            "running time / s",
+            "fig5_time_per_run.png",
+            "Fig. 5: running time per run",
+            1,
+        ),
+    ):
+        fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+        for ax, h in zip(axes, HEURISTICS):
+            for alg in COLONY:
+                lab = LABELS[alg]
+                rs = sorted(
+                    (r for r in paper_recs if r["algorithm"] == alg and r["heuristic"] == h),
+                    key=lambda r: r["run"],
+                )
+                xs = [r["run"] for r in rs]
+                ys = [r[key] if r["success"] or key == "runtime_s" else math.nan for r in rs]
+                ax.plot(xs, ys, "o-", color=COLORS[lab], label=lab, ms=4)
+            ax.set_title(f"ours, heuristic {h}")
+            ax.set_xlabel("run")
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        ax = axes[2]
+        for lab, runs in paper.TABLE4.items():
+            ax.plot(range(1, 16), [r[col] for r in runs], "s--", color=COLORS[lab], label=lab, ms=4)
+        ax.set_title("paper, Table 4")
+        ax.set_xlabel("run")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.suptitle(f"{title} ({cfg.paper_scene.name})")
+        images.append((title, _save(fig, out / fname)))
+
+    # Table 6: convergence of the best run of each.
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, h in zip(axes, HEURISTICS):
+        for alg in COLONY:
+            lab = LABELS[alg]
+            b = _best([r for r in paper_recs if r["algorithm"] == alg and r["heuristic"] == h])
+            if b is None:
+                continue
+            ys = [math.nan if v is None else v for v in b["convergence_cm"]]
+            ax.plot(
+                range(1, len(ys) + 1),
+                ys,
+                color=COLORS[lab],
+                label=f"{lab} (seed {b['seed']}, best at {b['iterations_to_best']})",
+            )
+        ax.set_title(f"heuristic {h}")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("best length so far / cm (search)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(
+        "Table 6: convergence of the best run (lengths scored in the search, before the final smoothing)"
+    )
+    images.append(("Table 6: convergence curves", _save(fig, out / "table6_convergence.png")))
+
+    # Best path of each planner, per scene, in 3D.
+    n = len(cfg.scenarios)
+    fig = plt.figure(figsize=(5.2 * n, 5))
+    for k, s in enumerate(cfg.scenarios):
+        ax = fig.add_subplot(1, n, k + 1, projection="3d")
+        for b in s.obstacles:
+            _box(ax, np.array(b.min) * 100, np.array(b.max) * 100)
+        labels = sorted(
+            {r["label"] for r in records if r["scene"] == s.name and r["group"] != "sensitivity"}
+        )
+        for lab in labels:
+            recs = [
+                r
+                for r in records
+                if r["scene"] == s.name
+                and r["label"] == lab
+                and r["group"] != "sensitivity"
+                and r["heuristic"] in ("", "goal")
+            ]
+            b = _best(recs)
+            if b is None or not b["path_cm"]:
+                continue
+            p = np.array(b["path_cm"])
+            base = lab.split(" ")[0]
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                p[:, 2],
+                color=COLORS.get(base, "gray"),
+                lw=1.3,
+                label=f"{lab} {b['length_cm']:.1f}",
+            )
+        st, gl = np.array(s.start.position) * 100, np.array(s.goal.position) * 100
+        ax.scatter(*st, color="green", s=30)
+        ax.scatter(*gl, color="red", s=30)
+        ax.set_title(s.name, fontsize=10)
+        ax.set_xlabel("x/cm")
+        ax.set_ylabel("y/cm")
+        ax.set_zlabel("z/cm")
+        ax.legend(fontsize=6, loc="upper left")
+    fig.suptitle("Best path of each planner (length in cm; colony with heuristic goal)")
+    images.append(("Best paths in 3D", _save(fig, out / "best_paths_3d.png")))
+
+    # Sensitivity.
+    sens = [r for r in records if r["group"] == "sensitivity"]
+    if sens:
+        params = list(dict.fromkeys(r["param"] for r in sens))
+        fig, axes = plt.subplots(1, len(params), figsize=(3.6 * len(params), 3.4))
+        axes = np.atleast_1d(axes)
+        from core.experiments.bench import SWEEP_SYMBOL
+
+        for ax, prm in zip(axes, params):
+            vals = sorted({r["value"] for r in sens if r["param"] == prm})
+            mean, std, it = [], [], []
+            for v in vals:
+                L = [
+                    r["length_cm"]
+                    for r in sens
+                    if r["param"] == prm and r["value"] == v and r["success"]
+                ]
+                mean.append(np.mean(L) if L else math.nan)
+                std.append(np.std(L, ddof=1) if len(L) > 1 else 0.0)
+                it.append(
+                    np.mean(
+                        [
+                            r["iterations_to_best"]
+                            for r in sens
+                            if r["param"] == prm and r["value"] == v
+                        ]
+                    )
+                )
+            ax.errorbar(
+                vals, mean, yerr=std, fmt="o-", color="tab:green", capsize=3, label="length"
+            )
+            ax.set_xlabel(SWEEP_SYMBOL.get(prm, prm))
+            ax.set_ylabel("mean length / cm")
+            ax.grid(alpha=0.3)
+            ax2 = ax.twinx()
+            ax2.plot(vals, it, "s:", color="gray", ms=3)
+            ax2.set_ylabel("iterations to best", color="gray")
+        fig.suptitle(f"Sensitivity of ESACO on {cfg.paper_scene.name} (mean ± std over seeds)")
+        fig.tight_layout()
+        images.append(("Sensitivity sweep", _save(fig, out / "sensitivity.png")))
+
+    # Fig. 9 and Fig. 10: the arm along the best ACO/EACO/ESACO paths.
+    best = {}
+    for alg in COLONY:
+        b = _best([r for r in paper_recs if r["algorithm"] == alg and r["heuristic"] == "goal"])
+        if b is not None and b.get("joint_trajectory"):
+            best[LABELS[alg]] = b
+    if not best:
+        notes.append(
+            "Fig. 9 (joint angles) and Fig. 10 (energy) skipped: no joint trajectory in the "
+            "results (the arm model, core/arm, has not given one)."
+        )
+        return images, notes
+    fig, axes = plt.subplots(1, len(best), figsize=(4.5 * len(best), 3.4), squeeze=False)
+    for ax, (lab, b) in zip(axes[0], best.items()):
+        jt = b["joint_trajectory"]
+        t = np.asarray(jt["t_s"])
+        q = np.asarray(jt["q_deg"])
+        for j in range(q.shape[1]):
+            ax.plot(t, q[:, j], label=f"θ{j + 1}")
+        ax.set_title(f"{lab} ({b['length_cm']:.1f} cm)")
+        ax.set_xlabel("t / s")
+        ax.set_ylabel("joint angle / deg")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    fig.suptitle("Fig. 9: joint angles along the best path")
+    images.append(("Fig. 9: joint angles", _save(fig, out / "fig9_joint_angles.png")))
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for lab, b in best.items():
+        jt = b["joint_trajectory"]
+        if "energy_j" in jt and len(jt["energy_j"]) == len(jt["t_s"]):
+            ax.plot(
+                jt["t_s"], jt["energy_j"], color=COLORS[lab], label=f"{lab} {b['energy_j']:.1f} J"
+            )
+        elif b.get("energy_j") is not None and b.get("duration_s"):
+            ax.plot(
+                [0, b["duration_s"]],
+                [0, b["energy_j"]],
+                "--",
+                color=COLORS[lab],
+                label=f"{lab} {b['energy_j']:.1f} J (total only)",
+            )
+    for lab, (dur, e) in paper.FIG10.items():
+        ax.scatter([dur], [e], marker="x", color=COLORS[lab], label=f"paper {lab} {e:.0f} J")
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("cumulative energy / J")
+    ax.set_yscale("symlog")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("Fig. 10: energy along the best path")
+    images.append(("Fig. 10: energy", _save(fig, out / "fig10_energy.png")))
+    return images, notes
+
+
+def _box(ax, lo, hi) -> None:
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    v = np.array(
+        [
+            [x0, y0, z0],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x0, y1, z0],
+            [x0, y0, z1],
+            [x1, y0, z1],
+            [x1, y1, z1],
+            [x0, y1, z1],
+        ]
+    )
+    faces = [
+        [v[i] for i in f]
+        for f in (
+            [0, 1, 2, 3],
+            [4, 5, 6, 7],
+            [0, 1, 5, 4],
+            [2, 3, 7, 6],
+            [1, 2, 6, 5],
+            [0, 3, 7, 4],
+        )
+    ]
+    ax.add_collection3d(
+        Poly3DCollection(faces, facecolor="gray", alpha=0.15, edgecolor="gray", lw=0.5)
+    )
