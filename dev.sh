@@ -43,8 +43,12 @@ setup_venv() {
     fi
     say "installing Python packages into $VENV"
     [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-    "$VENV/bin/python" -m pip install -q --upgrade pip 2>/dev/null
-    "$VENV/bin/python" -m pip install -q -e ".[dev]" 2>&1 | grep -vE "^WARNING: Location|^$" || true
+    "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+    if ! "$VENV/bin/python" -m pip install -e ".[dev]" >"$VENV/pip-install.log" 2>&1; then
+        tail -n 30 "$VENV/pip-install.log" >&2
+        echo "dev.sh: pip install failed; the whole log is in $VENV/pip-install.log" >&2
+        exit 1
+    fi
     "$VENV/bin/python" -c 'import core, numba, scipy' # fail loudly if the install did not work
     echo "$want" > "$stamp"
 }
