@@ -6,6 +6,7 @@
 #   make upload PORT=/dev/ttyACM0   flash a Uno through its bootloader (optiboot, 115200)
 #   make test                  build and run the host unit tests of the portable logic
 #   make fuzz [FUZZ_RUNS=200000]    libFuzzer on the frame parser + protocol (clang)
+#   make sim-stack             run the image in simavr: stack high-water mark + smoke checks
 #   make arduino               build the sketch the way the Arduino IDE does, against the Arduino
 #                              core (Debian arduino-core-avr): proves it opens and links there
 #   make clean
@@ -42,7 +43,7 @@ LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
 OBJS := $(addprefix $(BUILD)/avr/,$(PORTABLE:.c=.o) $(AVR_ONLY:.c=.o)) \
         $(BUILD)/avr/firmware.ino.o $(BUILD)/avr/main.o
 
-.PHONY: all size upload test fuzz arduino clean
+.PHONY: all size upload test fuzz arduino sim-stack clean
 
 all: $(BUILD)/esaco.elf $(BUILD)/esaco.hex
 
@@ -81,6 +82,14 @@ $(BUILD)/host/test_host: test/test_host.c $(HOST_SRCS) $(HEADERS) test/hal_host.
 
 test: $(BUILD)/host/test_host
 	$(BUILD)/host/test_host vectors/frames.txt codes.csv limits.csv
+
+# ---- the image in simavr (libsimavr): stack high-water mark and smoke checks ---------------
+$(BUILD)/host/sim_stack: test/sim_stack.c frame.c $(HEADERS) | $(BUILD)/host
+	$(HOSTCC) -std=gnu11 -O1 -g -Wall -I. -I/usr/include/simavr test/sim_stack.c frame.c \
+	    -lsimavr -lelf -o $@
+
+sim-stack: $(BUILD)/host/sim_stack $(BUILD)/esaco.elf
+	$(BUILD)/host/sim_stack $(BUILD)/esaco.elf
 
 # ---- fuzzing ----------------------------------------------------------------------------
 FUZZ_CFLAGS := -std=gnu11 -O1 -g -I. -Itest -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all

@@ -198,3 +198,24 @@ def test_sketch_builds_and_links_against_the_arduino_core_like_the_ide(build_dir
     # the core's own serial driver (and its USART interrupt) must not have been pulled in
     assert not re.search(r"\bSerial\b|HardwareSerial", syms)
     assert re.search(r"\bserial_init\b", syms) and re.search(r"\b__vector_18\b", syms)
+
+
+@needs_avr
+def test_image_runs_in_simavr_and_its_stack_keeps_ram_under_75_percent(built: Path, build_dir: Path):
+    if not Path("/usr/include/simavr/sim_avr.h").exists():
+        pytest.skip("libsimavr-dev not installed")
+    r = make(build_dir, "sim-stack")
+    print(r.stdout[-1500:])
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    m = re.search(r"stack high-water (\d+) bytes", r.stdout)
+    assert m, r.stdout
+    stack = int(m[1])
+    out = subprocess.run(
+        ["avr-size", "-A", str(built / "esaco.elf")], capture_output=True, text=True, check=True
+    ).stdout
+    sizes = {k: int(v) for k, v in re.findall(r"^\.(\w+)\s+(\d+)", out, re.M)}
+    static = sizes.get("data", 0) + sizes.get("bss", 0) + sizes.get("noinit", 0)
+    print(f"static RAM {static} B + measured stack {stack} B = {static + stack} B "
+          f"({100 * (static + stack) / RAM_BYTES:.1f}%)")
+    assert 40 < stack < 400
+    assert static + stack <= 0.75 * RAM_BYTES
