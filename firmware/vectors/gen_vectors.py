@@ -48,7 +48,9 @@ def crc16(data: bytes) -> int:
 def check_alphabet() -> None:
     """No byte on the wire except STOP itself may be within one bit of STOP."""
     assert crc16(b"123456789") == 0x31C3
-    wire_bytes = {FLAG, ESC} | {b for b in range(256) if b not in ESCAPED} | {b ^ MASK for b in ESCAPED}
+    wire_bytes = (
+        {FLAG, ESC} | {b for b in range(256) if b not in ESCAPED} | {b ^ MASK for b in ESCAPED}
+    )
     for b in wire_bytes:
         assert b != STOP and bin(b ^ STOP).count("1") >= 2, hex(b)
     for b in ESCAPED:
@@ -85,17 +87,42 @@ LAYOUTS: dict[str, tuple[str, list[str]]] = {
     "DISARM": ("", []),
     "HELLO": (
         "<BIBBBHBBB",
-        ["version", "build_id", "reset_cause", "queue_depth", "rx_window", "limits_crc",
-         "reason", "state", "n_joints"],
+        [
+            "version",
+            "build_id",
+            "reset_cause",
+            "queue_depth",
+            "rx_window",
+            "limits_crc",
+            "reason",
+            "state",
+            "n_joints",
+        ],
     ),
     "ACK": ("<BBBB", ["seq", "credit", "state", "flags"]),
     "NAK": ("<BBBB", ["expected", "code", "credit", "state"]),
     "REJECT": ("<BBBBBH", ["seq", "code", "detail", "credit", "state", "segment_id"]),
     "STATUS": (
         "<BBBBBB7hHHHHHHHHHI",
-        ["state", "last_error", "queue_fill", "credit", "flags", "expected_seq", "q",
-         "segment_id", "frames_ok", "bad_crc", "naks", "duplicates", "segments_queued",
-         "segments_executed", "rejected", "rx_overruns", "uptime_ms"],
+        [
+            "state",
+            "last_error",
+            "queue_fill",
+            "credit",
+            "flags",
+            "expected_seq",
+            "q",
+            "segment_id",
+            "frames_ok",
+            "bad_crc",
+            "naks",
+            "duplicates",
+            "segments_queued",
+            "segments_executed",
+            "rejected",
+            "rx_overruns",
+            "uptime_ms",
+        ],
     ),
 }
 
@@ -162,59 +189,199 @@ def build() -> list[Vec]:
     home = [0, 0, 0, 0, 0, 0, 450]
     one("sync_seq0", "h2b", 0, "SYNC", "resynchronise")
     one("arm_home", "h2b", 0, "ARM", "arm_at_home_gripper_45deg", q=home)
-    one("segment_basic", "h2b", 1, "SEGMENT", "segment_id_1_500ms", id=1, duration_ms=500,
-        q=[100, -200, 300, -400, 500, -600, 300])
-    one("segment_limits", "h2b", 2, "SEGMENT", "targets_at_the_joint_limits", id=2,
-        duration_ms=30000, q=[1700, 1200, -1100, -1800, 1200, -3600, 900])
+    one(
+        "segment_basic",
+        "h2b",
+        1,
+        "SEGMENT",
+        "segment_id_1_500ms",
+        id=1,
+        duration_ms=500,
+        q=[100, -200, 300, -400, 500, -600, 300],
+    )
+    one(
+        "segment_limits",
+        "h2b",
+        2,
+        "SEGMENT",
+        "targets_at_the_joint_limits",
+        id=2,
+        duration_ms=30000,
+        q=[1700, 1200, -1100, -1800, 1200, -3600, 900],
+    )
     # targets whose bytes are in the escaped set: 0x7E 0x7D 0x18 and STOP's neighbours
-    one("segment_escapes", "h2b", 0x7E, "SEGMENT", "every_escaped_byte_value_in_the_body",
-        id=0x187D, duration_ms=0x1019, q=[0x7E7D, 0x1A18, 0x1C10, 0x3808, 0x9858 - 0x10000,
-                                           0x0019, 0x7D])
+    one(
+        "segment_escapes",
+        "h2b",
+        0x7E,
+        "SEGMENT",
+        "every_escaped_byte_value_in_the_body",
+        id=0x187D,
+        duration_ms=0x1019,
+        q=[0x7E7D, 0x1A18, 0x1C10, 0x3808, 0x9858 - 0x10000, 0x0019, 0x7D],
+    )
     one("hold", "h2b", 3, "HOLD", "pause")
     one("resume", "h2b", 4, "RESUME", "continue")
     one("status_req", "h2b", 5, "STATUS_REQ", "ask_for_status")
     one("disarm", "h2b", 6, "DISARM", "pulses_off")
-    one("segment_seq255", "h2b", 255, "SEGMENT", "sequence_number_before_wrap", id=65535,
-        duration_ms=20, q=[-1, -2, -3, -4, -5, -6, 0])
-    one("segment_out_of_limit", "h2b", 7, "SEGMENT", "q2_at_121deg_is_out_of_limit", id=9,
-        duration_ms=5000, q=[0, 1210, 0, 0, 0, 0, 450])
+    one(
+        "segment_seq255",
+        "h2b",
+        255,
+        "SEGMENT",
+        "sequence_number_before_wrap",
+        id=65535,
+        duration_ms=20,
+        q=[-1, -2, -3, -4, -5, -6, 0],
+    )
+    one(
+        "segment_out_of_limit",
+        "h2b",
+        7,
+        "SEGMENT",
+        "q2_at_121deg_is_out_of_limit",
+        id=9,
+        duration_ms=5000,
+        q=[0, 1210, 0, 0, 0, 0, 450],
+    )
 
     lcrc = crc16(limits_bytes())
-    one("hello_boot", "b2h", 0, "HELLO", "boot_hello_after_external_reset", version=1,
-        build_id=0x1234ABCD, reset_cause=0x02, queue_depth=16, rx_window=8, limits_crc=lcrc,
-        reason=0, state=S["DISARMED"], n_joints=7)
-    one("hello_sync", "b2h", 9, "HELLO", "answer_to_sync", version=1, build_id=0,
-        reset_cause=0x80, queue_depth=16, rx_window=8, limits_crc=lcrc, reason=1,
-        state=S["MOVING"], n_joints=7)
+    one(
+        "hello_boot",
+        "b2h",
+        0,
+        "HELLO",
+        "boot_hello_after_external_reset",
+        version=1,
+        build_id=0x1234ABCD,
+        reset_cause=0x02,
+        queue_depth=16,
+        rx_window=8,
+        limits_crc=lcrc,
+        reason=0,
+        state=S["DISARMED"],
+        n_joints=7,
+    )
+    one(
+        "hello_sync",
+        "b2h",
+        9,
+        "HELLO",
+        "answer_to_sync",
+        version=1,
+        build_id=0,
+        reset_cause=0x80,
+        queue_depth=16,
+        rx_window=8,
+        limits_crc=lcrc,
+        reason=1,
+        state=S["MOVING"],
+        n_joints=7,
+    )
     one("ack", "b2h", 1, "ACK", "ack_seq_1_credit_15", seq=1, credit=15, state=S["MOVING"], flags=0)
     one("ack_dup", "b2h", 2, "ACK", "duplicate_seq", seq=1, credit=15, state=S["MOVING"], flags=1)
-    one("nak_gap", "b2h", 3, "NAK", "resend_from_seq_4", expected=4, code=E["SEQ_GAP"],
-        credit=12, state=S["MOVING"])
-    one("nak_crc", "b2h", 4, "NAK", "damaged_frame", expected=4, code=E["BAD_CRC"], credit=12,
-        state=S["MOVING"])
-    one("reject_limit", "b2h", 5, "REJECT", "q2_out_of_limit", seq=7, code=E["OUT_OF_LIMIT"],
-        detail=1, credit=16, state=S["IDLE"], segment_id=9)
-    one("status", "b2h", 6, "STATUS", "status_while_moving", state=S["MOVING"],
-        last_error=E["NONE"], queue_fill=3, credit=13, flags=0b101, expected_seq=42,
-        q=[100, -200, 300, -400, 500, -600, 300], segment_id=40, frames_ok=41, bad_crc=2,
-        naks=2, duplicates=1, segments_queued=40, segments_executed=36, rejected=0,
-        rx_overruns=0, uptime_ms=123456)
+    one(
+        "nak_gap",
+        "b2h",
+        3,
+        "NAK",
+        "resend_from_seq_4",
+        expected=4,
+        code=E["SEQ_GAP"],
+        credit=12,
+        state=S["MOVING"],
+    )
+    one(
+        "nak_crc",
+        "b2h",
+        4,
+        "NAK",
+        "damaged_frame",
+        expected=4,
+        code=E["BAD_CRC"],
+        credit=12,
+        state=S["MOVING"],
+    )
+    one(
+        "reject_limit",
+        "b2h",
+        5,
+        "REJECT",
+        "q2_out_of_limit",
+        seq=7,
+        code=E["OUT_OF_LIMIT"],
+        detail=1,
+        credit=16,
+        state=S["IDLE"],
+        segment_id=9,
+    )
+    one(
+        "status",
+        "b2h",
+        6,
+        "STATUS",
+        "status_while_moving",
+        state=S["MOVING"],
+        last_error=E["NONE"],
+        queue_fill=3,
+        credit=13,
+        flags=0b101,
+        expected_seq=42,
+        q=[100, -200, 300, -400, 500, -600, 300],
+        segment_id=40,
+        frames_ok=41,
+        bad_crc=2,
+        naks=2,
+        duplicates=1,
+        segments_queued=40,
+        segments_executed=36,
+        rejected=0,
+        rx_overruns=0,
+        uptime_ms=123456,
+    )
 
     # ---- streams: several frames, noise, STOP bytes
     a = good(10, "HOLD")
     b = good(11, "RESUME")
     fa, fb = frame(*a), frame(*b)
     v.append(Vec("two_frames_shared_flag", "h2b", fa + fb[1:], [a, b], 0, 0, "one_flag_between"))
-    v.append(Vec("extra_flags", "h2b", bytes((FLAG, FLAG)) + fa + bytes((FLAG, FLAG)), [a], 0, 0,
-                 "empty_frames_are_ignored"))
+    v.append(
+        Vec(
+            "extra_flags",
+            "h2b",
+            bytes((FLAG, FLAG)) + fa + bytes((FLAG, FLAG)),
+            [a],
+            0,
+            0,
+            "empty_frames_are_ignored",
+        )
+    )
     seg = good(12, "SEGMENT", id=5, duration_ms=100, q=[10, 20, 30, 40, 50, 60, 70])
     fs = frame(*seg)
     mid = len(fs) // 2
-    v.append(Vec("stop_inside_frame", "h2b", fs[:mid] + bytes((STOP,)) + fs[mid:], [seg], 0, 1,
-                 "stop_byte_is_taken_out_by_the_isr_and_the_frame_survives"))
+    v.append(
+        Vec(
+            "stop_inside_frame",
+            "h2b",
+            fs[:mid] + bytes((STOP,)) + fs[mid:],
+            [seg],
+            0,
+            1,
+            "stop_byte_is_taken_out_by_the_isr_and_the_frame_survives",
+        )
+    )
     v.append(Vec("stop_alone", "h2b", bytes((STOP, STOP, STOP)), [], 0, 3, "stop_sent_three_times"))
-    v.append(Vec("garbage_then_frame", "h2b", b"\x01\x02\x03" + fa, [a], 1, 0,
-                 "leading_garbage_is_one_damaged_frame"))
+    v.append(
+        Vec(
+            "garbage_then_frame",
+            "h2b",
+            b"\x01\x02\x03" + fa,
+            [a],
+            1,
+            0,
+            "leading_garbage_is_one_damaged_frame",
+        )
+    )
 
     # ---- damaged frames
     body = unstuffed(*seg)
@@ -224,34 +391,60 @@ def build() -> list[Vec]:
 
     flipped = bytearray(body)
     flipped[5] ^= 0x04
-    bad("bad_crc_payload_bit", bytes((FLAG,)) + stuff(bytes(flipped)) + bytes((FLAG,)),
-        "one_payload_bit_flipped")
+    bad(
+        "bad_crc_payload_bit",
+        bytes((FLAG,)) + stuff(bytes(flipped)) + bytes((FLAG,)),
+        "one_payload_bit_flipped",
+    )
     crcbad = bytearray(body)
     crcbad[-1] ^= 0x01
-    bad("bad_crc_crc_bit", bytes((FLAG,)) + stuff(bytes(crcbad)) + bytes((FLAG,)),
-        "crc_low_bit_flipped")
+    bad(
+        "bad_crc_crc_bit",
+        bytes((FLAG,)) + stuff(bytes(crcbad)) + bytes((FLAG,)),
+        "crc_low_bit_flipped",
+    )
     bad("truncated", fs[:-4] + bytes((FLAG,)), "last_bytes_lost")
     bad("too_short", bytes((FLAG, 0x00, 0x01, FLAG)), "fewer_than_five_bytes")
     longer = bytearray(body)
     longer[0] += 1
     h = bytes(longer[:-2])
-    bad("length_mismatch", bytes((FLAG,)) + stuff(h + crc16(h).to_bytes(2, "big")) + bytes((FLAG,)),
-        "len_field_one_more_than_payload_crc_good")
-    bad("escape_then_flag", fs[:6] + bytes((ESC, FLAG)) + fa[1:], "frame_cut_by_esc_flag_then_good_frame")
+    bad(
+        "length_mismatch",
+        bytes((FLAG,)) + stuff(h + crc16(h).to_bytes(2, "big")) + bytes((FLAG,)),
+        "len_field_one_more_than_payload_crc_good",
+    )
+    bad(
+        "escape_then_flag",
+        fs[:6] + bytes((ESC, FLAG)) + fa[1:],
+        "frame_cut_by_esc_flag_then_good_frame",
+    )
     v[-1].frames = [a]
     assert body[4] not in ESCAPED
-    bad("escape_not_reserved", bytes((FLAG,)) + stuff(body[:4]) + bytes((ESC, body[4] ^ MASK)) +
-        stuff(body[5:]) + bytes((FLAG,)), "needless_escape_of_a_byte_not_in_the_set_crc_good")
+    bad(
+        "escape_not_reserved",
+        bytes((FLAG,))
+        + stuff(body[:4])
+        + bytes((ESC, body[4] ^ MASK))
+        + stuff(body[5:])
+        + bytes((FLAG,)),
+        "needless_escape_of_a_byte_not_in_the_set_crc_good",
+    )
     s19 = unstuffed(*good(14, "SEGMENT", id=0x19, duration_ms=100, q=[0] * 7))
     assert s19[3] == 0x19
     raw = bytes((FLAG,)) + stuff(s19[:3]) + bytes((0x19,)) + stuff(s19[4:]) + bytes((FLAG,))
     bad("raw_reserved_byte", raw, "unescaped_0x19_inside_a_frame_crc_good")
     big = good(13, "STATUS_REQ")
     hb = bytes((49, 13, T["STATUS_REQ"])) + bytes(49)
-    bad("too_long", bytes((FLAG,)) + stuff(hb + crc16(hb).to_bytes(2, "big")) + bytes((FLAG,)),
-        "len_49_is_over_the_48_maximum")
-    bad("overflow", bytes((FLAG,)) + bytes((0x41,)) * 120 + bytes((FLAG,)) + frame(*big),
-        "120_bytes_without_flag_then_a_good_frame")
+    bad(
+        "too_long",
+        bytes((FLAG,)) + stuff(hb + crc16(hb).to_bytes(2, "big")) + bytes((FLAG,)),
+        "len_49_is_over_the_48_maximum",
+    )
+    bad(
+        "overflow",
+        bytes((FLAG,)) + bytes((0x41,)) * 120 + bytes((FLAG,)) + frame(*big),
+        "120_bytes_without_flag_then_a_good_frame",
+    )
     v[-1].frames = [big]
     return v
 
@@ -289,7 +482,9 @@ def write_txt(vecs: list[Vec]) -> str:
         for s, t, p in x.frames:
             toks = [f"F seq={s} type={TYPE_NAME[t]} code={t:02X} payload={hexs(p)}"]
             for k, val in fields_of(t, p).items():
-                toks.append(f"f.{k}=" + (",".join(map(str, val)) if isinstance(val, list) else str(val)))
+                toks.append(
+                    f"f.{k}=" + (",".join(map(str, val)) if isinstance(val, list) else str(val))
+                )
             lines.append(" ".join(toks))
     return "\n".join(lines) + "\n"
 
@@ -302,11 +497,21 @@ def write_json(vecs: list[Vec]) -> str:
         "limits": {"bytes": limits_bytes().hex().upper(), "crc": crc16(limits_bytes())},
         "vectors": [
             {
-                "name": x.name, "dir": x.dir, "wire": x.wire.hex().upper(), "ok": len(x.frames),
-                "bad": x.bad, "stops": x.stops, "note": x.note,
+                "name": x.name,
+                "dir": x.dir,
+                "wire": x.wire.hex().upper(),
+                "ok": len(x.frames),
+                "bad": x.bad,
+                "stops": x.stops,
+                "note": x.note,
                 "frames": [
-                    {"seq": s, "type": TYPE_NAME[t], "code": t, "payload": p.hex().upper(),
-                     "fields": fields_of(t, p)}
+                    {
+                        "seq": s,
+                        "type": TYPE_NAME[t],
+                        "code": t,
+                        "payload": p.hex().upper(),
+                        "fields": fields_of(t, p),
+                    }
                     for s, t, p in x.frames
                 ],
             }

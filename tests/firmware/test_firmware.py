@@ -69,8 +69,10 @@ def test_image_fits_flash_and_uses_at_most_75_percent_of_ram(built: Path):
     sizes = {m[0]: int(m[1]) for m in re.findall(r"^\.(\w+)\s+(\d+)", out, re.M)}
     flash = sizes.get("text", 0) + sizes.get("data", 0)
     ram = sizes.get("data", 0) + sizes.get("bss", 0) + sizes.get("noinit", 0)
-    print(f"flash {flash} bytes ({100 * flash / 32768:.1f}%), static RAM {ram} bytes "
-          f"({100 * ram / RAM_BYTES:.1f}%)")
+    print(
+        f"flash {flash} bytes ({100 * flash / 32768:.1f}%), static RAM {ram} bytes "
+        f"({100 * ram / RAM_BYTES:.1f}%)"
+    )
     assert flash <= FLASH_BYTES
     assert ram <= 0.75 * RAM_BYTES
 
@@ -201,7 +203,9 @@ def test_sketch_builds_and_links_against_the_arduino_core_like_the_ide(build_dir
 
 
 @needs_avr
-def test_image_runs_in_simavr_and_its_stack_keeps_ram_under_75_percent(built: Path, build_dir: Path):
+def test_image_runs_in_simavr_and_its_stack_keeps_ram_under_75_percent(
+    built: Path, build_dir: Path
+):
     if not Path("/usr/include/simavr/sim_avr.h").exists():
         pytest.skip("libsimavr-dev not installed")
     r = make(build_dir, "sim-stack")
@@ -215,7 +219,9 @@ def test_image_runs_in_simavr_and_its_stack_keeps_ram_under_75_percent(built: Pa
     ).stdout
     sizes = {k: int(v) for k, v in re.findall(r"^\.(\w+)\s+(\d+)", out, re.M)}
     static = sizes.get("data", 0) + sizes.get("bss", 0) + sizes.get("noinit", 0)
-    print(f"static RAM {static} B + measured stack {stack} B = {static + stack} B "
-          f"({100 * (static + stack) / RAM_BYTES:.1f}%)")
+    print(
+        f"static RAM {static} B + measured stack {stack} B = {static + stack} B "
+        f"({100 * (static + stack) / RAM_BYTES:.1f}%)"
+    )
     assert 40 < stack < 400
     assert static + stack <= 0.75 * RAM_BYTES
