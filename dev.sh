@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set the project up (idempotent, fast when already done) and run one job.
 #
-#   ./dev.sh run     set up, then plan the paper scene with ESACO and print the result table
+#   ./dev.sh run     set up, then open the terminal app on the paper scene with the simulated Uno
+#   ./dev.sh plan    set up, then plan the paper scene with ESACO and print the result table
 #   ./dev.sh test    set up, then run the whole test suite
 #   ./dev.sh setup   set up only
 #   ./dev.sh bench   set up, then run the planner benchmarks
@@ -12,7 +13,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev clang arduino-core-avr)
+APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux)
 PY=${PYTHON:-python3}
 VENV=.venv
 
@@ -64,6 +65,10 @@ case "$cmd" in
     setup) setup ;;
     run)
         setup
+        exec "$VENV/bin/esaco-tui" scenarios/paper-3-obstacles.toml --board sim --connect "$@"
+        ;;
+    plan)
+        setup
         exec "$VENV/bin/esaco" plan scenarios/paper-3-obstacles.toml --algorithm esaco "$@"
         ;;
     test)
@@ -75,7 +80,7 @@ case "$cmd" in
         exec "$VENV/bin/python" scripts/bench_planners.py "$@"
         ;;
     *)
-        echo "usage: ./dev.sh run|test|setup|bench" >&2
+        echo "usage: ./dev.sh run|plan|test|setup|bench" >&2
         exit 2
         ;;
 esac
