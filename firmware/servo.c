@@ -68,8 +68,8 @@ ISR(TIMER1_COMPA_vect)
         OCR1A = t + active.ticks[s];
     } else {
         OCR1A = frame_start + SERVO_FRAME_TICKS;
-        if (!servo_stop_latched)
-            active.on = sets[pub].on;
+        if (!servo_stop_latched || !sets[pub].on)
+            active.on = sets[pub].on;    /* pulses may always be turned off (DISARM) */
     }
     s = (uint8_t)((s + 1) & 7);
     slot = s;

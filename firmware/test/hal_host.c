@@ -40,6 +40,8 @@ void hal_publish(const uint16_t ticks[N_JOINTS], const int16_t ddeg[N_JOINTS], u
 
 void host_servo_frame(void)
 {
+    if (host_latched && !host_published.on)
+        host_active.on = 0;              /* like servo.c: off is always allowed */
     if (!host_latched) {
         host_active.on = host_published.on;
         if (host_pub_new) {

@@ -1168,6 +1168,28 @@ static void test_disarm_stops_pulses_and_is_refused_while_moving(void)
     CHECK_EQ(expect(T_REJECT).p[1], ERR_NOT_ARMED);
 }
 
+static void test_disarm_while_stopped_turns_the_pulses_off_and_stays_latched(void)
+{
+    armed();
+    frames(2);
+    host_stop_isr();
+    host_stop_pending = 0;
+    proto_stop(ERR_STOP_BYTE);
+    frames(2);
+    CHECK_EQ(host_active.on, 1);             /* STOP holds the arm where it is */
+    send_frame(1, T_DISARM, NULL, 0);
+    expect(T_ACK);
+    frames(2);
+    CHECK_EQ(host_active.on, 0);             /* DISARM lets it go, even while latched */
+    CHECK_EQ(board.state, ST_STOPPED);
+    send_segment(2, 1, 1000, HOME);
+    CHECK_EQ(expect(T_REJECT).p[1], ERR_STOPPED_LATCHED);
+    send_arm(3, HOME);
+    CHECK_EQ(expect(T_ACK).p[2], ST_IDLE);
+    frames(2);
+    CHECK_EQ(host_active.on, 1);
+}
+
 static void test_lcd_text_layout(void)
 {
     char t[32];
@@ -1256,6 +1278,7 @@ int main(int argc, char **argv)
     RUN(test_sequence_numbers_wrap_at_255);
     RUN(test_status_reports_state_angles_and_counters);
     RUN(test_disarm_stops_pulses_and_is_refused_while_moving);
+    RUN(test_disarm_while_stopped_turns_the_pulses_off_and_stays_latched);
     RUN(test_lcd_text_layout);
 
     printf("%d tests, %d passed, %d failed; %d checks, %d failed\n", n_tests, n_passed,
