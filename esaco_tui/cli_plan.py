@@ -37,6 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--json", action="store_true", help="print one JSON object per run, one per line"
     )
+    p.add_argument(
+        "--record",
+        metavar="FILE.rrd",
+        help="record every run into a Rerun file (open it with `rerun FILE.rrd`)",
+    )
     p.set_defaults(run=run)
 
 
@@ -46,8 +51,6 @@ def _positive(name: str, v: int | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from core.planners import plan
-
     for name in ("runs", "ants", "iterations"):
         _positive(name, getattr(args, name))
     if args.seed is not None and args.seed < 0:
@@ -70,6 +73,35 @@ def run(args: argparse.Namespace) -> int:
     first = s.planner.seed if args.seed is None else args.seed
     show_progress = sys.stderr.isatty() and not args.json
     results = []
+    recorder = _recorder(args.record, s)
+    try:
+        _plan_runs(args, s, first, show_progress, results, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    failed = [r for r in results if not r.success]
+    for r in failed[:3]:
+        print(f"esaco: {args.scenario}: seed {r.seed}: {r.message}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _recorder(path: str | None, s):
+    """The `--record` file, opened (one-line error if it cannot be written), or None."""
+    if path is None:
+        return None
+    from core.recording import Recorder, RecordingError
+
+    try:
+        recorder = Recorder(path, name=f"esaco plan {s.name}")
+    except RecordingError as e:
+        raise CliError(f"esaco plan: --record {e}") from None
+    recorder.cell(s)
+    return recorder
+
+
+def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
+    from core.planners import plan
+
     if not args.json:
         _header(s)
     for i in range(args.runs):
@@ -83,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
             )
         r = plan(s, seed=seed)
         results.append(r)
+        if recorder is not None:
+            recorder.plan(r, s)
         if show_progress:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
         if args.json:
@@ -93,10 +127,6 @@ def run(args: argparse.Namespace) -> int:
             _row(i + 1, r)
     if not args.json:
         _summary(results)
-    failed = [r for r in results if not r.success]
-    for r in failed[:3]:
-        print(f"esaco: {args.scenario}: seed {r.seed}: {r.message}", file=sys.stderr)
-    return 1 if failed else 0
 
 
 def _header(s) -> None:
