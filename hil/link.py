@@ -101,11 +101,9 @@ class Link:
         self._hellos: list[tuple[float, p.Hello]] = []
         self._status: tuple[int, float, p.Status] | None = None
         self._status_count = 0
-        self._last_rx = time.monotonic()
         self._last_resend: dict[int, float] = {}
         self.session_open = False
         self.board_state: int | None = None  # the state the board last reported
-        self.on_frame = None  # optional callback(Frame) for tracing
         try:
             self._serial = transport or serial.Serial(port, baud, timeout=0.005, write_timeout=2)
         except (serial.SerialException, OSError, ValueError) as e:
@@ -268,8 +266,9 @@ class Link:
             return err
 
     @property
-    def last_status(self) -> p.Status | None:
-        return self._status[2] if self._status else None
+    def next_seq(self) -> int:
+        """The sequence number the next frame will carry."""
+        return self._next_seq
 
     # -- reading --------------------------------------------------------------------------------
 
@@ -307,10 +306,11 @@ class Link:
             )
             if now - oldest.sent_at > self.rto_s:
                 self.stats.timeouts += 1
-                self._resend_from(0, now)
+                self._resend_all(now)
 
-    def _resend_from(self, index: int, now: float) -> None:
-        frames = list(self._unacked)[index:]
+    def _resend_all(self, now: float) -> None:
+        """Go-back-N: every unacknowledged frame again, in order, after a flag."""
+        frames = list(self._unacked)
         if not frames:
             return
         for f in frames:
@@ -335,10 +335,7 @@ class Link:
     def _on_frame(self, frame: p.Frame, now: float) -> None:
         msg = frame.message
         self.stats.frames_received += 1
-        if self.on_frame:
-            self.on_frame(frame)
         with self._cv:
-            self._last_rx = now
             state = getattr(msg, "state", None)
             if state is not None:
                 self.board_state = state
@@ -363,7 +360,7 @@ class Link:
                             f.sent_at = now - self.rto_s + 0.04
                     elif now - self._last_resend.get(msg.expected, 0.0) > 0.015:
                         self._last_resend[msg.expected] = now
-                        self._resend_from(0, now)
+                        self._resend_all(now)
                 elif msg.expected == self._next_seq:
                     self._unacked.clear()
             elif isinstance(msg, p.Hello):

@@ -37,11 +37,6 @@ def _require(cond: bool, message: str) -> None:
         raise CheckFailed(message)
 
 
-def _moving_trajectory(duration_s: float, dt_s: float = 0.04):
-    t, q = synthetic_trajectory(duration_s, dt_s, amplitude_deg=25.0)
-    return t, q
-
-
 def check_hello(rig: Rig) -> str:
     with rig.connect() as b:
         h = b.hello
@@ -67,7 +62,7 @@ def check_boots_disarmed(rig: Rig) -> str:
 
 
 def check_stream(rig: Rig) -> str:
-    t, q = _moving_trajectory(2.0)
+    t, q = synthetic_trajectory(2.0, 0.04, amplitude_deg=25.0)
     with rig.connect() as b:
         b.arm(HOME, 45.0)
         since = rig.cycle()
@@ -157,14 +152,19 @@ def check_stop_byte(rig: Rig) -> str:
             stop = measure.stop_byte_cycles(rig.uno, since)[0]
             lat = measure.freeze_latency_s(measure.servo_frames(rig.uno, since=since), stop)
             _require(lat is not None and lat <= 0.005, f"pulses frozen {lat} s after STOP")
-            return f"STOPPED, pulse widths frozen {max(lat, 0) * 1000:.1f} ms after the byte"
+            frames = measure.servo_frames(rig.uno, since=since)
+            nxt = measure.first_frame_after_s(frames, stop)
+            return (
+                f"STOPPED; the next servo frame, {nxt * 1000:.1f} ms after the byte, "
+                "already repeats the last widths"
+            )
         return "STOPPED (STOP_BYTE)"
 
 
 def check_restart_detected(rig: Rig) -> str:
-    t, q = _moving_trajectory(3.0)
+    t, q = ramp_trajectory(3.0, 0.2)
     with rig.connect() as b:
-        b.arm(HOME, 45.0)
+        b.arm(q[0], 45.0)
         b.stream(t, q, 45.0, wait=False)
         b.keep_alive(0.3)
         rig.reset(b)

@@ -41,10 +41,6 @@ class PinMap:
     lcd: tuple[str, ...] | None = None  # RS, E, D4, D5, D6, D7
 
 
-def cycles_to_s(cycles: float) -> float:
-    return cycles / F_CPU_HZ
-
-
 def _pin(avr_pin: str) -> str:
     """ "PD4" -> "D4" (the launcher's spelling: port letter and bit)."""
     avr_pin = avr_pin.strip()
@@ -318,10 +314,6 @@ class SimulatedUno:
                     out.append((rise, cyc - rise))
                 rise = None
         return np.array(out, dtype=np.int64).reshape(-1, 2)
-
-    def last_edge(self, channel: int) -> int | None:
-        edges = self.events().edges.get(channel, [])
-        return edges[-1][0] if edges else None
 
     @classmethod
     def with_firmware(cls, **kw) -> SimulatedUno:

@@ -232,7 +232,7 @@ def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(r
     assert before.state_name == "MOVING"
     # Fill the receive ring at wire speed: each STATUS_REQ asks for ~60 bytes of answer, so the
     # transmit ring fills, the main loop waits on it, and received bytes pile up behind it.
-    seq0 = board.link._next_seq
+    seq0 = board.link.next_seq
     flood = b"".join(p.encode((seq0 + i) % 256, p.StatusReq()) for i in range(120))
     board.link.write_raw(flood + bytes([p.STOP_BYTE]) * 3)
     if rig.is_sim:
