@@ -150,9 +150,9 @@ def check_stop_byte(rig: Rig) -> str:
         _require(st.error_name == "STOP_BYTE", f"last error {st.error_name}")
         if rig.uno:
             stop = measure.stop_byte_cycles(rig.uno, since)[0]
-            lat = measure.freeze_latency_s(measure.servo_frames(rig.uno, since=since), stop)
-            _require(lat is not None and lat <= 0.005, f"pulses frozen {lat} s after STOP")
             frames = measure.servo_frames(rig.uno, since=since)
+            lat = measure.freeze_latency_s(frames, stop)
+            _require(lat is not None and lat <= 0.005, f"pulses frozen {lat} s after STOP")
             nxt = measure.first_frame_after_s(frames, stop)
             return (
                 f"STOPPED; the next servo frame, {nxt * 1000:.1f} ms after the byte, "
