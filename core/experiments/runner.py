@@ -24,7 +24,7 @@ from core.scenario import Scenario
 
 # Planners that must start in a fresh process (OMPL seeds once per process).
 FRESH_PREFIX = "ompl-"
-MAX_PATH_POINTS = 400  # the final path is kept in a record at most this dense (for the plots)
+MAX_PATH_POINTS = 2000  # a final path longer than this (after dropping collinear points) is thinned in its record
 
 
 @dataclass(frozen=True)
@@ -58,14 +58,22 @@ def _planner(algorithm: str, budget_s: float | None):
 
 
 def _thin(path: np.ndarray, n: int = MAX_PATH_POINTS) -> np.ndarray:
-    if path.shape[0] <= n:
-        return path
-    idx = np.unique(np.linspace(0, path.shape[0] - 1, n).round().astype(int))
-    return path[idx]
+    """Drop the points that lie on the straight segment between their neighbours (densified
+    polylines), then, only if still longer than n, every other interior point of the curve."""
+    p = np.asarray(path, dtype=np.float64)
+    if p.shape[0] > 2:
+        a, b, c = p[:-2], p[1:-1], p[2:]
+        cross = np.linalg.norm(np.cross(b - a, c - b), axis=1)
+        scale = np.linalg.norm(c - a, axis=1) ** 2 + 1e-300
+        keep = np.concatenate([[True], cross / scale > 1e-12, [True]])
+        p = p[keep]
+    while p.shape[0] > n:
+        p = np.vstack([p[:-1:2], p[-1:]])
+    return p
 
 
 def _cm(a) -> list:
-    return [[round(float(v) * 100, 4) for v in p] for p in np.asarray(a)]
+    return [[float(v) * 100 for v in p] for p in np.asarray(a)]
 
 
 def run_task(task: Task) -> dict:

@@ -1,0 +1,110 @@
+"""The CI smoke test of `esaco bench --quick`: every table and plot is written and parses."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+TABLES = ("table4_runs", "table5_summary", "table7_scenes", "table8_em_ef", "peers", "sensitivity")
+PLOTS = (
+    "fig4_length_per_run.png",
+    "fig5_time_per_run.png",
+    "table6_convergence.png",
+    "best_paths_3d.png",
+    "sensitivity.png",
+)
+EVERY_PLANNER = (
+    "ACO",
+    "EACO",
+    "ESACO",
+    "GA",
+    "PSO",
+    "GWO",
+    "WOA",
+    "A*",
+    "RRTConnect",
+    "RRT*",
+    "BIT*",
+)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run(
+        [sys.executable, "-m", "esaco_tui.cli", "bench", "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return out, proc
+
+
+def test_quick_bench_writes_every_table_as_markdown_and_csv(quick_run):
+    out, _ = quick_run
+    for name in TABLES:
+        rows = list(csv.reader((out / f"{name}.csv").open()))
+        assert len(rows) >= 2, f"{name}.csv has no data rows"
+        assert all(len(r) == len(rows[0]) for r in rows), f"{name}.csv is ragged"
+        md = (out / f"{name}.md").read_text().splitlines()
+        table = [line for line in md if line.startswith("|")]
+        assert len(table) == len(rows) + 1, f"{name}.md: header, rule and one line per CSV row"
+        assert all(line.count("|") == len(rows[0]) + 1 for line in table)
+
+
+def test_quick_bench_writes_every_plot_as_a_small_png(quick_run):
+    out, _ = quick_run
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.image as mpimg
+
+    for name in PLOTS:
+        img = mpimg.imread(out / name)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100, name
+        assert (out / name).stat().st_size < 300_000, f"{name} is over 300 KB"
+
+
+def test_quick_bench_report_and_runs_parse_and_cover_every_planner(quick_run):
+    out, proc = quick_run
+    records = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert records and not [r["message"] for r in records if r["error"]]
+    report = (out / "report.md").read_text()
+    for name in TABLES:
+        assert (out / f"{name}.md").read_text().strip() in report
+    for plot in PLOTS:
+        assert f"]({plot})" in report
+    peers = {row["planner"] for row in csv.DictReader((out / "peers.csv").open())}
+    assert set(EVERY_PLANNER) <= peers
+    assert "runs in" in proc.stdout
+
+
+def test_quick_bench_never_reports_a_colliding_run_as_a_success(quick_run):
+    out, _ = quick_run
+    from core import scenario
+    from core.collision import BoxChecker
+
+    scenes = {
+        s.name: s
+        for s in (
+            scenario.load(ROOT / "scenarios" / f"{n}.toml")
+            for n in ("paper-3-obstacles", "paper-scenario-1", "paper-scenario-2")
+        )
+    }
+    import numpy as np
+
+    for r in map(json.loads, (out / "runs.jsonl").read_text().splitlines()):
+        if r["success"]:
+            chk = BoxChecker.for_scenario(scenes[r["scene"]])
+            assert chk.path_free(np.array(r["path_cm"]) / 100), (r["label"], r["seed"])
