@@ -306,7 +306,7 @@ void proto_rx_frame(const uint8_t *body)
     const uint8_t *p = body + 3;
 
     board.c.frames_ok++;
-    board.last_rx_ms = board.now_ms;
+    board.last_rx_ms = board.now_ms + hal_ms_since_tick(); /* to the ms, not to the frame */
 
     if (type == T_SYNC) {
         board.expected_seq = (uint8_t)(seq + 1);
@@ -438,7 +438,7 @@ void proto_tick(uint16_t dt_ms)
     if (board.state == ST_STOPPED)
         return;                          /* pulses frozen; nothing moves until ARM */
     if (board.state == ST_MOVING) {
-        if (board.now_ms - board.last_rx_ms >= HOST_TIMEOUT_MS) {
+        if ((int32_t)(board.now_ms - board.last_rx_ms) >= HOST_TIMEOUT_MS) {
             board.state = ST_HOLD;
             board.last_error = ERR_TIMEOUT_HOLD;
         } else {

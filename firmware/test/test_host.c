@@ -951,13 +951,23 @@ static void test_queue_full_naks_without_consuming_the_seq(void)
     CHECK_EQ(board.c.segments_queued, QUEUE_DEPTH + 2);
 }
 
-static void test_host_silence_while_moving_means_hold_within_260ms(void)
+static void test_host_silence_while_moving_means_hold_after_250_to_270ms(void)
 {
+    /* the last frame 15 ms into a servo frame: 250 ms later is 265 ms, the first tick at 280 */
     armed();
     int16_t q[N_JOINTS] = {1000, 0, 0, 0, 0, 0, 450};
+    host_ms_since_tick = 15;
+    send_segment(1, 1, 10000, q);
+    frames(13);                              /* 260 ms: 245 ms of silence */
+    CHECK_EQ(board.state, ST_MOVING);
+    frames(1);                               /* 280 ms: 265 ms */
+    CHECK_EQ(board.state, ST_HOLD);
+    /* 5 ms into a frame: held at 260 ms (255 ms of silence), not at 240 */
+    armed();
+    host_ms_since_tick = 5;
     send_segment(1, 1, 10000, q);
     drain_replies();
-    frames(12);                              /* 240 ms */
+    frames(12);                              /* 240 ms: 235 ms */
     CHECK_EQ(board.state, ST_MOVING);
     frames(1);                               /* 260 ms */
     CHECK_EQ(board.state, ST_HOLD);
@@ -1267,7 +1277,7 @@ int main(int argc, char **argv)
     RUN(test_sequence_gap_naks_the_expected_seq_once_per_40ms);
     RUN(test_damaged_frame_is_naked_bad_crc_and_counted);
     RUN(test_queue_full_naks_without_consuming_the_seq);
-    RUN(test_host_silence_while_moving_means_hold_within_260ms);
+    RUN(test_host_silence_while_moving_means_hold_after_250_to_270ms);
     RUN(test_keepalives_prevent_the_hold);
     RUN(test_hold_pauses_and_resume_continues_the_same_segment);
     RUN(test_stop_freezes_the_widths_and_latches_until_arm);
