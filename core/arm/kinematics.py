@@ -1,0 +1,311 @@
+"""Forward (Eq. 10) and inverse kinematics of a standard-D-H 6R arm with a spherical wrist.
+
+FK multiplies the D-H transforms T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i) (vectorised over many
+configurations with numpy). IK is analytic (Pieper): the wrist centre (axes 4-6 meet there)
+fixes q1..q3 by the arm's planar two-link geometry, and the wrist's R36 = Rz(q4) Ry(q5) Rz(q6)
+is a ZYZ Euler decomposition for this table's twists (-90, +90). Written by hand because the
+closed form is a few lines, exact and fast, where a general IK library would be numeric; every
+solution is checked against the joint ranges, and `solve_path` keeps one branch continuous
+along a path (nearest solution to the previous configuration). docs/arm.md derives it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from core.arm.preset import ArmPreset
+
+# Gripper pointing down (tool z axis along -z of the base): roll 180 deg.
+DOWN_RPY = (math.pi, 0.0, 0.0)
+_SINGULAR = 1e-9
+_LIMIT_TOL = 1e-9
+
+
+class Unreachable(ValueError):
+    """A pose the arm cannot take (out of reach or outside the joint ranges)."""
+
+
+def dh(theta, d: float, a: float, alpha: float) -> np.ndarray:
+    """Standard D-H transform(s): Rz(theta) Tz(d) Tx(a) Rx(alpha); theta may be an array."""
+    th = np.asarray(theta, dtype=np.float64)
+    ct, st = np.cos(th), np.sin(th)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    T = np.zeros(th.shape + (4, 4))
+    T[..., 0, 0] = ct
+    T[..., 0, 1] = -st * ca
+    T[..., 0, 2] = st * sa
+    T[..., 0, 3] = a * ct
+    T[..., 1, 0] = st
+    T[..., 1, 1] = ct * ca
+    T[..., 1, 2] = -ct * sa
+    T[..., 1, 3] = a * st
+    T[..., 2, 1] = sa
+    T[..., 2, 2] = ca
+    T[..., 2, 3] = d
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def tool_transform(arm: ArmPreset) -> np.ndarray:
+    T = np.eye(4)
+    T[2, 3] = arm.gripper.length
+    return T
+
+
+def frames(arm: ArmPreset, q) -> np.ndarray:
+    """All frames 0..6 and the TCP: shape (..., 8, 4, 4) for q of shape (..., 6)."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty(q.shape[:-1] + (8, 4, 4))
+    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
+    out[..., 0, :, :] = T
+    for i, lk in enumerate(arm.links):
+        T = T @ dh(q[..., i], lk.d, lk.a, lk.alpha)
+        out[..., i + 1, :, :] = T
+    out[..., 7, :, :] = T @ tool_transform(arm)
+    return out
+
+
+def fk(arm: ArmPreset, q) -> np.ndarray:
+    """The TCP pose (..., 4, 4) in the base frame (Eq. 10 times the tool offset)."""
+    return frames(arm, q)[..., 7, :, :]
+
+
+def within_limits(arm: ArmPreset, q) -> np.ndarray:
+    q = np.asarray(q)
+    return np.all((q >= arm.lower - _LIMIT_TOL) & (q <= arm.upper + _LIMIT_TOL), axis=-1)
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _candidates(
+    arm: ArmPreset, R: np.ndarray, p: np.ndarray, q4_ref
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 8 closed-form solutions (shoulder x elbow x wrist flip) of N poses, vectorised.
+
+    R (N, 3, 3), p (N, 3) -> q (N, 8, 6) with every angle in (-pi, pi], and valid (N, 8): the
+    wrist centre is within reach for that shoulder (joint ranges are not applied here).
+    """
+    _check_structure(arm)
+    lk = arm.links
+    d1, a1, a2, a3, d4, d6 = lk[0].d, lk[0].a, lk[1].a, lk[2].a, lk[3].d, lk[5].d
+    n = len(p)
+    z = R[:, :, 2]
+    pw = p - (arm.gripper.length + d6) * z  # the wrist centre
+    L3 = math.hypot(a3, d4)
+    beta = math.atan2(d4, a3)
+    q = np.zeros((n, 8, 6))
+    valid = np.zeros((n, 8), bool)
+    phi0 = np.arctan2(pw[:, 1], pw[:, 0])
+    q4_ref = np.broadcast_to(np.asarray(q4_ref, dtype=np.float64), (n,))
+    k = 0
+    for q1 in (phi0, phi0 + math.pi):
+        c1, s1 = np.cos(q1), np.sin(q1)
+        r = pw[:, 0] * c1 + pw[:, 1] * s1 - a1
+        zz = pw[:, 2] - d1
+        D = (r * r + zz * zz - a2 * a2 - L3 * L3) / (2 * a2 * L3)
+        ok = np.abs(D) <= 1 + 1e-12
+        Dc = np.clip(D, -1.0, 1.0)
+        for sign in (1.0, -1.0):
+            gamma = sign * np.arccos(Dc)
+            q2 = np.arctan2(zz, r) - np.arctan2(L3 * np.sin(gamma), a2 + L3 * np.cos(gamma))
+            q3 = gamma + beta
+            T03 = dh(q1, lk[0].d, lk[0].a, lk[0].alpha)
+            T03 = T03 @ dh(q2, lk[1].d, lk[1].a, lk[1].alpha)
+            T03 = T03 @ dh(q3, lk[2].d, lk[2].a, lk[2].alpha)
+            R36 = np.swapaxes(T03[:, :3, :3], 1, 2) @ R
+            s5 = np.hypot(R36[:, 0, 2], R36[:, 1, 2])
+            sing = s5 < _SINGULAR
+            q5 = np.arctan2(s5, R36[:, 2, 2])
+            q4 = np.arctan2(R36[:, 1, 2], R36[:, 0, 2])
+            q6 = np.arctan2(R36[:, 2, 1], -R36[:, 2, 0])
+            # At q5 = 0 only q4 + q6 is fixed: q4 takes q4_ref.
+            phi = np.arctan2(R36[:, 1, 0], R36[:, 0, 0])
+            q4 = np.where(sing, q4_ref, q4)
+            q6 = np.where(sing, phi - q4_ref, q6)
+            q5 = np.where(sing, 0.0, q5)
+            for flip in (False, True):
+                sol = np.stack(
+                    [
+                        q1,
+                        q2,
+                        q3,
+                        q4 + math.pi if flip else q4,
+                        -q5 if flip else q5,
+                        q6 + math.pi if flip else q6,
+                    ],
+                    axis=1,
+                )
+                if flip:  # at the singularity the flip is the same configuration
+                    sol[sing] = q[sing, k - 1]
+                q[:, k] = _wrap(sol)
+                valid[:, k] = ok
+                k += 1
+    return q, valid
+
+
+def _turns(arm: ArmPreset, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """For joints whose range spans more than a turn, add the multiple of 2 pi that brings each
+    angle nearest `ref` while staying in range."""
+    q = q.copy()
+    for j in range(6):
+        best = q[..., j].copy()
+        bestd = np.full(best.shape, np.inf)
+        for kk in (-2, -1, 0, 1, 2):
+            c = q[..., j] + kk * 2 * math.pi
+            inr = (c >= arm.lower[j] - _LIMIT_TOL) & (c <= arm.upper[j] + _LIMIT_TOL)
+            d = np.where(inr, np.abs(c - ref[..., j]), np.inf)
+            better = d < bestd
+            best = np.where(better, c, best)
+            bestd = np.where(better, d, bestd)
+        q[..., j] = best
+    return q
+
+
+def ik_batch(arm: ArmPreset, R: np.ndarray, p: np.ndarray, ref) -> tuple[np.ndarray, np.ndarray]:
+    """For N poses, the solution within the ranges nearest `ref` (6,) or (N, 6): (q (N, 6), ok (N,))."""
+    R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
+    p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+    ref = np.broadcast_to(np.asarray(ref, dtype=np.float64), (len(p), 6))
+    q, valid = _candidates(arm, R, p, ref[:, 3])
+    q = _turns(arm, q, ref[:, None, :])
+    valid &= within_limits(arm, q)
+    cost = np.where(valid, joint_distance(arm, q, ref[:, None, :]), np.inf)
+    best = np.argmin(cost, axis=1)
+    idx = np.arange(len(p))
+    out = np.clip(q[idx, best], arm.lower, arm.upper)
+    return out, np.isfinite(cost[idx, best])
+
+
+def ik(arm: ArmPreset, T: np.ndarray, q4_ref: float = 0.0) -> np.ndarray:
+    """Every solution (k, 6) within the joint ranges for the TCP pose T (4x4); k may be 0.
+
+    At the wrist singularity (q5 = 0) q4 is set to `q4_ref` and q6 takes the rest.
+    """
+    T = np.asarray(T, dtype=np.float64)
+    q, valid = _candidates(arm, T[None, :3, :3], T[None, :3, 3], q4_ref)
+    sols = []
+    for c in q[0][valid[0]]:
+        variants = [c]
+        for j in range(6):
+            if arm.lower[j] > -math.pi and arm.upper[j] < math.pi:
+                continue  # no other turn of this joint can be in range
+            variants = [
+                np.concatenate([v[:j], [v[j] + kk * 2 * math.pi], v[j + 1 :]])
+                for v in variants
+                for kk in (-1, 0, 1)
+            ]
+        for v in variants:
+            if within_limits(arm, v):
+                v = np.clip(v, arm.lower, arm.upper)
+                if all(np.max(np.abs(v - w)) > 1e-9 for w in sols):
+                    sols.append(v)
+    return np.array(sols) if sols else np.zeros((0, 6))
+
+
+def _check_structure(arm: ArmPreset) -> None:
+    lk = arm.links
+    ok = (
+        abs(lk[1].d) < 1e-12
+        and abs(lk[2].d) < 1e-12
+        and abs(lk[1].alpha) < 1e-12
+        and abs(lk[3].a) < 1e-12
+        and abs(lk[4].a) < 1e-12
+        and abs(lk[4].d) < 1e-12
+        and abs(lk[5].a) < 1e-12
+        and abs(abs(lk[0].alpha) - math.pi / 2) < 1e-12
+        and abs(lk[2].alpha - math.pi / 2) < 1e-12
+        and abs(lk[3].alpha + math.pi / 2) < 1e-12
+        and abs(lk[4].alpha - math.pi / 2) < 1e-12
+        and abs(lk[0].alpha - math.pi / 2) < 1e-12
+    )
+    if not ok:
+        raise ValueError(
+            f"arm {arm.name}: the analytic IK needs the paper's D-H structure (spherical wrist, "
+            "twists 90, 0, 90, -90, 90, any; d2 = d3 = d5 = 0; a4 = a5 = a6 = 0)"
+        )
+
+
+def joint_distance(arm: ArmPreset, q, ref) -> np.ndarray:
+    """Weighted joint-space distance: the time each joint needs at its top speed, summed."""
+    return np.sum(np.abs(np.asarray(q) - np.asarray(ref)) / arm.max_speed, axis=-1)
+
+
+def ik_nearest(arm: ArmPreset, T: np.ndarray, ref) -> np.ndarray | None:
+    """The solution nearest `ref` (joint space), or None if the pose is unreachable."""
+    T = np.asarray(T, dtype=np.float64)
+    q, ok = ik_batch(arm, T[None, :3, :3], T[None, :3, 3], ref)
+    return q[0] if ok[0] else None
+
+
+def pose(position, rotation: Rotation) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = rotation.as_matrix()
+    T[:3, 3] = position
+    return T
+
+
+def rotation_of(rpy) -> Rotation:
+    """Roll-pitch-yaw (radians, R = Rz(yaw) Ry(pitch) Rx(roll)); None means pointing down."""
+    return Rotation.from_euler("xyz", DOWN_RPY if rpy is None else rpy)
+
+
+def orientations(start_rpy, goal_rpy, fractions: np.ndarray) -> Rotation:
+    """The gripper orientation along a path: slerp from the start's to the goal's."""
+    key = Rotation.concatenate([rotation_of(start_rpy), rotation_of(goal_rpy)])
+    return Slerp([0.0, 1.0], key)(np.clip(fractions, 0.0, 1.0))
+
+
+def solve_path(
+    arm: ArmPreset,
+    points: np.ndarray,
+    rots: Rotation,
+    q_start=None,
+    max_jump: float = 0.1,
+    max_depth: int = 8,
+) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """Joint configurations for TCP points (P, 3) with orientations `rots`, one branch kept
+    continuous: each pose takes the solution nearest the previous configuration. Where a joint
+    would move more than `max_jump` rad between two poses (near the wrist singularity q4 and q6
+    turn fast), poses are inserted between them (position lerp, orientation slerp), up to
+    `max_depth` halvings.
+
+    Returns (u, q, bad): u (M,) the position of each configuration along the input as a
+    fractional index (0 .. P-1), q (M, 6), and bad = None or the index of the first input point
+    that cannot be reached on this branch (then u and q stop before it).
+    """
+    mats = rots.as_matrix()
+    ref = np.asarray(arm.home if q_start is None else q_start, dtype=np.float64)
+    first = ik_nearest(arm, pose(points[0], Rotation.from_matrix(mats[0])), ref)
+    if first is None:
+        return np.zeros(0), np.zeros((0, 6)), 0
+    us, qs = [0.0], [first]
+    for i in range(1, len(points)):
+        ok = _advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth)
+        if not ok:
+            return np.array(us), np.array(qs), i
+    return np.array(us), np.array(qs), None
+
+
+def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
+    """Append the configuration at u1 (fractional index), refining from u0 where it jumps."""
+    i = int(np.floor(u1)) if u1 < len(points) - 1 else len(points) - 2
+    i = max(0, min(i, len(points) - 2))
+    t = u1 - i
+    p = (1 - t) * points[i] + t * points[i + 1]
+    R = Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[i + 1]]))([t])[0]
+    q = ik_nearest(arm, pose(p, R), qs[-1])
+    if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
+        qs.append(q)
+        us.append(u1)
+        return True
+    if depth == 0:
+        return False
+    mid = 0.5 * (u0 + u1)
+    return _advance(arm, points, rots, u0, mid, qs, us, max_jump, depth - 1) and _advance(
+        arm, points, rots, mid, u1, qs, us, max_jump, depth - 1
+    )
