@@ -1,0 +1,36 @@
+"""Fixtures for the recording tests: one real ESACO plan of the paper scene, and a recording of
+it with a timed joint trajectory and board telemetry, written once and read back by the tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER = REPO / "scenarios" / "paper-3-obstacles.toml"
+
+
+@pytest.fixture(scope="session")
+def scene():
+    from core import scenario
+
+    return scenario.load(PAPER)
+
+
+@pytest.fixture(scope="session")
+def planned(scene):
+    from core import planners
+
+    r = planners.plan(scene, "esaco", seed=1)
+    assert r.success
+    return r
+
+
+def trajectory(n: int = 37, duration_s: float = 2.4) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth six-joint motion (degrees) with an odd number of samples, unevenly spaced."""
+    s = np.linspace(0.0, 1.0, n) ** 1.3
+    t = duration_s * s
+    q = np.column_stack([(10 + 5 * j) * np.sin(np.pi * s + j) for j in range(6)])
+    return t, q
