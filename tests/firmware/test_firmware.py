@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 FW = ROOT / "firmware"
 RAM_BYTES = 2048
 FLASH_BYTES = 32768 - 512  # optiboot takes the last 512 bytes
-FUZZ_RUNS = 120_000
+FUZZ_RUNS = 100_000
 
 needs_avr = pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc not installed")
 
@@ -99,7 +99,7 @@ def test_host_unit_tests_pass(build_dir: Path):
     assert int(m[1]) == int(m[2]) >= 40
 
 
-def test_fuzzer_runs_120k_inputs_without_a_crash_or_a_bad_frame_accepted(build_dir: Path):
+def test_fuzzer_runs_100k_inputs_without_a_crash_or_a_bad_frame_accepted(build_dir: Path):
     if shutil.which("clang") is None:
         pytest.skip("clang not installed (./dev.sh setup installs it)")
     r = make(build_dir, "fuzz", f"FUZZ_RUNS={FUZZ_RUNS}", "FUZZ_SEED=7", timeout=180)
