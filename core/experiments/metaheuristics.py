@@ -1,6 +1,7 @@
 """GA, PSO, GWO and WOA (mealpy) as path planners behind the planner interface (Table 8).
 
 Encoding (docs/results.md, "How the baselines are encoded"): a path is K free waypoints
+(K = number of obstacles + 1, at least 4)
 w_1..w_K, continuous, inside the workspace box, between the fixed start and goal; a candidate is
 the flat vector (x_1, y_1, z_1, ..., x_K, y_K, z_K) of length 3K. Its cost is
 
@@ -26,7 +27,9 @@ from core import smoothing
 from core.planners import Cancelled, Problem, Progress, finish
 from core.scenario import PlannerConfig
 
-WAYPOINTS = 4  # K, free waypoints between start and goal
+# K, the free waypoints between start and goal: one more than the scene has obstacles (at least
+# 4), so a path can turn once beside each box; fixed per scene, the same for every algorithm.
+MIN_WAYPOINTS = 4
 PENALTY = 100.0  # cost per metre of path inside an inflated box
 # Cost per segment-box intersection, in metres: makes a path that only grazes a corner (tiny
 # length inside) still far worse than going round.
@@ -102,7 +105,7 @@ def decode(flat: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
 class MetaheuristicPlanner:
     """`ga`, `pso`, `gwo`, `woa`: a mealpy optimiser over K waypoints (module docstring)."""
 
-    def __init__(self, name: str, waypoints: int = WAYPOINTS):
+    def __init__(self, name: str, waypoints: int | None = None):
         if name not in MODELS:
             raise ValueError(f"unknown metaheuristic {name!r}; known: {', '.join(MODELS)}")
         self.name = name
@@ -126,6 +129,9 @@ class MetaheuristicPlanner:
         boxes = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64)
         tol = problem.checker.tol
         pop, epochs = max(cfg.ants, 5), cfg.iterations
+        k = self.waypoints
+        if k is None:
+            k = max(MIN_WAYPOINTS, len(problem.scenario.obstacles) + 1)
         module, cls = MODELS[self.name]
         model = getattr(importlib.import_module(module), cls)(epoch=epochs, pop_size=pop)
         evals = [0]
@@ -143,8 +149,8 @@ class MetaheuristicPlanner:
                 progress(min(evals[0] // pop, epochs), epochs, best[0])
             return float(c)
 
-        lb = list(ws.min) * self.waypoints
-        ub = list(ws.max) * self.waypoints
+        lb = list(ws.min) * k
+        ub = list(ws.max) * k
         t0 = time.perf_counter()
         g = model.solve(
             {
@@ -175,7 +181,7 @@ class MetaheuristicPlanner:
             conv,
             {
                 "evaluations": evals[0],
-                "waypoints_k": self.waypoints,
+                "waypoints_k": k,
                 "inside_length_cm": round(float(inside) * 100, 6),
             },
         )

@@ -24,7 +24,9 @@ from core.scenario import Scenario
 
 # Planners that must start in a fresh process (OMPL seeds once per process).
 FRESH_PREFIX = "ompl-"
-MAX_PATH_POINTS = 2000  # a final path longer than this (after dropping collinear points) is thinned in its record
+MAX_PATH_POINTS = (
+    2000  # a final path longer than this (after dropping collinear points) is thinned in its record
+)
 
 
 @dataclass(frozen=True)
