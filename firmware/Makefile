@@ -88,8 +88,9 @@ $(BUILD)/host/sim_stack: test/sim_stack.c frame.c $(HEADERS) | $(BUILD)/host
 	$(HOSTCC) -std=gnu11 -O1 -g -Wall -I. -I/usr/include/simavr test/sim_stack.c frame.c \
 	    -lsimavr -lelf -o $@
 
-sim-stack: $(BUILD)/host/sim_stack $(BUILD)/esaco.elf
-	$(BUILD)/host/sim_stack $(BUILD)/esaco.elf
+SIM_ELF ?= $(BUILD)/esaco.elf
+sim-stack: $(BUILD)/host/sim_stack $(SIM_ELF)
+	$(BUILD)/host/sim_stack $(SIM_ELF)
 
 # ---- fuzzing ----------------------------------------------------------------------------
 FUZZ_CFLAGS := -std=gnu11 -O1 -g -I. -Itest -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all

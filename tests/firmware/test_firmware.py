@@ -200,6 +200,11 @@ def test_sketch_builds_and_links_against_the_arduino_core_like_the_ide(build_dir
     # the core's own serial driver (and its USART interrupt) must not have been pulled in
     assert not re.search(r"\bSerial\b|HardwareSerial", syms)
     assert re.search(r"\bserial_init\b", syms) and re.search(r"\b__vector_18\b", syms)
+    # and that image works: the simavr smoke run passes on it too
+    if Path("/usr/include/simavr/sim_avr.h").exists():
+        r = make(build_dir, "sim-stack", f"SIM_ELF={elf}")
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        assert "segments executed 60" in r.stdout
 
 
 @needs_avr
