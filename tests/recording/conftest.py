@@ -34,3 +34,11 @@ def trajectory(n: int = 37, duration_s: float = 2.4) -> tuple[np.ndarray, np.nda
     t = duration_s * s
     q = np.column_stack([(10 + 5 * j) * np.sin(np.pi * s + j) for j in range(6)])
     return t, q
+
+
+@pytest.fixture(scope="session")
+def firmware_image():
+    """The firmware ELF for the simulated Uno (built by make -C firmware if needed)."""
+    from hil.sim import firmware_elf
+
+    return firmware_elf()
