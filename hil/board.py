@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil import protocol as p
-from hil.link import BoardRestarted, Link, LinkError, Rejected
+from hil.link import BoardRestarted, Link, LinkError, NoCredit, Rejected
 
 LIMITS = p.load_limits()
 JOINT_NAMES = tuple(j.name for j in LIMITS)
@@ -47,6 +47,7 @@ class StreamReport:
     resends: int
     naks: int
     longest_ack_wait_s: float
+    silence_holds: int  # times the board held for host silence (a stalled link) and was resumed
 
 
 def to_ddeg(q_deg) -> tuple[int, ...]:
@@ -136,6 +137,8 @@ class Board:
         self.restarted = False
         self._next_id = 1
         self._last_target: np.ndarray | None = None
+        self._held = False  # the user asked for HOLD
+        self.silence_holds = 0
         self.link.window = max(1, min(self.link.window, hello.rx_window))
 
     @classmethod
@@ -197,6 +200,7 @@ class Board:
         self._command(p.Arm(tuple(ddeg)))
         self.armed = True
         self.restarted = False
+        self._held = False
         self._last_target = ddeg
         self._next_id = 1
 
@@ -227,13 +231,13 @@ class Board:
             check_limits(targets, dur, self._last_target)
         first_id = self._next_id
         start = time.monotonic()
-        stats0 = (self.link.stats.resends, self.link.stats.naks_received)
+        stats0 = (self.link.stats.resends, self.link.stats.naks_received, self.silence_holds)
         self.link.stats.longest_ack_wait_s = 0.0
         try:
             for k in range(len(dur)):
                 seg_id = (self._next_id - 1) % 65535 + 1
-                self.link.send(
-                    p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k])), timeout_s=5.0
+                self._send_segment(
+                    p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k]))
                 )
                 self._next_id = seg_id + 1
                 self._last_target = targets[k]
@@ -253,7 +257,27 @@ class Board:
             resends=self.link.stats.resends - stats0[0],
             naks=self.link.stats.naks_received - stats0[1],
             longest_ack_wait_s=self.link.stats.longest_ack_wait_s,
+            silence_holds=self.silence_holds - stats0[2],
         )
+
+    def _send_segment(self, segment: p.Segment, timeout_s: float = 5.0) -> None:
+        """Send one SEGMENT when the queue has room. A board that held for host silence (the
+        link stalled for 250 ms) while we stream is resumed, and counted in `silence_holds`."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.link.send(segment, timeout_s=0.3)
+                return
+            except NoCredit:
+                if not self._resume_after_silence_hold() and time.monotonic() > deadline:
+                    raise
+
+    def _resume_after_silence_hold(self) -> bool:
+        if self._held or self.link.board_state != p.STATE["HOLD"]:
+            return False
+        self._command(p.Resume())
+        self.silence_holds += 1
+        return True
 
     def wait_idle(self, timeout_s: float = 30.0, poll_s: float = 0.05) -> p.Status:
         """Poll STATUS (a keep-alive too) until the queue has run dry; raise if motion stops
@@ -267,6 +291,8 @@ class Board:
                 raise
             if st.state == p.STATE["IDLE"] and st.queue_fill == 0:
                 return st
+            if st.error_name == "TIMEOUT_HOLD" and self._resume_after_silence_hold():
+                continue
             if st.state not in (p.STATE["MOVING"], p.STATE["IDLE"]):
                 raise BoardError(f"motion ended in state {st.state_name} ({st.error_name})")
             if time.monotonic() > deadline:
@@ -293,10 +319,12 @@ class Board:
     def hold(self) -> None:
         self._require_armed()
         self._command(p.Hold())
+        self._held = True
 
     def resume(self) -> None:
         self._require_armed()
         self._command(p.Resume())
+        self._held = False
 
     def disarm(self) -> None:
         self._command(p.Disarm())

@@ -37,6 +37,10 @@ class BoardRestarted(LinkError):
         self.hello = hello
 
 
+class NoCredit(LinkError):
+    """The board's queue stayed full: no credit for a SEGMENT within the timeout."""
+
+
 class Rejected(LinkError):
     """The board refused a frame with an error code (REJECT)."""
 
@@ -145,9 +149,12 @@ class Link:
                     break
                 now = time.monotonic()
                 if now > deadline:
-                    what = "window" if not room else "queue credit"
-                    raise LinkError(
-                        f"no {what} from the board on {self.port} for {timeout_s:.1f} s"
+                    state = p.CODES.name("state", self.board_state or 0)
+                    why = (NoCredit, "queue credit") if room else (LinkError, "window")
+                    raise why[0](
+                        f"no {why[1]} from the board on {self.port} for {timeout_s:.1f} s "
+                        f"(board last said {state}, credit {self._credit}, "
+                        f"{len(self._unacked)} frames unacknowledged)"
                     )
                 if room and not self._unacked and now - last_probe > 0.03:
                     # waiting for queue credit with nothing in flight: ask, which also keeps the

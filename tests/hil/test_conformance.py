@@ -188,6 +188,7 @@ def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalli
     assert st.segments_executed - before.segments_executed == n
     assert st.segment_id == rep.last_id == n
     assert st.state_name == "IDLE" and st.error_name != "TIMEOUT_HOLD"
+    assert rep.silence_holds == 0  # the board never held for want of a frame
     if rig.is_sim:
         start = first_segment_cycle(rig.uno, since, segment_id=1)
         frames = measure.servo_frames(rig.uno, since=since)
