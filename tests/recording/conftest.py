@@ -19,13 +19,34 @@ def scene():
     return scenario.load(PAPER)
 
 
-@pytest.fixture(scope="session")
-def planned(scene):
+def plan_point_only(scene, algorithm="esaco", seed=1):
+    """A plan of the gripper point alone (no arm stage: the recorder is tested on its own, fast);
+    the arm's part of a recording is fed through `extra["joint_trajectory"]` below."""
+    import inspect
+
     from core import planners
 
-    r = planners.plan(scene, "esaco", seed=1)
-    assert r.success
+    kw = {"arm": False} if "arm" in inspect.signature(planners.plan).parameters else {}
+    return planners.plan(scene, algorithm, seed=seed, **kw)
+
+
+@pytest.fixture(scope="session")
+def planned(scene):
+    r = plan_point_only(scene)
+    assert r.success, r.message
     return r
+
+
+@pytest.fixture(scope="session")
+def point_only_scenario(tmp_path_factory, scene) -> Path:
+    """The paper scene with `[arm] preset = "none"`: `esaco plan` runs without the arm stage."""
+    from dataclasses import replace
+
+    from core import scenario
+
+    path = tmp_path_factory.mktemp("scenes") / "paper-point-only.toml"
+    path.write_text(scenario.dumps(replace(scene, arm=scenario.ArmConfig("none"))))
+    return path
 
 
 def trajectory(n: int = 37, duration_s: float = 2.4) -> tuple[np.ndarray, np.ndarray]:

@@ -3,6 +3,7 @@ the rows of one component in time order, and the views of the last blueprint sto
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -14,9 +15,11 @@ from rerun.chunk import RrdReader
 def chunks(path: Path, *, footer: bool = True) -> list:
     """Every chunk of the file's recording. With `footer`, through `.store()`, which needs the
     footer that a clean close writes; without, through `.stream()`, which reads any prefix."""
-    reader = RrdReader(path)
-    source = reader.store() if footer else reader
-    return source.stream().to_chunks()
+    if footer:
+        return RrdReader(path).store().stream().to_chunks()
+    with warnings.catch_warnings():  # "RRD file has no footer": expected here
+        warnings.simplefilter("ignore")
+        return RrdReader(path).stream().to_chunks()
 
 
 def entities(path: Path, *, footer: bool = True) -> set[str]:

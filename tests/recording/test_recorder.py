@@ -156,6 +156,26 @@ def test_the_blueprint_holds_a_3d_view_beside_time_series_views(recorded):
     assert views[0]["timeline"] == "time"
 
 
+def test_a_plans_joint_trajectory_is_recorded_with_the_arm_drawn_by_fk(tmp_path, scene, planned):
+    """`Recorder.plan` takes the arm model's `extra["joint_trajectory"]` (DESIGN section 5 keys)
+    and records its joints and the arm's links, one row per sample."""
+    from dataclasses import replace
+
+    t, q = trajectory(n=23)
+    result = replace(planned, extra={"joint_trajectory": {"t_s": t.tolist(), "q_deg": q.tolist()}})
+    path = tmp_path / "arm.rrd"
+    with Recorder(path) as rec:
+        run = rec.plan(result, scene)
+    for j, name in enumerate(JOINTS):
+        times, values = readback.scalars(path, f"/runs/{run}/joints/{name}", "time")
+        np.testing.assert_allclose(times, t, atol=1e-9)
+        np.testing.assert_array_equal(values, q[:, j])
+    if arm_link_points(scene, q) is not None:
+        _, strips = readback.rows(path, f"/runs/{run}/arm/links", "LineStrips3D:strips", "time")
+        assert len(strips) == 23
+    assert readback.blueprint_views(path)[0]["timeline"] == "time"
+
+
 def test_runs_with_the_same_seed_get_their_own_entity_paths(tmp_path, scene, planned):
     path = tmp_path / "two.rrd"
     with Recorder(path) as rec:

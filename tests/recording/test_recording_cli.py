@@ -38,7 +38,10 @@ def test_esaco_plan_record_leaves_a_file_that_rerun_rrd_verify_accepts(tmp_path)
         env=ENV,
         timeout=120,
     )
-    assert done.returncode == 0, done.stderr
+    # 0: path found; 1: the planner or the arm stage found none (said on one line): either
+    # way the run is recorded
+    assert done.returncode in (0, 1), done.stderr
+    assert "Traceback" not in done.stderr and "internal error" not in done.stderr
     verify = subprocess.run(
         [str(BIN / "rerun"), "rrd", "verify", "out.rrd"],
         cwd=tmp_path,
@@ -49,7 +52,9 @@ def test_esaco_plan_record_leaves_a_file_that_rerun_rrd_verify_accepts(tmp_path)
     assert verify.returncode == 0, verify.stdout + verify.stderr
     assert "verified without error" in verify.stdout + verify.stderr
     got = readback.entities(tmp_path / "out.rrd")
-    assert {"/cell/obstacles", "/runs/esaco-1/path", "/runs/esaco-1/convergence"} <= got
+    assert {"/cell/obstacles", "/runs/esaco-1/summary"} <= got
+    if done.returncode == 0:
+        assert {"/runs/esaco-1/path", "/runs/esaco-1/convergence"} <= got
 
 
 def test_every_run_of_one_invocation_goes_into_the_file_under_its_own_path(tmp_path, capsys):
@@ -94,10 +99,19 @@ def test_record_into_a_missing_folder_is_one_line_and_exit_2(tmp_path, capsys, t
     assert "\n" not in err and "Traceback" not in err
 
 
-def _start_many_runs(tmp_path) -> tuple[subprocess.Popen, Path]:
+def _start_many_runs(tmp_path, scenario: Path) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "halfway.rrd"
     p = subprocess.Popen(
-        [str(BIN / "esaco"), "plan", str(PAPER), "--runs", "1000", "--json", "--record", str(out)],
+        [
+            str(BIN / "esaco"),
+            "plan",
+            str(scenario),
+            "--runs",
+            "1000",
+            "--json",
+            "--record",
+            str(out),
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -120,10 +134,12 @@ def _wait_for_runs(p: subprocess.Popen, n: int, timeout_s: float = 120) -> list[
 
 
 @pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
-def test_a_recording_killed_halfway_still_reads_with_what_was_logged(tmp_path, how):
+def test_a_recording_killed_halfway_still_reads_with_what_was_logged(
+    tmp_path, how, point_only_scenario
+):
     """Ctrl-C closes the file properly (footer, final blueprint); even SIGKILL leaves a file
     whose every flushed run reads back (through the stream reader, there being no footer)."""
-    p, out = _start_many_runs(tmp_path)
+    p, out = _start_many_runs(tmp_path, point_only_scenario)
     try:
         seen = _wait_for_runs(p, 3)
         p.send_signal(getattr(signal, how))
