@@ -51,10 +51,21 @@ def test_esaco_plan_record_leaves_a_file_that_rerun_rrd_verify_accepts(tmp_path)
     )
     assert verify.returncode == 0, verify.stdout + verify.stderr
     assert "verified without error" in verify.stdout + verify.stderr
-    got = readback.entities(tmp_path / "out.rrd")
+    out = tmp_path / "out.rrd"
+    got = readback.entities(out)
     assert {"/cell/obstacles", "/runs/esaco-1/summary"} <= got
     if done.returncode == 0:
         assert {"/runs/esaco-1/path", "/runs/esaco-1/convergence"} <= got
+    if "/runs/esaco-1/arm/links" in got:  # the arm model gave a trajectory: the arm drawn by FK
+        _, strips = readback.rows(out, "/runs/esaco-1/arm/links", "LineStrips3D:strips", "time")
+        _, path = readback.rows(out, "/runs/esaco-1/path", "LineStrips3D:strips")
+        tcp = np.array([s[0][-1] for s in strips])  # the last point of each arm is the TCP
+        path = np.asarray(path[0][0])
+        np.testing.assert_allclose(tcp[[0, -1]], path[[0, -1]], atol=1e-3)  # start, goal
+        gap = np.linalg.norm(tcp[:, None, :] - path[None, :, :], axis=2).min(axis=1)
+        assert gap.max() < 0.5  # cm: the gripper follows the planned path
+        _, q1 = readback.scalars(out, "/runs/esaco-1/joints/q1", "time")
+        assert len(q1) == len(strips)
 
 
 def test_every_run_of_one_invocation_goes_into_the_file_under_its_own_path(tmp_path, capsys):
