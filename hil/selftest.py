@@ -222,4 +222,6 @@ def run_selftest(port: str, echo: Callable[[str], None] = print) -> list[CheckRe
             took = time.monotonic() - start
             results.append(CheckResult(name, ok, detail))
             echo(f"{'PASS' if ok else 'FAIL'}  {name:<34} {detail}  ({took:.1f} s)")
+            if not ok and fn is check_hello:
+                break  # no board to talk to: the other checks cannot say more
     return results

@@ -415,3 +415,15 @@ def test_esaco_hil_on_a_port_that_does_not_exist_is_one_clear_line():
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and "cannot open /dev/ttyNOPE9" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_esaco_hil_selftest_on_a_missing_port_fails_with_a_summary():
+    r = subprocess.run(
+        [sys.executable, "-m", "esaco_tui.cli", "hil", "selftest", "--port", "/dev/ttyNOPE9"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 1
+    assert "FAIL  hello on open" in r.stdout and "FAIL: 0/1 checks passed" in r.stdout
+    assert "Traceback" not in r.stdout + r.stderr
