@@ -48,6 +48,7 @@ from esaco_tui.widgets.runs_panel import ConvergencePlot, RunsPanel
 from esaco_tui.widgets.scenario_editor import ScenarioEditor
 
 TELEMETRY_PERIOD_S = 0.1
+PROGRESS_PERIOD_S = 0.05
 
 
 # -- messages from the workers ------------------------------------------------------------------
@@ -60,9 +61,11 @@ class RunStarted(Message):
 
 
 class RunProgressed(Message):
-    def __init__(self, index: int, iteration: int, of: int, best_m: float) -> None:
+    """Iterations done so far, with the best lengths (metres) of those since the last report."""
+
+    def __init__(self, index: int, iteration: int, of: int, bests_m: list[float]) -> None:
         super().__init__()
-        self.index, self.iteration, self.of, self.best_m = index, iteration, of, best_m
+        self.index, self.iteration, self.of, self.bests_m = index, iteration, of, bests_m
 
 
 class RunFinished(Message):
@@ -91,6 +94,14 @@ class BoardEvent(Message):
     ) -> None:
         super().__init__()
         self.text, self.error, self.connected, self.hello = text, error, connected, hello
+
+
+class Recorded(Message):
+    """A recording file was written (path) or could not be (error)."""
+
+    def __init__(self, path: str | None = None, error: str | None = None) -> None:
+        super().__init__()
+        self.path, self.error = path, error
 
 
 class TelemetryRead(Message):
@@ -144,6 +155,7 @@ class EsacoApp(App):
         self.stopped = False
         self.record_dir = record_dir or str(Path.cwd() / "recordings")
         self.last_recording: str | None = None
+        self.board_recording: recording.BoardRecording | None = None
         self._jobs: list[tuple[str, int]] = []
         self._scene_key = object()
         self.progress_log: list[tuple[int, int, int]] = []  # (run, iteration, of), as reported
@@ -176,9 +188,7 @@ class EsacoApp(App):
     def on_mount(self) -> None:
         self.update_title()
         self.refresh_views()
-        self.query_one("#record-last", Static).update(
-            recording.recorder_status() or "recording: off"
-        )
+        self.query_one("#record-last", Static).update("recording: off")
         if self.board_target != "sim":
             panel = self.query_one(BoardPanel)
             panel.refresh_targets()
@@ -419,11 +429,12 @@ class EsacoApp(App):
         panel.set_running(True)
         panel.status(f"0/{len(self._jobs)} runs")
         self.query_one("#tabs", TabbedContent).active = "runs"
-        self.plan_runs(scn, list(self._jobs))
+        self.plan_runs(scn, list(self._jobs), self._record_folder())
 
     @work(thread=True, exclusive=True, group="runs", exit_on_error=False)
-    def plan_runs(self, scn, jobs: list[tuple[str, int]]) -> None:
-        """Plan every (planner, seed) in turn; report through messages; stop on cancel."""
+    def plan_runs(self, scn, jobs: list[tuple[str, int]], record_to: str | None = None) -> None:
+        """Plan every (planner, seed) in turn; report through messages; stop on cancel. With
+        `record_to`, each run is also written to its own .rrd file in that folder."""
         worker = get_current_worker()
         finished = 0
         cancelled = False
@@ -433,8 +444,18 @@ class EsacoApp(App):
                 break
             self.post_message(RunStarted(idx))
 
-            def progress(it, of, best, idx=idx):
-                self.post_message(RunProgressed(idx, it, of, best))
+            pending: list[float] = []
+            last_post = [0.0]
+
+            def progress(it, of, best, idx=idx, pending=pending, last_post=last_post):
+                # at most one message per PROGRESS_PERIOD_S (and the first and the last), so a
+                # fast colony cannot flood the interface's message queue
+                pending.append(best)
+                now = time.monotonic()
+                if it == 1 or it == of or now - last_post[0] >= PROGRESS_PERIOD_S:
+                    last_post[0] = now
+                    self.post_message(RunProgressed(idx, it, of, pending[:]))
+                    pending.clear()
 
             try:
                 result = planners.plan(
@@ -451,6 +472,13 @@ class EsacoApp(App):
                 continue
             finished += 1
             self.post_message(RunFinished(idx, result))
+            if record_to:
+                try:
+                    path = recording.record_run(record_to, scn, result)
+                except Exception as e:  # a recorder failure must not stop the runs
+                    self.post_message(Recorded(error=f"recording failed: {e}"))
+                else:
+                    self.post_message(Recorded(path=str(path)))
         self.post_message(RunsDone(finished, len(jobs), cancelled))
 
     def action_cancel_runs(self) -> None:
@@ -480,7 +508,7 @@ class EsacoApp(App):
             row.advance(m.iteration, m.of)
         plot = self.query_one(ConvergencePlot)
         if plot.live is not None:
-            plot.live[1].append(m.best_m * 100)
+            plot.live[1].extend(v * 100 for v in m.bests_m)
             plot.redraw_soon()
 
     @on(RunFinished)
@@ -504,8 +532,6 @@ class EsacoApp(App):
         )
         if self.selected is None and r.success:
             self.select_result(len(self.results) - 1)
-        if self.query_one("#record", Switch).value:
-            self._record_run(self.result_scenarios[-1], r)
 
     @on(RunFailed)
     def _run_failed(self, m: RunFailed) -> None:
@@ -558,10 +584,17 @@ class EsacoApp(App):
 
     # -- recording ------------------------------------------------------------------------------
 
+    def _record_folder(self) -> str | None:
+        """The folder to record into, or None when the switch is off."""
+        if not self.query_one("#record", Switch).value:
+            return None
+        return self.query_one("#record-dir", Input).value.strip() or "."
+
     @on(Switch.Changed, "#record")
     def _record_switch(self, event: Switch.Changed) -> None:
         last = self.query_one("#record-last", Static)
         if not event.value:
+            self._close_board_recording()
             last.update(f"recording: off; last file {self.last_recording or '-'}")
             return
         why = recording.recorder_status()
@@ -570,29 +603,63 @@ class EsacoApp(App):
             self.notify(why, severity="warning")
             event.switch.value = False
             return
-        last.update(f"recording to {self.query_one('#record-dir', Input).value}")
+        last.update(f"recording each run and board session to {self._record_folder()}/")
+        if self.session.connected:
+            self._open_board_recording()
 
-    def _record_run(self, scn, result) -> None:
-        folder = self.query_one("#record-dir", Input).value
-        try:
-            path = recording.record_run(folder, scn, result)
-        except Exception as e:
-            self.notify(f"recording failed: {e}", severity="error")
+    @on(Recorded)
+    def _recorded(self, m: Recorded) -> None:
+        last = self.query_one("#record-last", Static)
+        if m.error:
+            self.notify(m.error, severity="error")
+            last.update(m.error)
+        else:
+            self.last_recording = m.path
+            last.update(f"last recording: {m.path}")
+
+    def _open_board_recording(self) -> None:
+        folder = self._record_folder()
+        if folder is None or self.board_recording is not None:
             return
-        self.last_recording = str(path)
-        self.query_one("#record-last", Static).update(f"last recording: {path}")
+        try:
+            self.board_recording = recording.BoardRecording(folder, self.session.target or "board")
+        except Exception as e:
+            self.post_message(Recorded(error=f"recording failed: {e}"))
+            return
+        self.query_one("#record-last", Static).update(
+            f"recording the board session to {self.board_recording.path}"
+        )
+
+    def _close_board_recording(self) -> None:
+        rec, self.board_recording = self.board_recording, None
+        if rec is None:
+            return
+        try:
+            path = rec.close()
+        except Exception as e:
+            self.post_message(Recorded(error=f"recording failed: {e}"))
+            return
+        self.post_message(Recorded(path=str(path)))
 
     # -- the board ------------------------------------------------------------------------------
 
     def _board_log(self, text: str, error: bool = False) -> None:
         stamp = time.strftime("%H:%M:%S")
         self.query_one(BoardPanel).log(f"{stamp} {'ERROR ' if error else ''}{text}")
+        if self.board_recording is not None:
+            try:
+                self.board_recording.event(text, "ERROR" if error else "INFO")
+            except Exception:
+                pass
         if error:
             self.notify(text, title="board", severity="error", timeout=8)
 
     @on(Button.Pressed, "#connect")
     def action_connect(self) -> None:
         panel = self.query_one(BoardPanel)
+        if self.session.connected:
+            self.notify(f"already connected to {self.session.target} (disconnect first)")
+            return
         target = panel.target if not self.connect_on_start else self.board_target
         self.connect_on_start = False
         panel.set_connected(False, busy=True)
@@ -626,9 +693,11 @@ class EsacoApp(App):
             panel.set_connected(m.connected)
             if m.connected:
                 self.stopped = False
+                self._open_board_recording()
                 self.poll_telemetry()
             else:
                 self.workers.cancel_group(self, "telemetry")
+                self._close_board_recording()
                 panel.show_hello("not connected")
         if m.hello is not None:
             h = m.hello
@@ -655,6 +724,13 @@ class EsacoApp(App):
                     time.sleep(0.5)
                 continue
             self.post_message(TelemetryRead(tm))
+            rec = self.board_recording
+            if rec is not None:
+                try:
+                    rec.status(tm)
+                except Exception as e:
+                    self.post_message(Recorded(error=f"recording failed: {e}"))
+                    self.board_recording = None
             time.sleep(TELEMETRY_PERIOD_S)
 
     @on(TelemetryRead)
@@ -700,10 +776,16 @@ class EsacoApp(App):
             f"sending {r.algorithm} seed {r.seed}: {jt.source}, "
             f"{len(jt.t_s) - 1} segments, {jt.duration_s:.1f} s"
         )
-        self.send_trajectory(jt)
+        self.send_trajectory(jt, self.result_scenarios[self.selected], r)
 
     @work(thread=True, exclusive=True, group="board-send", exit_on_error=False)
-    def send_trajectory(self, jt) -> None:
+    def send_trajectory(self, jt, scn=None, result=None) -> None:
+        rec = self.board_recording
+        if rec is not None and result is not None:
+            try:
+                rec.sent(scn, result, jt)
+            except Exception as e:
+                self.post_message(Recorded(error=f"recording failed: {e}"))
         try:
             rep = self.session.send(jt.t_s, jt.q_deg, trajectory.GRIPPER_DEG)
         except BoardSessionError as e:
@@ -749,7 +831,14 @@ class EsacoApp(App):
         self.action_cancel_runs()
 
     def on_unmount(self) -> None:
+        self.workers.cancel_group(self, "telemetry")
         self.session.close()
+        rec, self.board_recording = self.board_recording, None
+        if rec is not None:
+            try:
+                rec.close()
+            except Exception:
+                pass
 
 
 # -----------------------------------------------------------------------------------------------

@@ -1,49 +1,142 @@
-"""Recording runs and board sessions to Rerun `.rrd` files, through `core.recording` when it
-exists. Plain code: `recorder_status()` says whether recording is possible and, if not, why."""
+"""Recording runs and board sessions to Rerun `.rrd` files through `core.recording.Recorder`.
+
+Plain code (no Textual): `recorder_status()` says whether recording is possible and, if not, why
+(the recorder or rerun-sdk missing); `record_run` writes one planning run to a new file;
+`BoardRecording` is one board session (connect .. disconnect): events, every STATUS as it
+arrives, the trajectory sent, and the board's angles at the end. Every call may come from a
+worker thread; a lock keeps them in order.
+"""
 
 from __future__ import annotations
 
 import importlib
-import importlib.util
+import threading
+import time
 from datetime import datetime
 from pathlib import Path
 
-NOT_AVAILABLE = (
-    "recording not available: core/recording.py (the Rerun recorder) is not installed yet"
-)
+import numpy as np
+
+NOT_AVAILABLE = "recording not available: core.recording (rerun-sdk) cannot be imported"
+
+
+class RecordingUnavailable(RuntimeError):
+    """Recording was asked for but cannot work here; one-line message."""
 
 
 def _module():
-    if importlib.util.find_spec("core.recording") is None:
-        return None
     try:
-        return importlib.import_module("core.recording")
-    except Exception:
-        return None
+        mod = importlib.import_module("core.recording")
+    except Exception as e:  # not there yet, or rerun-sdk missing: say which
+        raise RecordingUnavailable(f"{NOT_AVAILABLE} ({type(e).__name__}: {e})") from None
+    if not hasattr(mod, "Recorder"):
+        raise RecordingUnavailable("recording not available: core.recording has no Recorder")
+    return mod
 
 
 def recorder_status() -> str | None:
     """None when recording works, else a one-line reason."""
-    mod = _module()
-    if mod is None:
-        return NOT_AVAILABLE
-    if not hasattr(mod, "record_plan"):
-        return "recording not available: core.recording has no record_plan()"
+    try:
+        _module()
+    except RecordingUnavailable as e:
+        return str(e)
     return None
 
 
 def next_file(folder: str | Path, kind: str, label: str) -> Path:
+    """A new file name in `folder` (created if needed): KIND-LABEL-TIMESTAMP.rrd."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in label)
-    return Path(folder).expanduser() / f"{kind}-{safe}-{stamp}.rrd"
+    d = Path(folder).expanduser()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RecordingUnavailable(f"cannot create the folder {d}: {e.strerror or e}") from None
+    return d / f"{kind}-{safe}-{stamp}.rrd"
 
 
 def record_run(folder: str | Path, scenario, result) -> Path:
-    """Write one planning run to a new .rrd file in `folder`; returns its path."""
+    """Write one planning run (cell, paths, convergence, joints if any) to a new .rrd file."""
     mod = _module()
-    if mod is None or not hasattr(mod, "record_plan"):
-        raise RuntimeError(recorder_status() or NOT_AVAILABLE)
     path = next_file(folder, "run", f"{result.algorithm}-seed{result.seed}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mod.record_plan(scenario, result, path)
+    try:
+        with mod.Recorder(path, name=f"esaco-tui {scenario.name} {result.algorithm}") as rec:
+            rec.cell(scenario)
+            rec.plan(result, scenario)
+    except mod.RecordingError as e:
+        raise RecordingUnavailable(str(e)) from None
     return path
+
+
+class BoardRecording:
+    """One board session in one .rrd file."""
+
+    def __init__(self, folder: str | Path, target: str) -> None:
+        self._mod = _module()
+        self.path = next_file(folder, "board", target.strip("/").replace("/", "-"))
+        try:
+            self.rec = self._mod.Recorder(self.path, name=f"esaco-tui board {target}")
+        except self._mod.RecordingError as e:
+            raise RecordingUnavailable(str(e)) from None
+        self.run = self.rec.new_run("board", 0)
+        self.t0 = time.monotonic()
+        self._lock = threading.Lock()
+        self._t: list[float] = []
+        self._q: list[tuple[float, ...]] = []
+        self._closed = False
+
+    def _now(self, at: float | None = None) -> float:
+        return (time.monotonic() if at is None else at) - self.t0
+
+    def event(self, text: str, level: str = "INFO") -> None:
+        with self._lock:
+            if not self._closed:
+                self.rec.event(self.run, self._now(), text, level)
+
+    def status(self, tm) -> None:
+        """One telemetry reading (esaco_tui.data.board_session.Telemetry)."""
+        with self._lock:
+            if self._closed:
+                return
+            t = self._now(tm.at)
+            self._t.append(t)
+            self._q.append(tuple(tm.q_deg))
+            self.rec.status(
+                self.run,
+                t,
+                tm.queue_fill,
+                {
+                    "frames_sent": tm.frames_sent,
+                    "resends": tm.resends,
+                    "naks": tm.naks,
+                    "bad_crc": tm.bad_crc,
+                    "timeouts": tm.timeouts,
+                },
+            )
+
+    def sent(self, scenario, result, jt) -> None:
+        """The result whose trajectory was sent: its paths, and the trajectory (from now on)."""
+        with self._lock:
+            if self._closed:
+                return
+            self.rec.cell(scenario)
+            run = self.rec.plan(result, scenario)
+            if not (result.extra or {}).get("joint_trajectory"):
+                self.rec.trajectory(run, np.asarray(jt.t_s) + self._now(), jt.q_deg)
+            self.rec.event(self.run, self._now(), f"sent {run}: {jt.source}", "INFO")
+
+    def close(self) -> Path:
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                try:
+                    if self._t:
+                        self.rec.telemetry(
+                            self.run,
+                            self._mod.BoardTelemetry(
+                                commanded_t_s=np.array(self._t), commanded_deg=np.array(self._q)
+                            ),
+                        )
+                finally:
+                    self.rec.close()
+        return self.path

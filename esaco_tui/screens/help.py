@@ -23,7 +23,8 @@ KEYS = (
     ("ctrl+q", "quit (asks first when there are unsaved changes)"),
     ("tab / shift+tab", "next / previous field"),
     ("a / d / x", "in the obstacles table: add / duplicate / delete a box"),
-    ("enter", "in the results table: show that run's path in the views"),
+    ("enter / arrows", "in the results table: show that run's path in the views"),
+    ("c / a / s / r", "in the board tab: connect / arm at home / send / refresh ports"),
 )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from rich.table import Table
 from rich.text import Text
 from textual.app import ComposeResult
+from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, Label, Log, ProgressBar, Select, Static
 
@@ -29,6 +30,18 @@ def joint_bar(value: float, lo: float, hi: float, width: int = 24) -> Text:
 
 
 class BoardPanel(Vertical):
+    """Keys (while the board tab has the focus): c connect, a arm, s send, r refresh ports."""
+
+    BINDINGS = [
+        Binding("c", "app.connect", "Connect"),
+        Binding("a", "app.arm", "Arm"),
+        Binding("s", "app.send", "Send"),
+        Binding("r", "refresh_ports", "Refresh ports"),
+    ]
+
+    def action_refresh_ports(self) -> None:
+        self.refresh_targets()
+
     def compose(self) -> ComposeResult:
         with Horizontal(classes="board-row"):
             yield Label("target", classes="field-label")

@@ -31,9 +31,10 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             table = app.query_one("#table4", DataTable)
             await wait_for(pilot, lambda: table.row_count == 2, 60, "two ESACO result rows")
             await wait_for(pilot, lambda: not app.query_one("#run").disabled, 10, "runs done")
-            # progress advanced iteration by iteration up to N = 50
+            # progress advanced from the first iteration to N = 50, never backwards
             its = [i for run, i, _ in app.progress_log if run == 0]
-            assert its[0] == 1 and max(its) == 50 and len(its) >= 50
+            assert its[0] == 1 and its[-1] == 50 and its == sorted(its)
+            assert all(of == 50 for run, _, of in app.progress_log)
             row = table.get_row_at(0)
             assert row[0] == "esaco" and row[1] == "1" and row[-1] == "yes"
             assert float(row[2]) > 22.9  # longer than the blocked straight segment
