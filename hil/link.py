@@ -89,7 +89,6 @@ class Link:
         baud: int = BAUD,
         rto_s: float = 0.08,
         window: int = 8,
-        transport: serial.Serial | None = None,
     ) -> None:
         self.port = port
         self.rto_s = rto_s
@@ -103,13 +102,13 @@ class Link:
         self._error: LinkError | None = None  # fatal: port gone
         self._pending_error: LinkError | None = None  # reported once: restart, reject
         self._hellos: list[tuple[float, p.Hello]] = []
-        self._status: tuple[int, float, p.Status] | None = None
+        self._status: p.Status | None = None
         self._status_count = 0
         self._last_resend: dict[int, float] = {}
         self.session_open = False
         self.board_state: int | None = None  # the state the board last reported
         try:
-            self._serial = transport or serial.Serial(port, baud, timeout=0.005, write_timeout=2)
+            self._serial = serial.Serial(port, baud, timeout=0.005, write_timeout=2)
         except (serial.SerialException, OSError, ValueError) as e:
             raise LinkError(f"cannot open {port}: {_one_line(e)}") from None
         self._running = True
@@ -262,7 +261,7 @@ class Link:
                         break
                     self._cv.wait(0.01)
                 if self._status_count != count:
-                    return self._status[2]
+                    return self._status
             if time.monotonic() > deadline:
                 raise LinkError(f"no STATUS from the board on {self.port} in {timeout_s:.1f} s")
 
@@ -379,7 +378,7 @@ class Link:
                     self._pending_error = BoardRestarted(msg)
             elif isinstance(msg, p.Status):
                 self._status_count += 1
-                self._status = (frame.seq, now, msg)
+                self._status = msg
             self._cv.notify_all()
 
     def close(self) -> None:
