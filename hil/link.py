@@ -289,7 +289,7 @@ class Link:
         while self._running:
             try:
                 data = self._serial.read(max(1, self._serial.in_waiting))
-            except (serial.SerialException, OSError, TypeError) as e:
+            except (serial.SerialException, OSError, TypeError, ValueError) as e:
                 if self._running:
                     self._fail(LinkError(f"the board on {self.port} went away: {_one_line(e)}"))
                 return

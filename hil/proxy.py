@@ -166,7 +166,7 @@ class FaultProxy:
                         os.write(self._master, data)
                     except (BlockingIOError, OSError):
                         pass
-        except (OSError, serial.SerialException) as e:
+        except (OSError, ValueError, serial.SerialException) as e:
             self.error = f"proxy: the board port {self.board_port} failed: {e}"
         finally:
             self._close_board()
