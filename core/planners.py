@@ -42,6 +42,7 @@ class Problem:
     start_cell: int
     goal_cell: int
     grid_s: float  # time spent building the grid
+    arm_mask_s: float = 0.0  # time spent on the arm's allowed-cell mask (0 when cached on disk)
 
     @property
     def start(self) -> np.ndarray:
@@ -431,27 +432,43 @@ def get_planner(name: str):
         raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(PLANNERS)}") from None
 
 
-def _grid_key(s: Scenario) -> tuple:
+def _grid_key(s: Scenario, arm: bool = True) -> tuple:
     ws = s.workspace
-    return (ws.min, ws.max, ws.resolution, ws.clearance, tuple((b.min, b.max) for b in s.obstacles))
+    key = (ws.min, ws.max, ws.resolution, ws.clearance, tuple((b.min, b.max) for b in s.obstacles))
+    if arm:
+        from core.arm.mask import grid_key
+
+        key += grid_key(s)
+    return key
 
 
-_GRIDS: dict[tuple, tuple[Grid, BoxChecker, float]] = {}
+_GRIDS: dict[tuple, tuple[Grid, BoxChecker, float, float]] = {}
 
 
-def _cached_grid(key: tuple, scenario: Scenario) -> tuple[Grid, BoxChecker, float]:
-    """The grid of a scenario's geometry, built once per process (a few recent ones are kept)."""
+def _cached_grid(key: tuple, scenario: Scenario, arm: bool = True):
+    """The grid of a scenario's geometry, built once per process (a few recent ones are kept).
+    With `arm`, only the cells the scenario's arm can take are free (core.arm.mask)."""
     if key in _GRIDS:
         return _GRIDS[key]
-    t0 = time.perf_counter()
     checker = BoxChecker.for_scenario(scenario)
+    allowed, mask_s = None, 0.0
+    if arm:
+        from core.arm.mask import arm_checker, grid_mask
+
+        allowed, mask_s = grid_mask(scenario, checker)
+        checker = arm_checker(scenario, checker)
+    t0 = time.perf_counter()
     grid = build_grid(
-        scenario.workspace.min, scenario.workspace.max, scenario.workspace.resolution, checker
+        scenario.workspace.min,
+        scenario.workspace.max,
+        scenario.workspace.resolution,
+        checker,
+        allowed=allowed,
     )
     _ = grid.components
     if len(_GRIDS) >= 4:
         _GRIDS.pop(next(iter(_GRIDS)))
-    _GRIDS[key] = (grid, checker, time.perf_counter() - t0)
+    _GRIDS[key] = (grid, checker, time.perf_counter() - t0, mask_s)
     return _GRIDS[key]
 
 
@@ -476,21 +493,23 @@ def warm_up() -> None:
         planner=PlannerConfig(ants=2, iterations=1),
     )
     for name in ("aco", "esaco"):
-        p = make_problem(tiny, warm=False)
+        p = make_problem(tiny, warm=False, arm=False)
         get_planner(name).solve(p, 0, tiny.planner)
 
 
-def make_problem(scenario: Scenario, warm: bool = True) -> Problem:
+def make_problem(scenario: Scenario, warm: bool = True, arm: bool = True) -> Problem:
     """Build (or reuse) the grid of a scenario and attach its start and goal.
 
-    Raises `NoPathError` when the start or goal cannot be joined to the grid.
+    With `arm` (and unless the scenario says `[arm] preset = "none"`), cells the arm cannot take
+    are not free (DESIGN 6.1, `allowed_k`; core.arm.mask). Raises `NoPathError` when the start
+    or goal cannot be joined to the grid.
     """
     if warm:
         warm_up()
-    grid, checker, grid_s = _cached_grid(_grid_key(scenario), scenario)
+    grid, checker, grid_s, mask_s = _cached_grid(_grid_key(scenario, arm), scenario, arm)
     start = grid.attach(np.asarray(scenario.start.position), "start")
     goal = grid.attach(np.asarray(scenario.goal.position), "goal")
-    return Problem(scenario, grid, checker, start, goal, grid_s)
+    return Problem(scenario, grid, checker, start, goal, grid_s, mask_s)
 
 
 def plan(
@@ -499,13 +518,28 @@ def plan(
     seed: int | None = None,
     progress: Progress | None = None,
     cancel: Callable[[], bool] | None = None,
+    arm: bool = True,
 ) -> PlanResult:
-    """Plan one run. `algorithm` and `seed` default to the scenario's planner table."""
+    """Plan one run. `algorithm` and `seed` default to the scenario's planner table.
+
+    With `arm` (the default; `[arm] preset = "none"` turns it off too) the planner uses only the
+    cells the arm can take, and the final path goes through the arm stage (IK, whole-arm
+    collision, timing, energy, grasp): a path the arm cannot follow is not a success."""
     algorithm = algorithm or scenario.planner.algorithm
     seed = scenario.planner.seed if seed is None else seed
     planner = get_planner(algorithm)
+    if arm:
+        from core.arm import pipeline
+
+        blocked = pipeline.check_ends(scenario)
+        if blocked is not None:
+            return failure(algorithm, seed, blocked, 0.0)
     try:
-        problem = make_problem(scenario)
+        problem = make_problem(scenario, arm=arm)
     except NoPathError as e:
         return failure(algorithm, seed, f"no path: {e}", 0.0)
-    return planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
+    result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
+    if arm:
+        # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.
+        result = pipeline.apply(problem, result)
+    return result

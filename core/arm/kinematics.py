@@ -18,8 +18,9 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from core.arm.preset import ArmPreset
 
-# Gripper pointing down (tool z axis along -z of the base): roll 180 deg.
-DOWN_RPY = (math.pi, 0.0, 0.0)
+# Gripper pointing down (tool z axis along -z of the base), jaws closing along the base's y:
+# roll 180 deg, yaw 90 deg.
+DOWN_RPY = (math.pi, 0.0, math.pi / 2)
 _SINGULAR = 1e-9
 _LIMIT_TOL = 1e-9
 
@@ -150,20 +151,16 @@ def _candidates(
 
 def _turns(arm: ArmPreset, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """For joints whose range spans more than a turn, add the multiple of 2 pi that brings each
-    angle nearest `ref` while staying in range."""
-    q = q.copy()
-    for j in range(6):
-        best = q[..., j].copy()
-        bestd = np.full(best.shape, np.inf)
-        for kk in (-2, -1, 0, 1, 2):
-            c = q[..., j] + kk * 2 * math.pi
-            inr = (c >= arm.lower[j] - _LIMIT_TOL) & (c <= arm.upper[j] + _LIMIT_TOL)
-            d = np.where(inr, np.abs(c - ref[..., j]), np.inf)
-            better = d < bestd
-            best = np.where(better, c, best)
-            bestd = np.where(better, d, bestd)
-        q[..., j] = best
-    return q
+    angle nearest `ref` while staying in range (angles that fit no turn are left as they are)."""
+    two_pi = 2 * math.pi
+    k0 = np.round((ref - q) / two_pi)
+    c = q[..., None] + (k0[..., None] + np.array([0.0, -1.0, 1.0])) * two_pi  # (..., 6, 3)
+    lo, hi = arm.lower[:, None], arm.upper[:, None]
+    inr = (c >= lo - _LIMIT_TOL) & (c <= hi + _LIMIT_TOL)
+    d = np.where(inr, np.abs(c - ref[..., None]), np.inf)
+    pick = np.argmin(d, axis=-1)
+    best = np.take_along_axis(c, pick[..., None], axis=-1)[..., 0]
+    return np.where(np.isfinite(np.min(d, axis=-1)), best, q)
 
 
 def ik_batch(arm: ArmPreset, R: np.ndarray, p: np.ndarray, ref) -> tuple[np.ndarray, np.ndarray]:
@@ -280,13 +277,27 @@ def solve_path(
     """
     mats = rots.as_matrix()
     ref = np.asarray(arm.home if q_start is None else q_start, dtype=np.float64)
-    first = ik_nearest(arm, pose(points[0], Rotation.from_matrix(mats[0])), ref)
-    if first is None:
-        return np.zeros(0), np.zeros((0, 6)), 0
-    us, qs = [0.0], [first]
-    for i in range(1, len(points)):
-        ok = _advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth)
-        if not ok:
+    # All closed-form candidates at once; the sequential pass only picks among them.
+    cand, valid = _candidates(arm, mats, np.asarray(points, dtype=np.float64), ref[3])
+    us: list[float] = []
+    qs: list[np.ndarray] = []
+    for i in range(len(points)):
+        prev = ref if i == 0 else qs[-1]
+        c = _turns(arm, cand[i], prev[None, :])
+        ok = valid[i] & within_limits(arm, c)
+        q = None
+        if ok.any():
+            cost = np.where(ok, joint_distance(arm, c, prev), np.inf)
+            q = np.clip(c[int(np.argmin(cost))], arm.lower, arm.upper)
+        if i == 0:
+            if q is None:
+                return np.zeros(0), np.zeros((0, 6)), 0
+            us.append(0.0)
+            qs.append(q)
+        elif q is not None and np.max(np.abs(q - prev)) <= max_jump:
+            us.append(float(i))
+            qs.append(q)
+        elif not _advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
             return np.array(us), np.array(qs), i
     return np.array(us), np.array(qs), None
 

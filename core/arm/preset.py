@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, fields
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -65,31 +65,31 @@ class ArmPreset:
     home: tuple[float, ...]  # radians
     source: str = ""
 
-    @property
+    @cached_property
     def d(self) -> np.ndarray:
         return np.array([lk.d for lk in self.links])
 
-    @property
+    @cached_property
     def a(self) -> np.ndarray:
         return np.array([lk.a for lk in self.links])
 
-    @property
+    @cached_property
     def alpha(self) -> np.ndarray:
         return np.array([lk.alpha for lk in self.links])
 
-    @property
+    @cached_property
     def lower(self) -> np.ndarray:
         return np.array([lk.lo for lk in self.links])
 
-    @property
+    @cached_property
     def upper(self) -> np.ndarray:
         return np.array([lk.hi for lk in self.links])
 
-    @property
+    @cached_property
     def max_speed(self) -> np.ndarray:
         return np.array([lk.max_speed for lk in self.links])
 
-    @property
+    @cached_property
     def max_accel(self) -> np.ndarray:
         return np.array([lk.max_accel for lk in self.links])
 
@@ -99,7 +99,7 @@ class ArmPreset:
 
     def fingerprint(self) -> str:
         """A stable text of every number, for cache keys."""
-        return repr(self.__class__(**{**self.__dict__, "source": ""}))
+        return repr([getattr(self, f.name) for f in fields(self) if f.name != "source"])
 
 
 class ArmPresetError(ValueError):

@@ -26,7 +26,7 @@ def raw_boxes_cm(s):
 
 
 def test_grid_optimum_on_the_paper_scene_is_30_02_cm(paper):
-    r = planners.plan(paper, "astar")
+    r = planners.plan(paper, "astar", arm=False)  # the gripper point alone (no arm model)
     assert r.success
     assert r.path_length * 100 == pytest.approx(30.02, abs=0.005)
 

@@ -1,0 +1,236 @@
+"""The cells the planner may use once it knows the arm (DESIGN 6.1, `allowed_k`; Eqs. 7-8).
+
+A grid cell is allowed when the gripper can take it: inside the working radius R_max (distance
+of the TCP from the base origin), an IK solution within the joint ranges exists (the branch
+nearest the preset's home pose, the one the trajectory will use), and the whole arm in that pose
+misses every obstacle, its links' envelopes grown by half a space diagonal of the grid. The parts
+rigidly fixed to the gripper (body, flange, wrist housing) are also kept clear, exactly along any
+move, by the tool's configuration-space boxes that `arm_checker` adds to the planner's obstacles. The gripper's orientation at a cell is the start-to-goal slerp at the
+cell's relative position, d(S, c) / (d(S, c) + d(c, G)) (exact when both ends share their
+orientation, as in the paper's scenes).
+
+Computed once per scenario geometry and preset: kept in the process and on disk under
+`$ESACO_CACHE` (default `.esaco-cache/` in the current folder), keyed by a hash of everything it
+depends on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core.arm import kinematics
+from core.arm.preset import ArmPreset
+
+MASK_VERSION = 3  # bump when the meaning of the mask changes
+
+
+@dataclass(frozen=True, eq=False)
+class ArmMask:
+    allowed: np.ndarray  # (N,) bool over the grid's cells
+    reason: np.ndarray  # (N,) int8: 0 allowed, 1 beyond R_max, 2 no IK in range, 3 arm collides
+    seconds: float  # time it took to compute (0 if loaded)
+    from_disk: bool
+
+
+REASONS = {
+    1: "beyond the working radius",
+    2: "no joint solution within the ranges",
+    3: "the arm collides",
+}
+
+_MEMORY: dict[str, ArmMask] = {}
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("ESACO_CACHE", ".esaco-cache"))
+
+
+def _key(scenario, arm: ArmPreset, coords: np.ndarray) -> str:
+    from core.arm.collision import origin_in_base
+
+    h = hashlib.sha256()
+    parts = [
+        MASK_VERSION,
+        arm.fingerprint(),
+        origin_in_base(scenario),
+        [(b.name, b.min, b.max) for b in scenario.obstacles],
+        coords.shape,
+        coords[0].tolist(),
+        coords[-1].tolist(),
+    ]
+    if scenario.start.orientation_rpy != scenario.goal.orientation_rpy:
+        parts += [scenario.start, scenario.goal]
+    else:
+        parts += [scenario.start.orientation_rpy]
+    h.update(repr(parts).encode())
+    return h.hexdigest()[:24]
+
+
+def cell_orientations(scenario, coords: np.ndarray):
+    s = np.asarray(scenario.start.position)
+    g = np.asarray(scenario.goal.position)
+    ds = np.linalg.norm(coords - s, axis=1)
+    dg = np.linalg.norm(coords - g, axis=1)
+    frac = ds / np.maximum(ds + dg, 1e-12)
+    return kinematics.orientations(
+        scenario.start.orientation_rpy, scenario.goal.orientation_rpy, frac
+    )
+
+
+def compute(scenario, arm: ArmPreset, coords: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """Reason codes (see REASONS) for the cells `candidates` (indices into coords)."""
+    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+
+    reason = np.zeros(len(coords), np.int8)
+    o = np.asarray(origin_in_base(scenario))
+    pts = coords[candidates] + o
+    rots = cell_orientations(scenario, coords[candidates]).as_matrix()
+    # The links are grown by half the longest move (a space diagonal), so that they stay clear
+    # between two allowed cells too (the parts fixed to the tool are the tool boxes' business).
+    margin = scenario.workspace.resolution * np.sqrt(3) / 2
+    col = ArmCollision(arm, obstacles_in_base(scenario), margin=margin)
+    far = np.linalg.norm(pts, axis=1) > arm.working_radius
+    q, ok = kinematics.ik_batch(arm, rots, pts, np.asarray(arm.home))
+    poses = col.poses(kinematics.frames(arm, q))
+    for k, idx in enumerate(candidates):
+        if far[k]:
+            reason[idx] = 1
+        elif not ok[k]:
+            reason[idx] = 2
+        else:
+            col.set_poses(poses[k])
+            if col.hit() is not None:
+                reason[idx] = 3
+    return reason
+
+
+def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> ArmMask:
+    """The allowed cells of a grid with lattice `coords` (N, 3) whose free cells are `free`."""
+    key = _key(scenario, arm, coords)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f"arm-mask-{key}.npy"
+    reason = None
+    if path.is_file():
+        try:
+            reason = np.load(path)
+            if reason.shape != (len(coords),):
+                reason = None
+        except (OSError, ValueError):
+            reason = None
+    if reason is not None:
+        m = ArmMask(reason == 0, reason, 0.0, True)
+    else:
+        t0 = time.perf_counter()
+        reason = compute(scenario, arm, coords, np.nonzero(free)[0])
+        m = ArmMask(reason == 0, reason, time.perf_counter() - t0, False)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            with open(tmp, "wb") as f:
+                np.save(f, reason)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only folder: the in-process cache still works
+    if len(_MEMORY) >= 8:
+        _MEMORY.pop(next(iter(_MEMORY)))
+    _MEMORY[key] = m
+    return m
+
+
+def grid_key(scenario) -> tuple:
+    """What the mask of a scenario depends on besides its geometry (a cheap key for caches)."""
+    from core.arm.collision import origin_in_base
+
+    preset = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
+    where = str(scenario.source.parent) if scenario.source is not None else ""
+    key = ("arm", preset, where, origin_in_base(scenario), scenario.start.orientation_rpy,
+           scenario.goal.orientation_rpy)  # fmt: skip
+    if scenario.start.orientation_rpy != scenario.goal.orientation_rpy:
+        key += (scenario.start.position, scenario.goal.position)
+    return key
+
+
+def grid_mask(scenario, checker) -> tuple[np.ndarray | None, float]:
+    """(allowed mask over the scenario's grid lattice, seconds spent); (None, 0) without an arm."""
+    from core.arm.pipeline import arm_of
+
+    arm = arm_of(scenario)
+    if arm is None:
+        return None, 0.0
+    ws = scenario.workspace
+    lo, hi = np.asarray(ws.min), np.asarray(ws.max)
+    shape = tuple(int(np.floor((h - l) / ws.resolution + 1e-9)) + 1 for l, h in zip(lo, hi))
+    ii, jj, kk = np.meshgrid(*(np.arange(n) for n in shape), indexing="ij")
+    coords = lo + ws.resolution * np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
+    m = arm_mask(scenario, arm, coords, checker.points_free(coords))
+    return m.allowed, m.seconds
+
+
+def tool_boxes(
+    scenario, arm: ArmPreset, samples: int = 5
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Configuration-space boxes of the tool: where the gripper point must not go so that the
+    parts rigidly fixed to it (gripper body, flange, wrist housing) miss an obstacle.
+
+    For a tool that only translates, the set of TCP positions where a body hits box B is the
+    Minkowski sum of B and the body reflected through the TCP; its axis-aligned hull is B grown
+    by the body's extent relative to the TCP. Taken over `samples` orientations of the
+    start-to-goal slerp (exact for the paper's scenes, where both ends point down), then inflated
+    by the workspace clearance like every obstacle. Workspace frame, metres.
+    """
+    g = arm.gripper
+    d6 = arm.links[5].d
+    r_fl, r_wr = arm.links[5].radius, arm.links[4].radius
+    bx, by = g.body_size[0] / 2, g.body_size[1] / 2
+    # Corners of each body's box in the tool frame (TCP at the origin, z6 towards the flange = -z).
+    bodies = {
+        "gripper": np.array(
+            [(x, y, -z) for x in (-bx, bx) for y in (-by, by) for z in (g.finger_length, g.length)]
+        ),
+        "flange": np.array(
+            [(x, y, -z) for x in (-r_fl, r_fl) for y in (-r_fl, r_fl) for z in (g.length, g.length + d6)]
+        ),
+        "wrist": np.array(
+            [(x, y, -(g.length + d6) + z) for x in (-r_wr, r_wr) for y in (-r_wr, r_wr) for z in (-r_wr, r_wr)]
+        ),
+    }  # fmt: skip
+    rots = kinematics.orientations(
+        scenario.start.orientation_rpy, scenario.goal.orientation_rpy, np.linspace(0, 1, samples)
+    ).as_matrix()
+    c = scenario.workspace.clearance
+    out = []
+    for name, corners in bodies.items():
+        world = np.einsum("kij,nj->kni", rots, corners).reshape(-1, 3)
+        lo_off, hi_off = world.min(axis=0), world.max(axis=0)
+        for b in scenario.obstacles:
+            # TCP + body point in B  <=>  TCP in B - body point
+            lo = np.asarray(b.min) - hi_off - c
+            hi = np.asarray(b.max) - lo_off + c
+            out.append((f"{b.name} ({name})", lo, hi))
+    return out
+
+
+def arm_checker(scenario, checker):
+    """The planner's checker with the tool's configuration-space boxes added (see `tool_boxes`);
+    `checker` unchanged when the scenario has no arm."""
+    from core.arm.pipeline import arm_of
+    from core.collision import BoxChecker
+
+    arm = arm_of(scenario)
+    if arm is None:
+        return checker
+    extra = tool_boxes(scenario, arm)
+    ws_lo, ws_hi = np.asarray(scenario.workspace.min), np.asarray(scenario.workspace.max)
+    extra = [e for e in extra if np.all(e[1] <= ws_hi) and np.all(e[2] >= ws_lo)]
+    if not extra:
+        return checker
+    boxes = np.vstack([checker.boxes] + [np.r_[lo, hi][None, :] for _, lo, hi in extra])
+    names = tuple(checker.names) + tuple(n for n, _, _ in extra)
+    return BoxChecker(boxes, names, checker.tol)

@@ -1,0 +1,290 @@
+"""The arm stage of every plan (DESIGN section 2: path -> arm -> trajectory).
+
+`follow(scenario, path)` turns a gripper path (workspace frame, metres) into a checked, timed joint
+trajectory: working radius (Eqs. 7-8) -> IK along the path, one branch -> timing (toppra) ->
+whole-arm collision and clearance along the executed path (fcl, Eq. 2) -> energy (pinocchio,
+Eq. 5) -> grasp (pymunk, Eqs. 3, 4, 6). The first check that fails gives the one-line reason.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.arm import kinematics
+from core.arm.preset import NONE, ArmPreset, load_preset
+
+PATH_STEP = 0.002  # m: the gripper path is resampled at least this densely before IK
+CHECK_STEP = 0.001  # m of gripper path between collision samples (then certified or halved)
+MAX_REFINE = 12  # halvings allowed where the collision check cannot certify an interval
+
+
+def arm_of(scenario) -> ArmPreset | None:
+    """The scenario's arm (the default preset when it has no [arm] table); None for "none"."""
+    name = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
+    if name == NONE:
+        return None
+    return load_preset(name, relative_to=scenario.source)
+
+
+@dataclass
+class ArmResult:
+    ok: bool
+    message: str
+    collision_free: bool | None = None
+    min_clearance: float | None = None  # m
+    duration: float | None = None
+    energy: float | None = None
+    grasp_ok: bool | None = None
+    t: np.ndarray | None = None
+    q: np.ndarray | None = None
+    peak_tcp_accel: float | None = None
+    seconds: float = 0.0
+    details: dict = field(default_factory=dict)
+
+    def to_json(self, with_part: bool) -> dict:
+        d = {
+            "arm_collision_free": self.collision_free,
+            "min_clearance_cm": None
+            if self.min_clearance is None
+            else round(self.min_clearance * 100, 6),
+            "duration_s": None if self.duration is None else round(self.duration, 6),
+            "energy_j": None if self.energy is None else round(self.energy, 6),
+            "joint_trajectory": None
+            if self.t is None
+            else {
+                "t_s": [round(float(v), 9) for v in self.t],
+                "q_deg": [[round(math.degrees(float(a)), 6) for a in row] for row in self.q],
+            },
+            "arm_s": round(self.seconds, 6),
+        }
+        if self.peak_tcp_accel is not None:
+            d["peak_gripper_accel_m_s2"] = round(self.peak_tcp_accel, 6)
+        if with_part:
+            d["grasp_ok"] = self.grasp_ok
+        d.update(self.details)
+        return d
+
+
+def _cm(p) -> str:
+    return "(" + ", ".join(f"{v * 100:.3g}" for v in p) + ") cm"
+
+
+def resample(path: np.ndarray, step: float) -> np.ndarray:
+    """The path with points inserted so no segment is longer than `step` (vertices kept)."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    pts = np.vstack(out)
+    keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12]
+    return pts[keep]
+
+
+def motion_bound(arm: ArmPreset) -> np.ndarray:
+    """rho_i (6,): no point of the arm's envelopes is farther than rho_i from joint i's axis, so
+    a change dq moves every point by at most sum_i |dq_i| rho_i."""
+    lk = arm.links
+    g = arm.gripper
+    rest = np.array([sum(abs(x.a) + abs(x.d) for x in lk[i:]) for i in range(6)])
+    size = g.length + max(g.body_size) + max(x.radius for x in lk) + arm.base_radius
+    return rest + size
+
+
+def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResult:
+    """Run the whole arm stage on a gripper path (P, 3), workspace frame, metres."""
+    from core.arm import energy as en
+    from core.arm import timing
+    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+    from core.arm.grasp import check_grasp
+
+    t0 = time.perf_counter()
+    arm = arm or arm_of(scenario)
+    origin = np.asarray(origin_in_base(scenario))
+    res = ArmResult(False, "")
+
+    def done(ok: bool, message: str) -> ArmResult:
+        res.ok, res.message = ok, message
+        res.seconds = time.perf_counter() - t0
+        return res
+
+    pts_ws = resample(np.asarray(path, dtype=np.float64), PATH_STEP)
+    pts = pts_ws + origin
+    radius = np.linalg.norm(pts, axis=1)
+    if np.any(radius > arm.working_radius):
+        k = int(np.argmax(radius > arm.working_radius))
+        return done(
+            False,
+            f"the path leaves the working radius R_max = {arm.working_radius * 100:g} cm at "
+            f"{_cm(pts_ws[k])} (Eqs. 7-8)",
+        )
+    seg = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+    rots = kinematics.orientations(
+        scenario.start.orientation_rpy, scenario.goal.orientation_rpy, seg / seg[-1]
+    )
+    u, q, bad = kinematics.solve_path(arm, pts, rots)
+    if bad is not None:
+        return done(
+            False,
+            f"the arm cannot follow the path at {_cm(pts_ws[bad])}: no joint solution within "
+            "the ranges on a continuous branch",
+        )
+    s = np.interp(u, np.arange(len(pts)), seg)
+    try:
+        tm = timing.time_path(arm, s, q)
+    except timing.TimingError as e:
+        return done(False, f"the path cannot be timed: {e}")
+    res.t, res.q, res.duration = tm.t, tm.q, tm.duration
+    res.peak_tcp_accel = float(np.max(tm.tcp_acc))
+    res.details["time_scale"] = round(tm.scale, 6)
+
+    # Whole-arm collision along the executed path: the joint spline through the IK poses,
+    # sampled densely; intervals the clearance cannot certify are halved (see docs/arm.md).
+    col = ArmCollision(arm, obstacles_in_base(scenario))
+    import toppra as ta
+
+    spline = ta.SplineInterpolator(s, q)
+    rho = motion_bound(arm)
+    grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))
+    hit, clearance = _check_path(col, arm, spline, grid, rho)
+    res.min_clearance = clearance
+    res.collision_free = hit is None
+    if hit is not None:
+        body, obstacle, at = hit
+        tcp = kinematics.fk(arm, spline(at))[:3, 3] - origin
+        return done(
+            False,
+            f"the arm's {body} hits obstacle {obstacle} with the gripper at {_cm(tcp)}: not a success",
+        )
+    payload = scenario.part.mass_kg if scenario.part is not None else 0.0
+    tau = en.torques(arm, tm.q, tm.qd, tm.qdd, payload)
+    res.energy = en.energy(tm.t, tau, tm.qd)
+    res.details["peak_torque_nm"] = [round(float(v), 3) for v in np.max(np.abs(tau), axis=0)]
+    if res.energy > arm.max_energy:
+        return done(
+            False, f"energy {res.energy:.1f} J exceeds E_max = {arm.max_energy:g} J (Eq. 5)"
+        )
+    if scenario.part is not None:
+        g = check_grasp(arm, scenario.part.size, scenario.part.mass_kg, res.peak_tcp_accel)
+        res.grasp_ok = g.ok
+        if not g.ok:
+            return done(False, g.message)
+    return done(True, "path found; the arm follows it")
+
+
+def _check_path(col, arm, spline, grid, rho):
+    """(None or (body, obstacle, s), min clearance) along the spline q(s) over `grid`."""
+    qs = spline(grid)
+    poses = col.poses(kinematics.frames(arm, qs))
+    dist = np.empty(len(grid))
+    for k in range(len(grid)):
+        col.set_poses(poses[k])
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, grid[k]), 0.0
+        dist[k] = col.distance()[0]
+    best = float(dist.min())
+    # Certify each interval: every point moves at most delta between its ends.
+    delta = np.abs(np.diff(qs, axis=0)) @ rho
+    todo = [
+        (grid[k], grid[k + 1], dist[k], dist[k + 1], 0)
+        for k in np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
+    ]
+    while todo:
+        a, b, da, db, depth = todo.pop()
+        m = 0.5 * (a + b)
+        qm = spline(m)
+        col.place(kinematics.frames(arm, qm))
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, m), 0.0
+        dm = col.distance()[0]
+        best = min(best, dm)
+        if depth >= MAX_REFINE:
+            continue
+        for lo, hi, d0, d1 in ((a, m, da, dm), (m, b, dm, db)):
+            dq = np.abs(spline(hi) - spline(lo)) @ rho
+            if max(d0, d1) <= dq:
+                todo.append((lo, hi, d0, d1, depth + 1))
+    return None, best
+
+
+def check_ends(scenario) -> str | None:
+    """Why the arm cannot take the start or the goal pose, or None (one line)."""
+    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+    from core.arm.mask import REASONS
+
+    arm = arm_of(scenario)
+    if arm is None:
+        return None
+    origin = np.asarray(origin_in_base(scenario))
+    col = None
+    for what, p in (("start", scenario.start), ("goal", scenario.goal)):
+        pb = np.asarray(p.position) + origin
+        reason, detail = 0, ""
+        if np.linalg.norm(pb) > arm.working_radius:
+            reason, detail = 1, f" R_max = {arm.working_radius * 100:g} cm"
+        else:
+            T = kinematics.pose(pb, kinematics.rotation_of(p.orientation_rpy))
+            q = kinematics.ik_nearest(arm, T, np.asarray(arm.home))
+            if q is None:
+                reason = 2
+            else:
+                col = col or ArmCollision(arm, obstacles_in_base(scenario))
+                h = col.check(q)
+                if h is not None:
+                    reason, detail = 3, f" ({h.body} with {h.obstacle})"
+        if reason:
+            return f"no path: the arm cannot take the {what} {_cm(p.position)}: {REASONS[reason]}{detail}"
+    return None
+
+
+def apply(problem, result):
+    """The planner's result with the arm stage's keys; not a success if the arm cannot follow.
+
+    If the final (smoothed) path makes the arm collide, the planner's grid path, whose cells the
+    arm can all take (the mask), is tried instead (`arm_path = "grid"`): smoothing pulls the
+    path close to the boxes, where the gripper point is clear but the links may not be.
+    """
+    import dataclasses
+
+    from core import smoothing
+    from core.geometry import path_length
+
+    scenario = problem.scenario
+    arm = arm_of(scenario)
+    if arm is None:
+        return result
+    part = scenario.part is not None
+    if not result.success:
+        keys = ArmResult(False, "").to_json(part)
+        keys["arm_mask_s"] = round(problem.arm_mask_s, 6)
+        return dataclasses.replace(result, extra={**result.extra, **keys})
+    t0 = time.perf_counter()
+    ar = follow(scenario, result.path, arm)
+    path, arm_path, message = result.path, "planned", ar.message
+    if not ar.ok and ar.collision_free is False and len(result.waypoints) >= 2:
+        grid_path = smoothing.densify(result.waypoints, problem.grid.resolution / 4)
+        if not np.array_equal(grid_path, result.path) and problem.checker.path_free(grid_path):
+            ar2 = follow(scenario, grid_path, arm)
+            if ar2.ok:
+                ar, path, arm_path = ar2, grid_path, "grid"
+                message = (
+                    "path found; the smoothed path made the arm collide "
+                    f"({message.split(': not a success')[0]}), so the grid path is used"
+                )
+    ar.seconds = time.perf_counter() - t0
+    keys = ar.to_json(part)
+    keys["arm_mask_s"] = round(problem.arm_mask_s, 6)
+    keys["arm_path"] = arm_path
+    return dataclasses.replace(
+        result,
+        success=ar.ok,
+        message=message if ar.ok else ar.message,
+        path=path,
+        path_length=path_length(path),
+        extra={**result.extra, **keys},
+    )

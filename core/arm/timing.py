@@ -1,0 +1,101 @@
+"""Time-optimal timing of a joint path with toppra (TOPP-RA), then a check by arithmetic.
+
+The joint path q(s) is a cubic spline (toppra's `SplineInterpolator`) through the IK
+configurations, with s the gripper's arc length in metres. A seventh path coordinate equal to s
+carries the gripper's Cartesian limits: its speed is the TCP speed (6.2 m/s at most) and its
+acceleration the tangential TCP acceleration. Joint speed and acceleration limits come from the
+preset. toppra solves on a dense grid (`GRID_POINTS`; with toppra's default grid the acceleration
+limit was overshot by about 23% between grid points) with the constant-acceleration
+parametrizer.
+
+Then the trajectory is sampled every `DT` seconds and the speeds and accelerations are computed
+from the samples by finite differences (the same arithmetic a reader of `joint_trajectory` does),
+together with the TCP's speed and acceleration by FK. If any exceeds its limit (toppra
+interpolates between grid points; the spline may ring at a sharp corner), the whole trajectory is
+slowed uniformly by the factor that brings the worst one back within its limit (time scaling by
+k divides speeds by k and accelerations by k^2), so the samples always respect every limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.arm import kinematics
+from core.arm.preset import ArmPreset
+
+GRID_POINTS = 1000
+DT = 0.005  # s, the sampling of the output trajectory
+
+
+class TimingError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class Timed:
+    t: np.ndarray  # (K,) s
+    q: np.ndarray  # (K, 6) rad
+    qd: np.ndarray  # (K, 6) rad/s, from the samples (central differences)
+    qdd: np.ndarray  # (K, 6) rad/s^2, from the samples (second differences)
+    tcp: np.ndarray  # (K, 3) m, TCP positions by FK
+    tcp_acc: np.ndarray  # (K,) m/s^2, magnitude of the TCP acceleration, from the samples
+    duration: float
+    scale: float  # the uniform slow-down applied after toppra (1 = none)
+    toppra_duration: float
+
+
+def finite_differences(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Speeds of each interval (K-1, ...) and second divided differences (K-2, ...) times 2:
+    for a smooth x, each is x' or x'' at some instant inside the interval (mean value theorem)."""
+    dt = np.diff(t)
+    shape = (-1,) + (1,) * (x.ndim - 1)
+    v = np.diff(x, axis=0) / dt.reshape(shape)
+    a = 2 * (v[1:] - v[:-1]) / (t[2:] - t[:-2]).reshape(shape)
+    return v, a
+
+
+def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
+    """Time the joint path q (M, 6) at TCP arc lengths s (M,) (strictly increasing)."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    ta.setup_logging("WARNING")
+    if len(s) < 2 or s[-1] - s[0] <= 0:
+        raise TimingError("the path has no length")
+    way = np.column_stack([q, s])
+    path = ta.SplineInterpolator(s, way)
+    vlim = np.concatenate([arm.max_speed, [arm.max_tcp_speed]])
+    alim = np.concatenate([arm.max_accel, [arm.max_tcp_accel]])
+    pc_v = constraint.JointVelocityConstraint(np.column_stack([-vlim, vlim]))
+    pc_a = constraint.JointAccelerationConstraint(np.column_stack([-alim, alim]))
+    grid = np.linspace(s[0], s[-1], max(GRID_POINTS, 2 * len(s)))
+    inst = algo.TOPPRA([pc_v, pc_a], path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    traj = inst.compute_trajectory(0, 0)
+    if traj is None:
+        raise TimingError("toppra found no feasible timing of the path")
+    T = float(traj.duration)
+    n = max(int(np.ceil(T / DT)), 4)
+    t = np.linspace(0.0, T, n + 1)
+    qs = np.asarray(traj(t))[:, :6]
+    tcp = kinematics.fk(arm, qs)[:, :3, 3]
+    v, a = finite_differences(t, qs)
+    tv, ta_ = finite_differences(t, tcp)
+    ratios = [
+        np.max(np.abs(v) / arm.max_speed),
+        np.sqrt(np.max(np.abs(a) / arm.max_accel)),
+        np.max(np.linalg.norm(tv, axis=1)) / arm.max_tcp_speed,
+        np.sqrt(np.max(np.linalg.norm(ta_, axis=1)) / arm.max_tcp_accel),
+    ]
+    k = max(1.0, *[float(r) for r in ratios])
+    if not np.isfinite(k):
+        raise TimingError("the timed path has an infinite speed or acceleration")
+    t = t * k
+    v, a = finite_differences(t, qs)
+    tv, ta_ = finite_differences(t, tcp)
+    qd = np.vstack([v[:1], 0.5 * (v[1:] + v[:-1]), v[-1:]])
+    qdd = np.vstack([a[:1], a, a[-1:]])
+    tcp_acc = np.linalg.norm(np.vstack([ta_[:1], ta_, ta_[-1:]]), axis=1)
+    return Timed(t, qs, qd, qdd, tcp, tcp_acc, float(t[-1]), k, T)
