@@ -13,6 +13,7 @@ recording it (`Recorder.plan`, flushed to the file), of recording a timed trajec
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -71,12 +72,18 @@ def main() -> int:
             traj_t.append(time.perf_counter() - t0)
         traj_sizes.append(tpath.stat().st_size)
 
-    print(f"warm process, {args.runs} seeds of ESACO on paper-3-obstacles (medians)\n")
+    load = os.getloadavg()[0]
+    print(f"warm process, {args.runs} seeds of ESACO on paper-3-obstacles (medians)")
+    print(f"{os.cpu_count()} cores, load average {load:.1f} while measuring\n")
     print("| step | median time / ms |")
     print("|---|---:|")
     print(f"| plan (ESACO, m=30, N=50) | {ms(plan_t)} |")
     print(f"| open a recording (`Recorder(path)`) | {ms(open_t)} |")
-    print(f"| record the plan (cell, paths, convergence; flushed) | {ms(rec_t)} |")
+    print(
+        "| record the plan (cell, paths, convergence, and the joints and arm of its "
+        f"{len(r.extra.get('joint_trajectory', {}).get('t_s', []))}-sample trajectory; "
+        f"flushed) | {ms(rec_t)} |"
+    )
     print(f"| close (final blueprint, flush, footer) | {ms(close_t)} |")
     print(f"| record a {n}-sample trajectory with the arm's links (FK) | {ms(traj_t)} |")
     print()
