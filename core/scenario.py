@@ -483,6 +483,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     at = c.table(data, "arm", {"preset"})
     if at is not None:
         arm = ArmConfig(preset=c.string(at, "preset", "arm", "paper-6dof") or "paper-6dof")
+        _check_arm(c, arm.preset, source)
 
     part = None
     prt = c.table(data, "part", {"size", "mass_kg"})
@@ -510,6 +511,20 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         units=units,
         source=Path(source) if source is not None else None,
     )
+
+
+def _check_arm(c: _Checker, preset: str, source) -> None:
+    """`arm.preset` names a shipped preset, "none", or a valid arm file (core.arm.preset)."""
+    from core.arm.preset import NONE, ArmPresetError, load_preset
+
+    if preset == NONE:
+        return
+    try:
+        load_preset(preset, relative_to=source)
+    except ArmPresetError as e:
+        for key, message in e.problems:
+            where = "arm.preset" if e.source == "arm.preset" else f"arm.preset ({e.source})"
+            c.add(where, f"{key}: {message}")
 
 
 def loads(text: str, source: str | os.PathLike | None = None) -> Scenario:

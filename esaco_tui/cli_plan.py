@@ -138,6 +138,7 @@ def _header(s) -> None:
     )
     print(
         f"{'run':>4} {'seed':>5}  {'success':<8}{'length/cm':>10} {'time/s':>8} {'iter-to-best':>13}  collision"
+        f"  {'arm':<5}{'clear/cm':>9} {'dur/s':>6} {'energy/J':>9} {'arm/s':>6}"
     )
 
 
@@ -146,7 +147,25 @@ def _row(i: int, r) -> None:
     collision = "no" if r.collision_free else ("-" if len(r.path) == 0 else "YES")
     print(
         f"{i:>4} {r.seed:>5}  {'yes' if r.success else 'no':<8}{length} {r.runtime_s:8.3f} "
-        f"{r.iterations_to_best:>13}  {collision}"
+        f"{r.iterations_to_best:>13}  {collision:<9}{_arm_columns(r)}"
+    )
+
+
+def _arm_columns(r) -> str:
+    """The arm stage's columns (core.arm): whole-arm collision, clearance, duration, energy."""
+    e = r.extra
+    if "arm_collision_free" not in e:
+        return ""
+    free = e["arm_collision_free"]
+    arm = "-" if free is None else ("clear" if free else "HIT")
+
+    def num(key: str, width: int, fmt: str) -> str:
+        v = e.get(key)
+        return f"{'-':>{width}}" if v is None else f"{v:{width}{fmt}}"
+
+    return (
+        f"{arm:<5}{num('min_clearance_cm', 9, '.3f')} {num('duration_s', 6, '.3f')} "
+        f"{num('energy_j', 9, '.2f')} {num('arm_s', 6, '.2f')}"
     )
 
 
