@@ -444,7 +444,12 @@ class Recorder:
         runs = self._runs
         timed = any(i.get("joints") or i.get("board") for i in runs.values())
 
+        # Before any run is known (the blueprint written when the file is opened, which is the
+        # one a killed process leaves), the plots take every series under runs/: a plot shows
+        # only the active timeline's data, so the convergence is alone on `iteration`.
         def rules(suffix: str, flag: str) -> list[str]:
+            if not runs:
+                return ["+ /runs/**"]
             return [f"+ /runs/{r}/{suffix}" for r, i in runs.items() if i.get(flag)]
 
         plots: list = [

@@ -175,3 +175,41 @@ def test_a_recording_killed_halfway_still_reads_with_what_was_logged(
         assert run in runs
         _, strips = readback.rows(out, f"/runs/{run}/path", "LineStrips3D:strips", footer=footer)
         np.testing.assert_allclose(strips[0][0], d["path_cm"], atol=1e-5)
+
+
+CHILD = """
+import sys, time
+import numpy as np
+from core.recording import Recorder
+rec = Recorder(sys.argv[1], handle_sigint=True)
+run = rec.new_run("demo", 1)
+rec.trajectory(run, np.arange(5.0), np.zeros((5, 6)))
+print("logged", flush=True)
+time.sleep(60)
+rec.log_more_that_never_happens()
+"""
+
+
+def test_the_recorders_own_sigint_handler_closes_the_file_then_interrupts(tmp_path):
+    out = tmp_path / "own.rrd"
+    p = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=REPO,
+        preexec_fn=_default_sigint,
+    )
+    try:
+        assert p.stdout.readline().strip() == "logged"
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert "KeyboardInterrupt" in err  # it goes on to interrupt the program as usual
+    got = readback.entities(out)  # .store(): the footer was written by the handler
+    assert {f"/runs/demo-1/joints/{q}" for q in ("q1", "q6")} <= got
+    assert readback.blueprint_views(out)[0]["timeline"] == "time"
