@@ -103,10 +103,10 @@ def tracking_error(
     return Tracking(best[0], best[1], best[2], int(len(tau)))
 
 
-# Pulse edges are set in interrupts, so a width carries the interrupt latency of both edges:
-# ~10 cycles (0.6 us) at rest, ~45 cycles (2.8 us) under a flood of received bytes, ~80 cycles
-# (5 us) when the STOP button's INT0 handler delays the servo interrupt. Widths closer than this
-# are "the same"; the test motions change a width by 9 us or more per servo frame.
+# Pulse edges are set in an interrupt, so a width can carry interrupt latency. Since firmware
+# e72ca37 the edges are aligned to 7 us after their compare match and a width deviates by at
+# most ~0.5 us (before: up to 5 us when the INT0 handler delayed the servo interrupt). Widths
+# closer than this are "the same"; the test motions change a width by 9 us or more a frame.
 JITTER_US = 7.0
 
 

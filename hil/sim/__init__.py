@@ -239,6 +239,11 @@ class SimulatedUno:
     def release(self, button: str) -> int:
         return int(self.command(f"release {button}")[0])
 
+    def inject(self, cycle: int, data: bytes) -> None:
+        """Feed `data` into the chip's UART from exactly `cycle` on (one byte time apart),
+        bypassing the pty: for latency measurements to the cycle."""
+        self.command(f"inject {int(cycle)} {bytes(data).hex()}")
+
     def lcd(self) -> tuple[str, str]:
         """The two 16-character lines the HD44780 shows."""
         words = self.command("lcd")

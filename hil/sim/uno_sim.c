@@ -12,7 +12,8 @@
  *    HD44780 LCD (simavr's hd44780 part) on command.
  *
  * Control channel: one command per line on stdin, replies on stdout (simavr's own chatter is sent
- * to stderr). Commands: reset | press NAME | release NAME | lcd | cycle | quit.
+ * to stderr). Commands: reset | press NAME | release NAME | lcd | cycle |
+ * inject CYCLE HEXBYTES (bytes into the UART from that exact cycle on) | quit.
  * Replies: "OK <cycle> ..." or "ERR <message>". At start: "PTY <path>", then "READY <cycle>".
  *
  * Single-threaded: the simulation, the pty and the control channel share one loop, so no part of
@@ -163,6 +164,53 @@ static void start_feeding(void)
 	}
 }
 
+/* ---- bytes injected at a chosen cycle (for latency measurements) ---- */
+
+static uint8_t inj_buf[64];
+static int inj_len, inj_pos;
+
+static avr_cycle_count_t inject_byte(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+	if (inj_pos >= inj_len)
+		return 0;
+	uint8_t b = inj_buf[inj_pos++];
+	fprintf(events, "R %llu %u\n", (unsigned long long)a->cycle, b);
+	avr_raise_irq(uart_in, b);
+	return inj_pos < inj_len ? when + byte_cycles : 0;
+}
+
+static void inject_command(const char *when, const char *hex)
+{
+	char *end = NULL;
+	unsigned long long at = when ? strtoull(when, &end, 10) : 0;
+	size_t n = hex ? strlen(hex) : 0;
+	if (!when || *end || !n || n % 2 || n / 2 > sizeof inj_buf) {
+		fprintf(ctl, "ERR usage: inject CYCLE HEXBYTES (1..64 bytes)\n");
+		return;
+	}
+	if (at <= avr->cycle) {
+		fprintf(ctl, "ERR cycle %llu is already past (now %llu)\n", at,
+			(unsigned long long)avr->cycle);
+		return;
+	}
+	if (inj_pos < inj_len) {
+		fprintf(ctl, "ERR an injection is already pending\n");
+		return;
+	}
+	for (size_t i = 0; i < n / 2; i++) {
+		unsigned v;
+		if (sscanf(hex + 2 * i, "%2x", &v) != 1) {
+			fprintf(ctl, "ERR bad hex %s\n", hex);
+			return;
+		}
+		inj_buf[i] = (uint8_t)v;
+	}
+	inj_len = (int)(n / 2);
+	inj_pos = 0;
+	avr_cycle_timer_register(avr, at - avr->cycle, inject_byte, NULL);
+	fprintf(ctl, "OK %llu\n", (unsigned long long)avr->cycle);
+}
+
 /* ---- buttons, reset ---- */
 
 static int button_level(const btn_t *b) { return b->pressed ^ b->active_low; }
@@ -199,6 +247,7 @@ static void chip_reset(uint8_t cause)
 	avr->data[MCUSR_ADDR] = cause;
 	feeding = 0;
 	uart_full = 0;
+	inj_len = inj_pos = 0;
 	for (int i = 0; i < n_buttons; i++)
 		set_button_level(&buttons[i]);
 	fprintf(events, "X %llu %u\n", (unsigned long long)avr->cycle, cause);
@@ -280,6 +329,8 @@ static int handle_command(char *line)
 		}
 	} else if (!strcmp(cmd, "lcd")) {
 		lcd_reply();
+	} else if (!strcmp(cmd, "inject")) {
+		inject_command(arg, strtok(NULL, " \t\r\n"));
 	} else if (!strcmp(cmd, "cycle")) {
 		fprintf(ctl, "OK %llu\n", (unsigned long long)avr->cycle);
 	} else {

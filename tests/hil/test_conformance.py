@@ -261,6 +261,40 @@ def test_stop_byte_freezes_the_pulses_within_5_ms_with_the_receive_buffer_full(r
     assert board.status().state_name == "IDLE"
 
 
+@pytest.mark.parametrize("offset_cycles", [-2400, 1000])
+def test_stop_byte_latency_to_the_cycle(sim_rig, board, offset_cycles):
+    """The STOP byte injected into the UART at a chosen cycle next to a servo frame start: 2,400
+    cycles (150 us) before it, that frame already repeats the last widths; 1,000 cycles after it,
+    that frame still has its new widths and the next one is frozen. So no new width is loaded
+    later than 150 us after the byte reaches the chip (704 cycles of it are the byte's own time
+    in simavr's UART), and the measurement can tell a frame late."""
+    uno = sim_rig.uno
+    t, q = ramp_trajectory(3.0, 0.2)
+    board.arm(q[0], GRIP)
+    since = uno.cycle()
+    board.stream(t, q, GRIP, wait=False)
+    board.keep_alive(0.4)
+    last = measure.servo_frames(uno, since=since).start[-1]
+    ahead = uno.cycle() + int(0.15 * F_CPU_HZ) - last
+    target = last + (ahead // measure.FRAME_CYCLES + 1) * measure.FRAME_CYCLES
+    uno.inject(target + offset_cycles, bytes([p.STOP_BYTE]))
+    board.keep_alive(0.4)
+    assert board.status().error_name == "STOP_BYTE"
+    stop = measure.stop_byte_cycles(uno, since)[0]
+    assert abs(stop - (target + offset_cycles)) <= 8  # a timer fires on an instruction boundary
+    frames = measure.servo_frames(uno, since=since)
+    n = int(np.argmin(np.abs(frames.start - target)))
+    assert abs(int(frames.start[n]) - target) < 500  # the predicted frame start
+    w, tol = frames.width_us, measure.JITTER_US
+    first_frozen = n if offset_cycles < 0 else n + 1
+    assert np.abs(w[first_frozen - 1] - w[first_frozen:]).max() <= tol  # frozen from here on
+    assert np.abs(w[first_frozen - 1] - w[first_frozen - 2]).max() > tol  # moving up to it
+    print(
+        f"STOP byte {offset_cycles:+d} cycles from a servo frame start: frozen from the frame "
+        f"starting {(int(frames.start[first_frozen]) - stop) / F_CPU_HZ * 1e3:+.3f} ms after it"
+    )
+
+
 def test_host_silence_means_hold_within_300_ms(rig, board):
     t, q = ramp_trajectory(3.0, 0.2)
     board.arm(q[0], GRIP)
