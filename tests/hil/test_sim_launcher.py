@@ -111,3 +111,16 @@ def test_unknown_control_commands_get_a_clear_error(uno):
 def test_a_missing_firmware_image_is_a_clear_error(tmp_path):
     with pytest.raises(sim.SimError, match="no firmware image"):
         sim.SimulatedUno(tmp_path / "none.elf", PINS)
+
+
+def test_bytes_can_be_injected_into_the_uart_at_an_exact_cycle(uno):
+    with serial.Serial(uno.port, 250000, timeout=2) as s:
+        s.read_until(b"\n")
+        at = uno.cycle() + 16000
+        uno.inject(at, b"xyz")
+        assert s.read(3) == b"xyz"  # the echo program answers as for bytes from the pty
+    rx = [e for e in uno.sync_events().rx if e[1] in b"xyz"]
+    assert [b for _, b in rx] == list(b"xyz")
+    assert abs(rx[0][0] - at) <= 8 and rx[1][0] - rx[0][0] >= 630
+    with pytest.raises(sim.SimError, match="already past"):
+        uno.inject(1, b"x")
