@@ -17,6 +17,7 @@ from textual import on, work
 from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.message import Message
 from textual.widgets import (
     Button,
@@ -48,6 +49,24 @@ from esaco_tui.widgets.runs_panel import ConvergencePlot, RunsPanel
 from esaco_tui.widgets.scenario_editor import ScenarioEditor
 
 TELEMETRY_PERIOD_S = 0.1
+
+
+def while_shown(handler):
+    """A worker's message may arrive while the app is closing: then there is nothing to show."""
+    import functools
+
+    @functools.wraps(handler)
+    def wrapper(self, *args, **kw):
+        try:
+            return handler(self, *args, **kw)
+        except NoMatches:
+            if self._exit or getattr(self, "_closing", False) or getattr(self, "_closed", False):
+                return None
+            raise
+
+    return wrapper
+
+
 PROGRESS_PERIOD_S = 0.05
 
 
@@ -491,6 +510,7 @@ class EsacoApp(App):
         self.query_one(RunsPanel).status("cancelling…")
 
     @on(RunStarted)
+    @while_shown
     def _run_started(self, m: RunStarted) -> None:
         row = self.query_one(RunsPanel).progress_row(m.index)
         if row:
@@ -501,6 +521,7 @@ class EsacoApp(App):
         plot.live = (f"{a} s{s}", [])
 
     @on(RunProgressed)
+    @while_shown
     def _run_progressed(self, m: RunProgressed) -> None:
         self.progress_log.append((m.index, m.iteration, m.of))
         row = self.query_one(RunsPanel).progress_row(m.index)
@@ -512,6 +533,7 @@ class EsacoApp(App):
             plot.redraw_soon()
 
     @on(RunFinished)
+    @while_shown
     def _run_finished(self, m: RunFinished) -> None:
         panel = self.query_one(RunsPanel)
         r = m.result
@@ -534,6 +556,7 @@ class EsacoApp(App):
             self.select_result(len(self.results) - 1)
 
     @on(RunFailed)
+    @while_shown
     def _run_failed(self, m: RunFailed) -> None:
         row = self.query_one(RunsPanel).progress_row(m.index)
         if row:
@@ -543,6 +566,7 @@ class EsacoApp(App):
             self.query_one(RunsPanel).status(f"error: {m.text}")
 
     @on(RunsDone)
+    @while_shown
     def _runs_done(self, m: RunsDone) -> None:
         panel = self.query_one(RunsPanel)
         panel.set_running(False)
@@ -608,6 +632,7 @@ class EsacoApp(App):
             self._open_board_recording()
 
     @on(Recorded)
+    @while_shown
     def _recorded(self, m: Recorded) -> None:
         last = self.query_one("#record-last", Static)
         if m.error:
@@ -686,6 +711,7 @@ class EsacoApp(App):
         self.post_message(BoardEvent("disconnected", connected=False))
 
     @on(BoardEvent)
+    @while_shown
     def _board_event(self, m: BoardEvent) -> None:
         self._board_log(m.text, m.error)
         panel = self.query_one(BoardPanel)
@@ -734,6 +760,7 @@ class EsacoApp(App):
             time.sleep(TELEMETRY_PERIOD_S)
 
     @on(TelemetryRead)
+    @while_shown
     def _telemetry(self, m: TelemetryRead) -> None:
         from hil.board import LIMITS
 

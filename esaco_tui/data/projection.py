@@ -69,10 +69,10 @@ def project(scene: Scene, view: str, width: int, height: int) -> list[list[Cell]
     vs = hi_v - (np.arange(height) + 0.5) * dv
 
     def col(u: float) -> int:
-        return int(min(width - 1, max(0, (u - lo_u) / du)))
+        return int(min(width - 1, max(0, (u - lo_u) / du + 1e-9)))
 
     def row(v: float) -> int:
-        return int(min(height - 1, max(0, (hi_v - v) / dv)))
+        return int(min(height - 1, max(0, (hi_v - v) / dv + 1e-9)))
 
     for k, (name, bmin, bmax) in enumerate(scene.boxes):
         cols = np.nonzero((us >= bmin[a]) & (us <= bmax[a]))[0]

@@ -44,22 +44,26 @@ def _limits():
     return LIMITS[:6]
 
 
-def retime(q_deg: np.ndarray, start_deg: np.ndarray = HOME_DEG) -> tuple[np.ndarray, np.ndarray]:
+def retime(
+    q_deg: np.ndarray, start_deg: np.ndarray = HOME_DEG, dt_s: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Prefix the move from `start_deg` and give each step the time that keeps every joint
-    within SPEED_FRACTION of its limit (at least MIN_STEP_S); times in whole milliseconds."""
+    within SPEED_FRACTION of its limit (at least MIN_STEP_S, and at least the step's own
+    `dt_s` when the trajectory comes timed); times in whole milliseconds."""
     lim = _limits()
     vmax = np.array([j.max_speed_deg_s for j in lim]) * SPEED_FRACTION
     q = np.vstack([np.asarray(start_deg, float)[None, :], np.asarray(q_deg, float)])
+    own = np.zeros(len(q) - 1) if dt_s is None else np.concatenate([[0.0], np.asarray(dt_s)])
     steps = []
     rows = [q[0]]
-    for a, b in zip(q[:-1], q[1:]):
-        need = float(np.max(np.abs(b - a) / vmax))
+    for k, (a, b) in enumerate(zip(q[:-1], q[1:])):
+        need = max(float(np.max(np.abs(b - a) / vmax)), float(own[k]))
         # a long move (the approach) is split so every segment stays within the board's 65 s
         n = max(1, math.ceil(need / 1.0))
-        for k in range(1, n + 1):
-            rows.append(a + (b - a) * k / n)
+        for i in range(1, n + 1):
+            rows.append(a + (b - a) * i / n)
             steps.append(max(MIN_STEP_S, need / n))
-    dt = np.ceil(np.array(steps) * 1000) / 1000
+    dt = np.ceil(np.array(steps) * 1000 - 1e-6) / 1000
     t = np.concatenate([[0.0], np.cumsum(dt)])
     return t, np.array(rows)
 
@@ -99,8 +103,9 @@ def for_result(result, scenario) -> JointTrajectory:
     jt = (getattr(result, "extra", None) or {}).get("joint_trajectory")
     if jt:
         q = np.asarray(jt["q_deg"], float)
-        t, qq = retime(q) if not np.allclose(q[0], HOME_DEG) else (np.asarray(jt["t_s"], float), q)
-        return JointTrajectory(t, qq, "arm model")
+        t = np.asarray(jt["t_s"], float)
+        tt, qq = retime(q, HOME_DEG, np.diff(t))  # from home; the arm's timing where slower
+        return JointTrajectory(tt, qq, "arm model")
     if len(result.path) < 2:
         raise ValueError("this result has no path to send")
     t, q = retime(synthetic_from_path(result.path, scenario))

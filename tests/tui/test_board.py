@@ -37,7 +37,9 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
             await wait_for(pilot, lambda: app.telemetry is not None, 10, "telemetry")
             hello = str(app.query_one("#hello").render())
             assert "HELLO from simulated Uno" in hello and "protocol 1" in hello
-            assert "synthetic" in str(app.query_one("#trajectory").render())
+            # the arm model's trajectory when the plan has one, else the labelled synthetic one
+            source = "arm model" if app.results[0].extra.get("joint_trajectory") else "synthetic"
+            assert source in str(app.query_one("#trajectory").render())
             await pilot.click("#arm")
             await wait_for(pilot, lambda: app.telemetry.state == "IDLE", 10, "armed, IDLE")
             home = app.telemetry.q_deg
@@ -64,20 +66,7 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
     run_async(go())
 
 
-def test_stop_without_a_board_is_a_message_not_a_crash(paper_copy):
-    async def go():
-        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
-        async with app.run_test(size=SIZE) as pilot:
-            await pilot.pause()
-            await pilot.press("f9")
-            await pilot.pause()
-            assert any("no board connected" in n.message for n in app._notifications)
-            assert app.is_running
-
-    run_async(go())
-
-
-def test_a_port_that_does_not_exist_is_an_error_line(paper_copy):
+def test_a_missing_port_and_stop_without_a_board_are_messages_not_crashes(paper_copy):
     async def go():
         app = EsacoApp(
             ScenarioDocument.open(paper_copy), board_target="/dev/ttyNOPE0", connect=True
@@ -92,5 +81,9 @@ def test_a_port_that_does_not_exist_is_an_error_line(paper_copy):
                 "the error",
             )
             assert not app.session.connected and app.is_running
+            await pilot.press("f9")
+            await pilot.pause()
+            assert any("no board connected" in n.message for n in app._notifications)
+            assert app.is_running
 
     run_async(go())

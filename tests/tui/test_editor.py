@@ -35,47 +35,29 @@ async def set_input(pilot, selector: str, text: str, typed: bool = False) -> Non
     await pilot.pause()
 
 
-def test_opening_the_paper_scene_shows_its_name_and_obstacles(paper_copy):
-    async def go():
-        app = new_app(paper_copy)
-        async with app.run_test(size=SIZE) as pilot:
-            await pilot.pause()
-            assert "paper-3-obstacles" in app.title
-            table = app.query_one("#obstacles", DataTable)
-            names = [table.get_row_at(i)[0] for i in range(table.row_count)]
-            assert names == ["B1", "B2", "B3"]
-            assert app.query_one("#f-start-position", Input).value == "1, 10, 1"
-            assert not app.document.dirty
-            assert "modified" not in app.sub_title
-
-    run_async(go())
-
-
-def test_editing_an_obstacle_updates_table_views_and_marks_unsaved(paper_copy):
-    async def go():
-        app = new_app(paper_copy)
-        async with app.run_test(size=SIZE) as pilot:
-            await pilot.pause()
-            editor = app.query_one("#editor")
-            editor.select_obstacle(1)
-            await pilot.pause()
-            await set_input(pilot, "#ob-max", "14, 11, 9.5")
-            table = app.query_one("#obstacles", DataTable)
-            assert table.get_row_at(1)[2] == "14, 11, 9.5"
-            assert app.document.obstacles[1]["max"] == [14, 11, 9.5]
-            assert app.document.dirty and "modified" in app.sub_title
-            scene = app.query_one("#view-xy").scene
-            assert scene.boxes[1][2][0] == 0.14  # the views follow the edit, in metres
-
-    run_async(go())
-
-
-def test_invalid_value_shows_the_check_message_and_cannot_be_saved_until_fixed(paper_copy):
+def test_open_edit_an_obstacle_invalid_value_refused_fix_and_save_atomically(paper_copy):
     async def go():
         before = paper_copy.read_bytes()
         app = new_app(paper_copy)
         async with app.run_test(size=SIZE) as pilot:
             await pilot.pause()
+            # open: the scene's name and its obstacles
+            assert "paper-3-obstacles" in app.title
+            table = app.query_one("#obstacles", DataTable)
+            names = [table.get_row_at(i)[0] for i in range(table.row_count)]
+            assert names == ["B1", "B2", "B3"]
+            assert app.query_one("#f-start-position", Input).value == "1, 10, 1"
+            assert not app.document.dirty and "modified" not in app.sub_title
+
+            # edit an obstacle: the table, the document and the views follow
+            app.query_one("#editor").select_obstacle(1)
+            await set_input(pilot, "#ob-max", "14, 11, 9.5")
+            assert table.get_row_at(1)[2] == "14, 11, 9.5"
+            assert app.document.obstacles[1]["max"] == [14, 11, 9.5]
+            assert app.document.dirty and "modified" in app.sub_title
+            assert app.query_one("#view-xy").scene.boxes[1][2][0] == 0.14  # metres
+
+            # an invalid value: its message, as `esaco check` words it, and no save
             app.query_one("#editor").select_obstacle(0)
             await set_input(pilot, "#ob-max", "2, 12, 8")  # max below min on x
             err = text_of(app.query_one("#ob-error", Static))
@@ -107,32 +89,10 @@ def test_invalid_value_shows_the_check_message_and_cannot_be_saved_until_fixed(p
             await pilot.pause()
             saved = sc.load(paper_copy)
             assert saved.obstacles[0].max[0] == 0.075
+            assert saved.obstacles[1].max[0] == 0.14
             assert os.stat(paper_copy).st_ino != inode  # replaced by rename: atomic
             assert not [p for p in paper_copy.parent.iterdir() if p.name.endswith(".tmp")]
             assert not app.document.dirty and "modified" not in app.sub_title
-
-    run_async(go())
-
-
-def test_add_duplicate_delete_obstacles_with_keys(paper_copy):
-    async def go():
-        app = new_app(paper_copy)
-        async with app.run_test(size=SIZE) as pilot:
-            await pilot.pause()
-            table = app.query_one("#obstacles", DataTable)
-            table.focus()
-            await pilot.press("a")
-            await pilot.pause()
-            assert table.row_count == 4
-            await pilot.press("d")
-            await pilot.pause()
-            assert table.row_count == 5
-            names = [table.get_row_at(i)[0] for i in range(5)]
-            assert len(set(names)) == 5  # duplicates get a new name
-            await pilot.press("x", "x")
-            await pilot.pause()
-            assert table.row_count == 3
-            assert app.document.check().ok
 
     run_async(go())
 
@@ -159,12 +119,26 @@ def test_quit_with_unsaved_changes_asks_first(paper_copy):
     run_async(go())
 
 
-def test_save_as_writes_a_new_file_and_open_reads_it_back(paper_copy, tmp_path):
+def test_add_duplicate_delete_boxes_then_save_as_and_open_again(paper_copy, tmp_path):
     async def go():
         app = new_app(paper_copy)
         target = tmp_path / "copy.toml"
         async with app.run_test(size=SIZE) as pilot:
             await pilot.pause()
+            table = app.query_one("#obstacles", DataTable)
+            table.focus()
+            await pilot.press("a")
+            await pilot.pause()
+            assert table.row_count == 4
+            await pilot.press("d")
+            await pilot.pause()
+            assert table.row_count == 5
+            names = [table.get_row_at(i)[0] for i in range(5)]
+            assert len(set(names)) == 5  # duplicates get a new name
+            await pilot.press("x", "x")
+            await pilot.pause()
+            assert table.row_count == 3
+            assert app.document.check().ok
             await set_input(pilot, "#f-goal-position", "21, 9, 12")
             await pilot.press("f2")
             await pilot.pause()

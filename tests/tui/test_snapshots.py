@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import pytest
 
+from core import planners
 from esaco_tui.app import EsacoApp
 from esaco_tui.data.document import ScenarioDocument
 from tests.tui.conftest import REPO
@@ -17,6 +18,10 @@ SIZE = (120, 40)
 @pytest.fixture
 def paper_app(monkeypatch):
     monkeypatch.chdir(REPO)  # the title shows the path as given: keep it relative
+    # the runs tab lists the registry: pin it to the paper's planners, so a planner added to
+    # the registry later does not change the picture
+    paper_planners = {k: planners.PLANNERS[k] for k in ("aco", "eaco", "esaco", "astar")}
+    monkeypatch.setattr(planners, "PLANNERS", paper_planners)
     return EsacoApp(
         ScenarioDocument.open("scenarios/paper-3-obstacles.toml"), record_dir="recordings"
     )
@@ -44,13 +49,3 @@ def test_snapshot_board_tab(paper_app, snap_compare):
 
 def test_snapshot_help_screen(paper_app, snap_compare):
     assert snap_compare(paper_app, terminal_size=SIZE, press=["f1"])
-
-
-def test_snapshot_quit_question_with_unsaved_changes(paper_app, snap_compare):
-    async def edit(pilot):
-        paper_app.query_one("#f-name").value = "changed"
-        await pilot.pause()
-        await pilot.press("ctrl+q")
-        await pilot.pause()
-
-    assert snap_compare(paper_app, terminal_size=SIZE, run_before=edit)

@@ -1,0 +1,127 @@
+"""The app's plain-data layer (esaco_tui/data): no Textual, so plain fast tests."""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+import pytest
+
+from core import planners
+from core import scenario as sc
+from esaco_tui.data import document, projection, results, trajectory
+from hil.board import check_limits, to_ddeg
+from tests.tui.conftest import PAPER
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return sc.load(PAPER)
+
+
+@pytest.fixture(scope="module")
+def esaco_result(paper):
+    return planners.plan(paper, "esaco", 1)
+
+
+def test_document_reports_what_core_reports_for_a_typed_value(paper_copy):
+    doc = document.ScenarioDocument.open(paper_copy)
+    doc.set_text("planner.rho", "1.5")
+    doc.set_text("goal.position", "21, 8")
+    chk = doc.check()
+    raw = sc.to_dict(sc.load(paper_copy))
+    raw["planner"]["rho"] = 1.5
+    raw["goal"]["position"] = "21, 8"
+    with pytest.raises(sc.ScenarioError) as e:
+        sc.parse(raw, paper_copy)
+    assert list(chk.issues) == e.value.issues
+    assert chk.for_field("planner.rho") == ["planner.rho: must be < 1, got 1.5"]
+    assert chk.for_field("goal.position")[0].startswith("goal.position: must be three numbers")
+    assert not chk.ok and doc.dirty
+
+
+def test_document_opens_center_size_boxes_as_min_max(tmp_path):
+    text = PAPER.read_text().replace(
+        "min = [3, 8, 0]\nmax = [7, 12, 8]", "center = [5, 10, 4]\nsize = [4, 4, 8]"
+    )
+    f = tmp_path / "cs.toml"
+    f.write_text(text)
+    doc = document.ScenarioDocument.open(f)
+    assert doc.obstacle_texts(0) == ("B1", "3, 8, 0", "7, 12, 8")
+    assert doc.check().ok
+
+
+def test_a_file_with_problems_opens_for_fixing_and_a_non_toml_file_does_not(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PAPER.read_text().replace("resolution = 1.0", "resolution = -1"))
+    doc = document.ScenarioDocument.open(bad)
+    assert doc.check().for_field("workspace.resolution")
+    junk = tmp_path / "junk.toml"
+    junk.write_text("this is = = not toml")
+    with pytest.raises(sc.ScenarioError) as e:
+        document.ScenarioDocument.open(junk)
+    assert e.value.issues[0].key == "(syntax)"
+
+
+def test_projection_puts_boxes_start_goal_and_path_where_they_are(paper, esaco_result):
+    scene = projection.Scene.of(paper, esaco_result.path)
+    cells = projection.project(scene, "xy", 25, 25)  # one cell per centimetre
+    # B1 spans x 3..7, y 8..12: cell (col 4, row 24-10) is inside it
+    assert cells[24 - 10][4].style in (projection.OBSTACLE, projection.LABEL, projection.PATH)
+    assert cells[24 - 20][22].style == projection.EMPTY
+    # a point on a cell boundary falls in the cell below it: row = floor((25 - y) / 1)
+    assert cells[25 - 10][1].char == "S" and cells[25 - 8][21].char == "G"
+    n_path = sum(c.style == projection.PATH for row in cells for c in row)
+    assert n_path >= 15
+    side = projection.to_text(projection.project(scene, "xz", 25, 25))
+    assert "B3" in side and side.count("S") == 1
+
+
+def test_table5_summary_matches_the_statistics(esaco_result, paper):
+    rows = [results.row_of(planners.plan(paper, "aco", s)) for s in (1, 2, 3)]
+    rows.append(results.row_of(esaco_result))
+    summary = {s.planner: s for s in results.summarise(rows)}
+    lengths = [r.length_cm for r in rows[:3]]
+    aco = summary["aco"]
+    assert aco.runs == 3 and aco.successes == 3
+    assert aco.min_length_cm == min(lengths)
+    assert aco.mean_length_cm == pytest.approx(statistics.fmean(lengths))
+    assert aco.std_length_cm == pytest.approx(statistics.stdev(lengths))
+    assert summary["esaco"].std_length_cm == 0.0
+    cells = results.table5_cells(aco)
+    assert cells[2] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
+
+
+def test_synthetic_trajectory_starts_at_home_and_respects_the_board_limits(paper, esaco_result):
+    from dataclasses import replace
+
+    no_arm = replace(esaco_result, extra={})  # a result without the arm model's trajectory
+    jt = trajectory.for_result(no_arm, paper)
+    assert jt.synthetic and "not the arm's IK" in jt.source
+    assert np.allclose(jt.q_deg[0], 0) and jt.q_deg.shape[1] == 6
+    assert np.all(np.diff(jt.t_s) >= trajectory.MIN_STEP_S - 1e-9)
+    ms = np.round(jt.t_s * 1000).astype(int)
+    q7 = np.array([to_ddeg(list(r) + [trajectory.GRIPPER_DEG]) for r in jt.q_deg[1:]])
+    check_limits(q7, np.diff(ms), np.array(to_ddeg([0] * 6 + [trajectory.GRIPPER_DEG])))
+
+
+def test_the_arm_models_trajectory_is_used_when_the_result_has_one(paper, esaco_result):
+    from dataclasses import replace
+
+    q = np.zeros((3, 6))
+    q[1:, 0] = [10, 20]
+    r = replace(esaco_result, extra={"joint_trajectory": {"t_s": [0, 0.5, 1.0], "q_deg": q}})
+    jt = trajectory.for_result(r, paper)
+    assert jt.source == "arm model" and not jt.synthetic
+    assert np.array_equal(jt.q_deg[1:], q)  # after a (here empty) move from home
+    assert np.all(np.diff(jt.t_s)[1:] >= 0.5 - 1e-9)  # the arm's own timing kept when slower
+
+
+def test_the_real_arm_trajectory_fits_the_board_when_the_arm_model_gives_one(paper, esaco_result):
+    if not (esaco_result.extra or {}).get("joint_trajectory"):
+        pytest.skip("the arm model gives no joint trajectory here")
+    jt = trajectory.for_result(esaco_result, paper)
+    assert jt.source == "arm model" and np.allclose(jt.q_deg[0], 0)
+    ms = np.round(jt.t_s * 1000).astype(int)
+    q7 = np.array([to_ddeg(list(r) + [trajectory.GRIPPER_DEG]) for r in jt.q_deg[1:]])
+    check_limits(q7, np.diff(ms), np.array(to_ddeg([0] * 6 + [trajectory.GRIPPER_DEG])))
