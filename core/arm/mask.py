@@ -27,13 +27,13 @@ import numpy as np
 from core.arm import kinematics
 from core.arm.preset import ArmPreset
 
-MASK_VERSION = 3  # bump when the meaning of the mask changes
+MASK_VERSION = 4  # bump when the meaning of the mask changes
 
 
 @dataclass(frozen=True, eq=False)
 class ArmMask:
     allowed: np.ndarray  # (N,) bool over the grid's cells
-    reason: np.ndarray  # (N,) int8: 0 allowed, 1 beyond R_max, 2 no IK in range, 3 arm collides
+    reason: np.ndarray  # (N,) int8: 0 allowed, else a key of REASONS
     seconds: float  # time it took to compute (0 if loaded)
     from_disk: bool
 
@@ -42,6 +42,7 @@ REASONS = {
     1: "beyond the working radius",
     2: "no joint solution within the ranges",
     3: "the arm collides",
+    4: "the gripper point is not free",
 }
 
 _MEMORY: dict[str, ArmMask] = {}
@@ -87,7 +88,8 @@ def compute(scenario, arm: ArmPreset, coords: np.ndarray, candidates: np.ndarray
     """Reason codes (see REASONS) for the cells `candidates` (indices into coords)."""
     from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
 
-    reason = np.zeros(len(coords), np.int8)
+    reason = np.full(len(coords), 4, np.int8)
+    reason[candidates] = 0
     o = np.asarray(origin_in_base(scenario))
     pts = coords[candidates] + o
     rots = cell_orientations(scenario, coords[candidates]).as_matrix()

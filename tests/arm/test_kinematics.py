@@ -113,3 +113,4 @@ def test_solve_path_keeps_one_branch_without_jumps():
 def test_default_orientation_points_the_gripper_down():
     R = K.rotation_of(None).as_matrix()
     assert np.allclose(R[:, 2], [0, 0, -1])
+    assert np.allclose(R[:, 0], [0, 1, 0])  # jaws close along y
