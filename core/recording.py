@@ -172,7 +172,8 @@ class Recorder:
                 self.rec.flush()
             finally:
                 self.rec.disconnect()
-                if self._old_sigint is not None:
+                main = threading.current_thread() is threading.main_thread()
+                if self._old_sigint is not None and main:
                     signal.signal(signal.SIGINT, self._old_sigint)
                     self._old_sigint = None
 
