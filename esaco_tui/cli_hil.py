@@ -5,6 +5,8 @@ esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO an
 esaco hil ports                        list serial ports (pyserial list_ports)
 esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N]
                                        arm at home and stream a synthetic trajectory
+esaco hil stream   --plan RUN.json|-   stream the joint trajectory of an `esaco plan --json`
+                                       run (slowed to the board's speed limits if needed)
 esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
 """
 
@@ -37,6 +39,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--dt", type=float, default=0.04, help="segment length in s (default 0.04)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--amplitude", type=float, default=30.0, help="degrees (default 30)")
+    sp.add_argument(
+        "--plan",
+        metavar="RUN.json",
+        help="a line of `esaco plan --json` output ('-' for stdin): stream its joint_trajectory",
+    )
     sp = hsub.add_parser("sim", help="run a simulated Uno; print its pty; Ctrl-C to end")
     sp.add_argument("--firmware", help="ELF to run (default: firmware/, built if needed)")
     p.set_defaults(run=run)
@@ -114,22 +121,31 @@ def cmd_ports(args) -> int:
 
 
 def cmd_stream(args) -> int:
-    import numpy as np
+    from hil.board import resample, slow_to_limits, synthetic_trajectory, trajectory_from_plan
 
-    from hil.board import synthetic_trajectory
-
-    if args.duration <= 0 or args.dt <= 0.001:
-        return _fail("--duration must be > 0 and --dt > 0.001")
-    t, q = synthetic_trajectory(
-        args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed
-    )
+    if args.plan:
+        try:
+            text = sys.stdin.readline() if args.plan == "-" else open(args.plan).readline()
+        except OSError as e:
+            return _fail(f"cannot read {args.plan}: {e.strerror}")
+        t, q = trajectory_from_plan(text)
+        t, factor = slow_to_limits(t, q)
+        if factor > 1.0:
+            print(f"slowed by {factor:.3f} to stay within the board's speed limits")
+        t, q = resample(t, q, 0.02)
+    else:
+        if args.duration <= 0 or args.dt <= 0.001:
+            return _fail("--duration must be > 0 and --dt > 0.001")
+        t, q = synthetic_trajectory(
+            args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed
+        )
 
     def go(rig, b):
-        b.arm(np.zeros(6), 45.0)
+        b.arm(q[0], 45.0)
         rep = b.stream(t, q, 45.0)
         st = b.status()
         print(
-            f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion) in "
+            f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion), all sent in "
             f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}"
         )
         print(

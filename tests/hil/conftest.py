@@ -3,8 +3,13 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
+from hil.board import trajectory_from_plan
 from hil.rig import Rig
 from hil.sim import firmware_elf
 
@@ -45,3 +50,16 @@ def board(rig):
         yield b
     finally:
         b.close()
+
+
+@pytest.fixture(scope="session")
+def paper_plan():
+    """The planned joint trajectory of the paper's 3-obstacle scene (esaco plan --json)."""
+    repo = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "esaco_tui.cli", "plan", "scenarios/paper-3-obstacles.toml"]
+    r = subprocess.run(
+        [*cmd, "--json", "--seed", "1"], cwd=repo, capture_output=True, text=True, timeout=600
+    )
+    if r.returncode != 0:
+        pytest.fail(f"esaco plan failed ({r.returncode}): {r.stderr.strip()[-300:]}")
+    return trajectory_from_plan(r.stdout.splitlines()[0])

@@ -14,7 +14,7 @@ import pytest
 
 from hil import measure
 from hil import protocol as p
-from hil.board import BoardError, ramp_trajectory, synthetic_trajectory
+from hil.board import BoardError, ramp_trajectory, resample, slow_to_limits, synthetic_trajectory
 from hil.link import BoardRestarted, Rejected
 from hil.proxy import FaultProxy, Faults
 from hil.sim import F_CPU_HZ
@@ -85,6 +85,31 @@ def test_streamed_trajectory_is_followed_within_half_a_degree_rms_and_20_ms(rig,
         # and the final pose is the trajectory's last sample, to the pulse resolution
         last = frames.angles_deg()[-1]
         assert np.allclose(last, q7(q)[-1], atol=0.2)
+
+
+def test_the_planned_trajectory_of_the_paper_scene_is_followed_within_half_a_degree_and_20_ms(
+    rig, board, paper_plan
+):
+    t_plan, q_plan = paper_plan
+    t_plan, factor = slow_to_limits(t_plan, q_plan)  # the arm model may allow more speed
+    t, q = resample(t_plan, q_plan, 0.02)  # one segment per servo frame
+    board.arm(q[0], GRIP)
+    since = rig.cycle()
+    rep = board.stream(t, q, GRIP)
+    st = board.status()
+    assert st.segments_executed >= rep.segments and st.state_name == "IDLE"
+    if rig.is_sim:
+        frames = measure.servo_frames(rig.uno, since=since)
+        # against the plan itself (every sample of it), not the resampled segments
+        start = first_segment_cycle(rig.uno, since)
+        tr = measure.tracking_error(frames, start, t_plan, q7(q_plan))
+        print(
+            f"paper scene: {len(t_plan)} planned samples, {rep.segments} segments over "
+            f"{t[-1]:.2f} s (slowed x{factor:.3f}): "
+            f"{tr.rms_deg:.3f} deg RMS, max {tr.max_abs_deg:.3f} deg, lag {tr.lag_s * 1000:.0f} ms"
+        )
+        assert tr.rms_deg <= 0.5
+        assert tr.lag_s <= 0.020
 
 
 def test_a_trajectory_that_breaks_a_limit_is_refused_on_the_host_before_sending(board):
