@@ -93,7 +93,7 @@ def test_convergence_is_one_row_per_iteration_on_the_iteration_timeline(recorded
     ok = np.isfinite(conv)
     np.testing.assert_array_equal(it, np.arange(1, len(conv) + 1)[ok])
     np.testing.assert_array_equal(values, conv[ok])
-    assert values[-1] == pytest.approx(planned.path_length * 100, abs=1e-6) or values[-1] > 0
+    assert np.all(np.diff(values) <= 0)  # the best length so far never grows
 
 
 def test_obstacles_are_named_boxes_at_their_bounds(recorded, scene):
