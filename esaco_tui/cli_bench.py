@@ -48,6 +48,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", metavar="ADDRESS", help="run the sweep on this Dask scheduler")
     p.add_argument("--seed", type=int, default=1, help="first seed (default 1)")
     p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.add_argument(
+        "--from-runs",
+        metavar="FILE",
+        help="remake tables, plots and report from an earlier run's runs.jsonl (same options)",
+    )
     p.set_defaults(run=run)
 
 
@@ -73,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = BenchConfig.make(scenarios, runs=args.runs, seed=args.seed, quick=args.quick)
     command = "esaco bench " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    bar = ProgressBar(len(build_tasks(cfg)))
+    n_tasks = len(build_tasks(cfg))
+    bar = ProgressBar(n_tasks)
+    records = _read_runs(args.from_runs, n_tasks) if args.from_runs else None
     try:
         outcome = run_bench(
             cfg,
@@ -83,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
             progress=bar,
             command=command.strip(),
             plots=not args.no_plots,
+            records=records,
         )
     except (OSError, TimeoutError) as e:
         where = (
@@ -97,3 +105,24 @@ def run(args: argparse.Namespace) -> int:
     for n in outcome.notes:
         print(f"note: {n}")
     return 0
+
+
+def _read_runs(path: str, expected: int) -> list[dict]:
+    import json
+
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as e:
+        raise CliError(f"esaco bench: --from-runs {path}: {e.strerror}") from None
+    records = []
+    for i, line in enumerate(lines, 1):
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError as e:
+            raise CliError(f"esaco bench: {path}:{i}: not a JSON record ({e.msg})") from None
+    if len(records) != expected:
+        raise CliError(
+            f"esaco bench: {path}: {len(records)} runs, but these options make {expected}"
+            " (give the options of the run that wrote it)"
+        )
+    return records

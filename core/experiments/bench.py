@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import statistics
 import time
@@ -447,14 +448,16 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 continue
             ok = _ok(recs)
             L = [r["length_cm"] for r in ok]
+            search = [r["convergence_cm"][-1] for r in ok if r["convergence_cm"]]
             rows.append(
                 [
                     SWEEP_SYMBOL.get(param, param),
-                    float(v),
+                    f"{v:g}",
                     f"{len(ok)}/{len(recs)}",
                     _min(L),
                     _mean(L),
                     _std(L),
+                    _mean([s for s in search if s is not None]),
                     _mean([r["iterations_to_best"] for r in recs]),
                     _mean([r["runtime_s"] for r in recs]),
                 ]
@@ -471,10 +474,13 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 "min length/cm",
                 "mean length/cm",
                 "std length/cm",
+                "mean search length/cm",
                 "mean iterations to best",
                 "mean time/s",
             ],
             rows,
+            "length: the final (smoothed) path; search length: the best length the colony scored "
+            "in its search (each walk pruned of loops and fold points), before the final smoothing.",
             time_columns=("mean time/s",),
         )
     )
@@ -517,13 +523,32 @@ def run_bench(
     progress=None,
     command: str = "",
     plots: bool = True,
+    records: list[dict] | None = None,
 ) -> BenchOutcome:
+    """Run the sweep (or take `records` of an earlier one) and write tables, plots, report."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     tasks = build_tasks(cfg)
-    records = execute(tasks, workers=workers, dask=dask, progress=progress)
-    seconds = time.perf_counter() - t0
+    meta_path = out / "meta.json"
+    if records is None:
+        records = execute(tasks, workers=workers, dask=dask, progress=progress)
+        seconds = time.perf_counter() - t0
+        where = _where(workers, dask)
+        meta = {
+            "command": command,
+            "date": time.strftime("%Y-%m-%d %H:%M"),
+            "seconds": round(seconds, 1),
+            "where": where,
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+        }
+        meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+    else:  # tables remade from an earlier run: report that run's command and time
+        seconds = time.perf_counter() - t0
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, ValueError):
+            meta = {"command": command, "date": "?", "seconds": math.nan, "where": "?"}
     tables = make_tables(cfg, records)
     files: list[Path] = []
     for t in tables:
@@ -546,27 +571,26 @@ def run_bench(
         notes.extend(plot_notes)
         files.extend(p for _, p in images)
     report = out / "report.md"
-    report.write_text(
-        _report(cfg, tables, images, notes, seconds, command, len(tasks), workers, dask)
-    )
+    report.write_text(_report(cfg, tables, images, notes, meta, len(tasks)))
     files.append(report)
     return BenchOutcome(tables, files, records, seconds, notes)
 
 
-def _report(cfg, tables, images, notes, seconds, command, n_tasks, workers, dask) -> str:
+def _where(workers, dask) -> str:
     if dask:
-        where = f"on Dask at {dask}"
-    elif workers == 0:
-        where = "in one process"
-    else:
-        where = f"{workers or 'all'} worker processes"
+        return f"on Dask at {dask}"
+    if workers == 0:
+        return "in one process"
+    return f"{workers or 'all'} worker processes"
+
+
+def _report(cfg, tables, images, notes, meta: dict, n_tasks: int) -> str:
     head = [
         "# esaco bench",
         "",
-        f"Command: `{command or 'esaco bench'}`  ",
-        f"Date: {time.strftime('%Y-%m-%d %H:%M')}; machine: {platform.machine()}, "
-        f"Python {platform.python_version()}; {n_tasks} runs in {seconds:.0f} s "
-        f"({where}); "
+        f"Command: `{meta.get('command') or 'esaco bench'}`  ",
+        f"Date: {meta.get('date')}; machine: {meta.get('machine', platform.machine())}; "
+        f"{n_tasks} runs in {meta.get('seconds', math.nan):.0f} s ({meta.get('where')}); "
         f"{cfg.runs} runs per row, first seed {cfg.seed}" + ("; quick" if cfg.quick else ""),
         "",
         "Scenes: "

@@ -181,34 +181,25 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
 
         for ax, prm in zip(axes, params):
             vals = sorted({r["value"] for r in sens if r["param"] == prm})
-            mean, std, it = [], [], []
+            mean, std, search = [], [], []
             for v in vals:
-                L = [
-                    r["length_cm"]
-                    for r in sens
-                    if r["param"] == prm and r["value"] == v and r["success"]
-                ]
+                sel = [r for r in sens if r["param"] == prm and r["value"] == v and r["success"]]
+                L = [r["length_cm"] for r in sel]
+                S = [r["convergence_cm"][-1] for r in sel if r["convergence_cm"]]
                 mean.append(np.mean(L) if L else math.nan)
                 std.append(np.std(L, ddof=1) if len(L) > 1 else 0.0)
-                it.append(
-                    np.mean(
-                        [
-                            r["iterations_to_best"]
-                            for r in sens
-                            if r["param"] == prm and r["value"] == v
-                        ]
-                    )
-                )
-            ax.errorbar(
-                vals, mean, yerr=std, fmt="o-", color="tab:green", capsize=3, label="length"
-            )
+                search.append(np.mean(S) if S else math.nan)
+            ax.errorbar(vals, mean, yerr=std, fmt="o-", color="tab:green", capsize=3)
             ax.set_xlabel(SWEEP_SYMBOL.get(prm, prm))
-            ax.set_ylabel("mean length / cm")
+            ax.set_ylabel("final length / cm (green)")
             ax.grid(alpha=0.3)
             ax2 = ax.twinx()
-            ax2.plot(vals, it, "s:", color="gray", ms=3)
-            ax2.set_ylabel("iterations to best", color="gray")
-        fig.suptitle(f"Sensitivity of ESACO on {cfg.paper_scene.name} (mean ± std over seeds)")
+            ax2.plot(vals, search, "s:", color="gray", ms=3)
+            ax2.set_ylabel("search length / cm (gray)", color="gray")
+        fig.suptitle(
+            f"Sensitivity of ESACO on {cfg.paper_scene.name}: final length (mean ± std) and "
+            "best length in the search, before the final smoothing"
+        )
         fig.tight_layout()
         images.append(("Sensitivity sweep", _save(fig, out / "sensitivity.png")))
 

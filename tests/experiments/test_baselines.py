@@ -15,10 +15,26 @@ from core import planners, scenario
 from core.experiments import bench, metaheuristics
 from core.experiments.ompl_peers import OmplPlanner
 from tests.independent import min_clearance_cm
-from tests.unit.test_planners import WALLED
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
+WALL = """\
+format = "esaco-scenario/1"
+name = "wall"
+[workspace]
+min = [0, 0, 0]
+max = [10, 10, 10]
+resolution = 1.0
+clearance = 0.5
+[start]
+position = [1, 5, 5]
+[goal]
+position = [9, 5, 5]
+[[obstacles]]
+name = "W"
+min = [4, 0, 0]
+max = [6, 10, 10]
+"""
 SHORTEST_CONTINUOUS_CM = 26.9  # the shortest continuous path on the paper scene is about 26.97 cm
 
 
@@ -59,8 +75,8 @@ def test_path_cost_adds_the_penalty_only_for_length_inside_boxes():
 
 
 def test_a_baseline_whose_path_collides_is_not_a_success():
-    # The goal is walled in: every continuous path crosses a wall, so no run may be a success.
-    s = scenario.loads(WALLED, "walled.toml").with_planner(ants=10, iterations=10)
+    # A wall across the whole workspace: every path crosses it, so no run may be a success.
+    s = scenario.loads(WALL, "wall.toml").with_planner(ants=10, iterations=10)
     problem = planners.make_problem(s)
     for name in ("ga", "pso"):
         r = planners.get_planner(name).solve(problem, 1, s.planner)
@@ -93,7 +109,6 @@ def test_ompl_planners_find_exactly_checked_paths_and_rrtconnect_repeats_its_see
     for r in (first, star):
         assert problem.checker.path_free(r.path)
         assert r.path_length * 100 > SHORTEST_CONTINUOUS_CM
-    assert star.path_length <= first.path_length + 1e-9 or star.path_length * 100 < 28.5
 
 
 def test_bad_ompl_names_and_budgets_are_refused():

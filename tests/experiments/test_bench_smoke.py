@@ -88,6 +88,54 @@ def test_quick_bench_report_and_runs_parse_and_cover_every_planner(quick_run):
     peers = {row["planner"] for row in csv.DictReader((out / "peers.csv").open())}
     assert set(EVERY_PLANNER) <= peers
     assert "runs in" in proc.stdout
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["seconds"] > 0 and "--quick" in meta["command"]
+
+
+def test_tables_are_remade_from_the_runs_of_an_earlier_bench(quick_run, tmp_path):
+    out, _ = quick_run
+    again = tmp_path / "again"
+    again.mkdir()
+    (again / "runs.jsonl").write_text((out / "runs.jsonl").read_text())
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "esaco_tui.cli",
+            "bench",
+            "--quick",
+            "--no-plots",
+            "--out",
+            str(again),
+            "--from-runs",
+            str(again / "runs.jsonl"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    for name in TABLES:
+        assert (again / f"{name}.csv").read_text() == (out / f"{name}.csv").read_text()
+
+
+def test_bad_bench_arguments_exit_2_with_one_line(tmp_path):
+    for args, words in (
+        (["--runs", "0"], "--runs must be >= 1"),
+        (["--scenarios", str(tmp_path / "missing.toml")], "missing.toml"),
+        (["--quick", "--from-runs", str(tmp_path / "none.jsonl")], "none.jsonl"),
+    ):
+        proc = subprocess.run(
+            [sys.executable, "-m", "esaco_tui.cli", "bench", *args, "--out", str(tmp_path / "o")],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=120,
+        )
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert words in proc.stderr and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
 def test_quick_bench_never_reports_a_colliding_run_as_a_success(quick_run):
