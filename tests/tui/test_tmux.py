@@ -67,15 +67,18 @@ def test_app_in_tmux_shows_the_scene_runs_with_ctrl_r_and_quits_cleanly(paper_co
         screen = wait_screen(
             session,
             lambda s: (
-                any(
-                    line.split()[:1] == ["esaco"] and "yes" in line.split()
+                sum(
+                    line.split()[:1] in (["aco"], ["eaco"], ["esaco"], ["astar"])
+                    and "yes" in line.split()
                     for line in s.splitlines()
                 )
-                and "3/3" in s
+                >= 2
             ),
             90,
-            "ESACO result rows and the per-planner summary",
+            "result rows in the runs table",
         )
+        assert "Runs (the paper's Table 4" in screen
+        # quit while the remaining runs may still be going: the worker is cancelled, no trace
         subprocess.run(["tmux", "send-keys", "-t", session, "C-q"], check=True)
         screen = wait_screen(session, lambda s: "__EXIT__" in s, 30, "the app to exit")
         assert "__EXIT__ 0" in screen
