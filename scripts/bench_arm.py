@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Arm benchmark: the cost of the arm's allowed-cell mask (once per scenario geometry, then read
+from the disk cache) and of a full plan (planner + arm stage) on the three paper scenes.
+
+    nice -n 10 .venv/bin/python scripts/bench_arm.py [--runs 15] [--algorithm esaco]
+
+Prints Markdown tables (the ones in docs/benchmarks.md, "The arm"). Nothing is asserted: the
+machines are shared and noisy. The mask is measured in a fresh temporary cache folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+SCENES = ["paper-3-obstacles", "paper-scenario-1", "paper-scenario-2"]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=15, help="seeds per scene (default 15)")
+    ap.add_argument("--algorithm", default="esaco")
+    args = ap.parse_args()
+    os.environ["ESACO_CACHE"] = tempfile.mkdtemp(prefix="esaco-bench-arm-")
+
+    from core import planners
+    from core import scenario as sc
+    from core.arm import mask
+
+    planners.warm_up()
+    t0 = time.perf_counter()
+    import fcl  # noqa: F401
+    import pinocchio  # noqa: F401
+    import pymunk  # noqa: F401
+    import toppra  # noqa: F401
+
+    imports = time.perf_counter() - t0
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; {args.runs} seeds; {time.strftime('%Y-%m-%d')}; "
+        f"importing fcl, toppra, pinocchio, pymunk: {imports:.2f} s\n"
+    )
+    print("| scene | free cells | allowed | mask, first / s | mask, from disk / s |")
+    print("|---|---:|---:|---:|---:|")
+    rows = []
+    for name in SCENES:
+        s = sc.load(ROOT / "scenarios" / f"{name}.toml")
+        p = planners.make_problem(s)  # computes the mask (fresh cache) and the grid
+        first = p.arm_mask_s
+        mask._MEMORY.clear()
+        t1 = time.perf_counter()
+        allowed, _ = mask.grid_mask(s, p.checker)
+        disk = time.perf_counter() - t1
+        point = planners.make_problem(s, arm=False)
+        print(
+            f"| {name} | {int(point.grid.free.sum()):,} | {int(allowed.sum()):,} | {first:.2f} | {disk:.3f} |"
+        )
+        rows.append((name, s))
+    print()
+    print(
+        f"| scene | {args.algorithm} time / s | arm stage / s | successes | length / cm | "
+        "duration / s | energy / J | min clearance / cm |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name, s in rows:
+        rs = [planners.plan(s, args.algorithm, seed=k) for k in range(1, args.runs + 1)]
+        ok = [r for r in rs if r.success]
+
+        def med(f, pool=ok):
+            vals = [f(r) for r in pool]
+            return statistics.median(vals) if vals else float("nan")
+
+        print(
+            f"| {name} | {med(lambda r: r.runtime_s, rs):.3f} | {med(lambda r: r.extra['arm_s'], rs):.3f} | "
+            f"{len(ok)}/{len(rs)} | {med(lambda r: r.path_length * 100):.2f} | "
+            f"{med(lambda r: r.extra['duration_s']):.3f} | {med(lambda r: r.extra['energy_j']):.2f} | "
+            f"{min((r.extra['min_clearance_cm'] for r in ok), default=float('nan')):.3f} |"
+        )
+        for r in rs:
+            if not r.success:
+                print(f"  seed {r.seed}: {r.message}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
