@@ -88,9 +88,9 @@ class RunProgressed(Message):
 
 
 class RunFinished(Message):
-    def __init__(self, index: int, result) -> None:
+    def __init__(self, index: int, result, scenario) -> None:
         super().__init__()
-        self.index, self.result = index, result
+        self.index, self.result, self.scenario = index, result, scenario
 
 
 class RunFailed(Message):
@@ -490,7 +490,7 @@ class EsacoApp(App):
                 )
                 continue
             finished += 1
-            self.post_message(RunFinished(idx, result))
+            self.post_message(RunFinished(idx, result, scn))
             if record_to:
                 try:
                     path = recording.record_run(record_to, scn, result)
@@ -545,7 +545,7 @@ class EsacoApp(App):
         plot.live = None
         plot.redraw()
         self.results.append(r)
-        self.result_scenarios.append(self.document.check().scenario or self.last_valid)
+        self.result_scenarios.append(m.scenario)  # the scene it was planned on, not today's
         rr = row_of(r)
         panel.rows.append(rr)
         panel.add_result(rr, key=str(len(self.results) - 1))
@@ -740,15 +740,28 @@ class EsacoApp(App):
 
     @work(thread=True, exclusive=True, group="telemetry", exit_on_error=False)
     def poll_telemetry(self) -> None:
+        """A STATUS every TELEMETRY_PERIOD_S (also the link's keep-alive). Three failures in a
+        row mean the board is gone: say so once and disconnect."""
         worker = get_current_worker()
+        failures = 0
         while not worker.is_cancelled and self.session.connected:
             try:
                 tm = self.session.poll()
             except BoardSessionError as e:
-                if not worker.is_cancelled and self.session.connected:
-                    self.post_message(BoardEvent(str(e), error=True))
-                    time.sleep(0.5)
+                if worker.is_cancelled or not self.session.connected:
+                    break
+                failures += 1
+                if failures >= 3:
+                    self.session.close()
+                    self.post_message(
+                        BoardEvent(
+                            f"{e}; the board is lost: disconnected", error=True, connected=False
+                        )
+                    )
+                    break
+                time.sleep(0.2)
                 continue
+            failures = 0
             self.post_message(TelemetryRead(tm))
             rec = self.board_recording
             if rec is not None:

@@ -71,6 +71,8 @@ class ScenarioEditor(VerticalScroll):
                 if kind.startswith("choice:"):
                     names = kind.split(":", 1)[1].split(",")
                     current = self.document.text(key)
+                    if current and current not in names:  # keep what the file says
+                        names.append(current)
                     yield Select(
                         [(o, o) for o in names],
                         value=current if current in names else names[0],
@@ -123,8 +125,10 @@ class ScenarioEditor(VerticalScroll):
                 if kind.startswith("choice:"):
                     sel = self.query_one("#" + fid(key), Select)
                     options = kind.split(":", 1)[1].split(",")
-                    if text in options:
-                        sel.value = text
+                    if text and text not in options:
+                        options.append(text)  # what the file says, checked like the rest
+                    sel.set_options([(o, o) for o in options])
+                    sel.value = text if text in options else options[0]
                 else:
                     self.query_one("#" + fid(key), Input).value = text
         self.obstacle_index = 0

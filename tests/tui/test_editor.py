@@ -102,6 +102,18 @@ def test_quit_with_unsaved_changes_asks_first(paper_copy):
         app = new_app(paper_copy)
         async with app.run_test(size=SIZE) as pilot:
             await pilot.pause()
+            # the command palette offers the main actions
+            titles = {c.title for c in app.get_system_commands(app.screen)}
+            for action in (
+                "Run planners",
+                "Save scenario",
+                "Open scenario",
+                "Connect board",
+                "Send trajectory",
+                "STOP board",
+                "Help",
+            ):
+                assert action in titles
             await set_input(pilot, "#f-name", "renamed")
             await pilot.press("ctrl+q")
             await pilot.pause()
