@@ -72,13 +72,15 @@ class ConvergencePlot(PlotextPlot):
         self._drawn = time.monotonic()
         plt = self.plt
         plt.clear_data()
-        plt.title("convergence: best length/cm")
+        live = self.live[0] if self.live else (self.series[-1][0] if self.series else "")
+        plt.title(f"best length/cm  {live}".rstrip())
         plt.xlabel("iteration")
-        shown = self.series[-5:] + ([self.live] if self.live else [])
-        for label, ys in shown:
+        # the live run and the last three finished ones, unlabelled: a legend would fill the plot
+        shown = self.series[-3:] + ([self.live] if self.live else [])
+        for _, ys in shown:
             pts = [(i + 1, y) for i, y in enumerate(ys) if y is not None and math.isfinite(y)]
             if pts:
-                plt.plot([p[0] for p in pts], [p[1] for p in pts], label=label, marker="braille")
+                plt.plot([p[0] for p in pts], [p[1] for p in pts], marker="braille")
         self.refresh()
 
 
