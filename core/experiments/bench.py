@@ -48,6 +48,7 @@ SWEEP_FULL = {
     "ants": (5, 10, 20, 30, 50),
 }
 SWEEP_QUICK = {"omega": (0.1, 0.5), "theta": (2.0, 6.0), "rho": (0.3, 0.6), "ants": (10, 30)}
+SWEEP_ALGORITHMS = ("eaco", "esaco")  # EACO: the colony's own response; ESACO: after smoothing
 SWEEP_SYMBOL = {"omega": "ω", "theta": "θ", "rho": "ρ", "ants": "m"}
 
 
@@ -144,8 +145,10 @@ def build_tasks(cfg: BenchConfig) -> list[Task]:
                             budget_s=b,
                         )
                     )
-    if cfg.wants("esaco"):
-        s = cfg.paper_scene
+    s = cfg.paper_scene
+    for alg in SWEEP_ALGORITHMS:
+        if not cfg.wants(alg):
+            continue
         for param, values in cfg.sweep.items():
             for v in values:
                 for i in range(cfg.sweep_runs):
@@ -154,8 +157,8 @@ def build_tasks(cfg: BenchConfig) -> list[Task]:
                             "sensitivity",
                             s.name,
                             s,
-                            "esaco",
-                            "ESACO",
+                            alg,
+                            LABELS[alg],
                             cfg.seed + i,
                             i + 1,
                             "goal",
@@ -441,33 +444,36 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
     )
     # Sensitivity.
     rows = []
-    for param, values in cfg.sweep.items():
-        for v in values:
-            recs = _select(records, group="sensitivity", param=param, value=float(v))
-            if not recs:
-                continue
-            ok = _ok(recs)
-            L = [r["length_cm"] for r in ok]
-            search = [r["convergence_cm"][-1] for r in ok if r["convergence_cm"]]
-            rows.append(
-                [
-                    SWEEP_SYMBOL.get(param, param),
-                    f"{v:g}",
-                    f"{len(ok)}/{len(recs)}",
-                    _min(L),
-                    _mean(L),
-                    _std(L),
-                    _mean([s for s in search if s is not None]),
-                    _mean([r["iterations_to_best"] for r in recs]),
-                    _mean([r["runtime_s"] for r in recs]),
-                ]
-            )
+    for alg, param, v in (
+        (a, p, v) for a in SWEEP_ALGORITHMS for p, vs in cfg.sweep.items() for v in vs
+    ):
+        recs = _select(records, group="sensitivity", algorithm=alg, param=param, value=float(v))
+        if not recs:
+            continue
+        ok = _ok(recs)
+        L = [r["length_cm"] for r in ok]
+        search = [r["convergence_cm"][-1] for r in ok if r["convergence_cm"]]
+        rows.append(
+            [
+                LABELS[alg],
+                SWEEP_SYMBOL.get(param, param),
+                f"{v:g}",
+                f"{len(ok)}/{len(recs)}",
+                _min(L),
+                _mean(L),
+                _std(L),
+                _mean([s for s in search if s is not None]),
+                _mean([r["iterations_to_best"] for r in recs]),
+                _mean([r["runtime_s"] for r in recs]),
+            ]
+        )
     tables.append(
         Table(
             "sensitivity",
-            f"Sensitivity of ESACO (heuristic goal) on {ps}: one parameter varied, the others at "
+            f"Sensitivity of EACO and ESACO (heuristic goal) on {ps}: one parameter varied, the others at "
             "the paper's values (m=30, N=50, α=1, β=3, ρ=0.3, Q=100, ω=0.3, θ=6)",
             [
+                "method",
                 "parameter",
                 "value",
                 "successes",
@@ -479,8 +485,9 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 "mean time/s",
             ],
             rows,
-            "length: the final (smoothed) path; search length: the best length the colony scored "
-            "in its search (each walk pruned of loops and fold points), before the final smoothing.",
+            "length: the final path (smoothed for ESACO); search length: the best length the colony "
+            "scored in its search (for ESACO each walk pruned of loops and fold points), before "
+            "the final smoothing.",
             time_columns=("mean time/s",),
         )
     )

@@ -171,34 +171,46 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
     fig.suptitle("Best path of each planner (length in cm; colony with heuristic goal)")
     images.append(("Best paths in 3D", _save(fig, out / "best_paths_3d.png")))
 
-    # Sensitivity.
+    # Sensitivity: EACO (left axis) and ESACO (right axis), final length, mean ± std.
     sens = [r for r in records if r["group"] == "sensitivity"]
     if sens:
-        params = list(dict.fromkeys(r["param"] for r in sens))
-        fig, axes = plt.subplots(1, len(params), figsize=(3.6 * len(params), 3.4))
-        axes = np.atleast_1d(axes)
         from core.experiments.bench import SWEEP_SYMBOL
 
+        params = list(dict.fromkeys(r["param"] for r in sens))
+        fig, axes = plt.subplots(1, len(params), figsize=(3.8 * len(params), 3.4))
+        axes = np.atleast_1d(axes)
         for ax, prm in zip(axes, params):
-            vals = sorted({r["value"] for r in sens if r["param"] == prm})
-            mean, std, search = [], [], []
-            for v in vals:
-                sel = [r for r in sens if r["param"] == prm and r["value"] == v and r["success"]]
-                L = [r["length_cm"] for r in sel]
-                S = [r["convergence_cm"][-1] for r in sel if r["convergence_cm"]]
-                mean.append(np.mean(L) if L else math.nan)
-                std.append(np.std(L, ddof=1) if len(L) > 1 else 0.0)
-                search.append(np.mean(S) if S else math.nan)
-            ax.errorbar(vals, mean, yerr=std, fmt="o-", color="tab:green", capsize=3)
+            twin = None
+            for alg, lab in (("eaco", "EACO"), ("esaco", "ESACO")):
+                vals = sorted(
+                    {r["value"] for r in sens if r["param"] == prm and r["algorithm"] == alg}
+                )
+                if not vals:
+                    continue
+                mean, std = [], []
+                for v in vals:
+                    L = [
+                        r["length_cm"]
+                        for r in sens
+                        if r["param"] == prm
+                        and r["algorithm"] == alg
+                        and r["value"] == v
+                        and r["success"]
+                    ]
+                    mean.append(np.mean(L) if L else math.nan)
+                    std.append(np.std(L, ddof=1) if len(L) > 1 else 0.0)
+                if alg == "eaco":
+                    a = ax
+                else:
+                    twin = twin or ax.twinx()
+                    a = twin
+                a.errorbar(vals, mean, yerr=std, fmt="o-", color=COLORS[lab], capsize=3, ms=4)
+                a.set_ylabel(f"{lab} length / cm", color=COLORS[lab])
             ax.set_xlabel(SWEEP_SYMBOL.get(prm, prm))
-            ax.set_ylabel("final length / cm (green)")
             ax.grid(alpha=0.3)
-            ax2 = ax.twinx()
-            ax2.plot(vals, search, "s:", color="gray", ms=3)
-            ax2.set_ylabel("search length / cm (gray)", color="gray")
         fig.suptitle(
-            f"Sensitivity of ESACO on {cfg.paper_scene.name}: final length (mean ± std) and "
-            "best length in the search, before the final smoothing"
+            f"Sensitivity on {cfg.paper_scene.name}: final length, mean ± std over seeds "
+            "(EACO left axis, ESACO right axis)"
         )
         fig.tight_layout()
         images.append(("Sensitivity sweep", _save(fig, out / "sensitivity.png")))
