@@ -118,6 +118,11 @@ def test_quit_with_unsaved_changes_asks_first(paper_copy):
             await pilot.press("ctrl+q")
             await pilot.pause()
             assert isinstance(app.screen, ConfirmDialog)
+            # STOP works from a dialog too (here: there is no board to stop, and it says so)
+            await pilot.press("f9")
+            await pilot.pause()
+            assert any("STOP: no board connected" in n.message for n in app._notifications)
+            assert isinstance(app.screen, ConfirmDialog)
             await pilot.click("#cancel")
             await pilot.pause()
             assert not isinstance(app.screen, ConfirmDialog) and app.is_running
