@@ -1,7 +1,8 @@
 """The joint trajectory sent to the board for a planning result.
 
 When the arm model has given the result a trajectory (`result.extra["joint_trajectory"]`, with
-`t_s` and `q_deg`), that is what is sent. Until then a *synthetic* one is derived from the path:
+`t_s` and `q_deg`), that is what is sent, slowed to the board's limits and resampled as
+`esaco hil stream --plan` does. Until then a *synthetic* one is derived from the path:
 the gripper point is put in a base frame below the workspace, q1 is its azimuth and q2, q3 come
 from a two-link planar inverse kinematics with made-up link lengths; q4 = q6 = 0 and q5 keeps the
 gripper level. It is labelled as such everywhere: it exercises the board and the link, it is not
@@ -98,14 +99,25 @@ def synthetic_from_path(path_m: np.ndarray, scenario) -> np.ndarray:
     return np.clip(q, lo_j, hi_j)
 
 
+def _from_arm_model(t: np.ndarray, q: np.ndarray) -> JointTrajectory:
+    """The arm's trajectory as `esaco hil stream --plan` sends it (hil.board.slow_to_limits,
+    then resample at one servo frame), after an approach move from home at half speed."""
+    from hil.board import resample, slow_to_limits
+
+    t, _ = slow_to_limits(t, q)
+    t, q = resample(t, q, 0.02)
+    t_in, q_in = retime(q[:1])  # home -> the first sample
+    t_out = np.concatenate([t_in, t_in[-1] + (t[1:] - t[0])])
+    q_out = np.vstack([q_in, q[1:]])
+    t_out = np.round(t_out * 1000) / 1000  # whole milliseconds, as the board counts
+    return JointTrajectory(t_out, q_out, "arm model")
+
+
 def for_result(result, scenario) -> JointTrajectory:
     """The trajectory to send for a result: the arm model's if it has one, else synthetic."""
     jt = (getattr(result, "extra", None) or {}).get("joint_trajectory")
     if jt:
-        q = np.asarray(jt["q_deg"], float)
-        t = np.asarray(jt["t_s"], float)
-        tt, qq = retime(q, HOME_DEG, np.diff(t))  # from home; the arm's timing where slower
-        return JointTrajectory(tt, qq, "arm model")
+        return _from_arm_model(np.asarray(jt["t_s"], float), np.asarray(jt["q_deg"], float))
     if len(result.path) < 2:
         raise ValueError("this result has no path to send")
     t, q = retime(synthetic_from_path(result.path, scenario))

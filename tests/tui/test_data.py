@@ -109,12 +109,14 @@ def test_the_arm_models_trajectory_is_used_when_the_result_has_one(paper, esaco_
     from dataclasses import replace
 
     q = np.zeros((3, 6))
-    q[1:, 0] = [10, 20]
+    q[:, 0] = [10, 20, 30]
     r = replace(esaco_result, extra={"joint_trajectory": {"t_s": [0, 0.5, 1.0], "q_deg": q}})
     jt = trajectory.for_result(r, paper)
     assert jt.source == "arm model" and not jt.synthetic
-    assert np.array_equal(jt.q_deg[1:], q)  # after a (here empty) move from home
-    assert np.all(np.diff(jt.t_s)[1:] >= 0.5 - 1e-9)  # the arm's own timing kept when slower
+    assert np.allclose(jt.q_deg[0], 0) and np.allclose(jt.q_deg[-1], q[-1])
+    k = int(np.argmax(np.isclose(jt.q_deg[:, 0], 10)))  # the approach ends at the first sample
+    assert k > 0 and jt.t_s[-1] - jt.t_s[k] == pytest.approx(1.0)  # the arm's own timing kept
+    assert np.all(np.diff(jt.t_s) > 0)
 
 
 def test_the_real_arm_trajectory_fits_the_board_when_the_arm_model_gives_one(paper, esaco_result):
