@@ -533,11 +533,12 @@ def plan(
 
         blocked = pipeline.check_ends(scenario)
         if blocked is not None:
-            return failure(algorithm, seed, blocked, 0.0)
+            return pipeline.without_arm(scenario, failure(algorithm, seed, blocked, 0.0))
     try:
         problem = make_problem(scenario, arm=arm)
     except NoPathError as e:
-        return failure(algorithm, seed, f"no path: {e}", 0.0)
+        r = failure(algorithm, seed, f"no path: {e}", 0.0)
+        return pipeline.without_arm(scenario, r) if arm else r
     result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
     if arm:
         # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.

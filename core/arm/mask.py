@@ -27,6 +27,7 @@ import numpy as np
 from core.arm import kinematics
 from core.arm.preset import ArmPreset
 
+ORIENTATION_WINDOW = 0.15  # see tool_boxes
 MASK_VERSION = 4  # bump when the meaning of the mask changes
 
 
@@ -203,15 +204,26 @@ def tool_boxes(
             [(x, y, -(g.length + d6) + z) for x in (-r_wr, r_wr) for y in (-r_wr, r_wr) for z in (-r_wr, r_wr)]
         ),
     }  # fmt: skip
-    rots = kinematics.orientations(
-        scenario.start.orientation_rpy, scenario.goal.orientation_rpy, np.linspace(0, 1, samples)
-    ).as_matrix()
     c = scenario.workspace.clearance
+    s_pos = np.asarray(scenario.start.position)
+    g_pos = np.asarray(scenario.goal.position)
     out = []
-    for name, corners in bodies.items():
-        world = np.einsum("kij,nj->kni", rots, corners).reshape(-1, 3)
-        lo_off, hi_off = world.min(axis=0), world.max(axis=0)
-        for b in scenario.obstacles:
+    for b in scenario.obstacles:
+        # The orientations the gripper may have near this box: the slerp around the box's
+        # relative position between start and goal (all of them are the same when both ends
+        # share their orientation, as in the paper's scenes).
+        centre = (np.asarray(b.min) + np.asarray(b.max)) / 2
+        ds, dg = np.linalg.norm(centre - s_pos), np.linalg.norm(centre - g_pos)
+        f = ds / max(ds + dg, 1e-12)
+        fr = np.linspace(
+            max(0.0, f - ORIENTATION_WINDOW), min(1.0, f + ORIENTATION_WINDOW), samples
+        )
+        rots = kinematics.orientations(
+            scenario.start.orientation_rpy, scenario.goal.orientation_rpy, fr
+        ).as_matrix()
+        for name, corners in bodies.items():
+            world = np.einsum("kij,nj->kni", rots, corners).reshape(-1, 3)
+            lo_off, hi_off = world.min(axis=0), world.max(axis=0)
             # TCP + body point in B  <=>  TCP in B - body point
             lo = np.asarray(b.min) - hi_off - c
             hi = np.asarray(b.max) - lo_off + c

@@ -260,9 +260,10 @@ def apply(problem, result):
         return result
     part = scenario.part is not None
     if not result.success:
-        keys = ArmResult(False, "").to_json(part)
-        keys["arm_mask_s"] = round(problem.arm_mask_s, 6)
-        return dataclasses.replace(result, extra={**result.extra, **keys})
+        result = without_arm(scenario, result)
+        return dataclasses.replace(
+            result, extra={**result.extra, "arm_mask_s": round(problem.arm_mask_s, 6)}
+        )
     t0 = time.perf_counter()
     ar = follow(scenario, result.path, arm)
     path, arm_path, message = result.path, "planned", ar.message
@@ -288,3 +289,13 @@ def apply(problem, result):
         path_length=path_length(path),
         extra={**result.extra, **keys},
     )
+
+
+def without_arm(scenario, result):
+    """A failed result with the arm's keys present and null (the JSON keeps one shape)."""
+    import dataclasses
+
+    if arm_of(scenario) is None:
+        return result
+    keys = ArmResult(False, "").to_json(scenario.part is not None)
+    return dataclasses.replace(result, extra={**result.extra, **keys})

@@ -144,3 +144,33 @@ def test_json_keys_are_the_contract(paper_runs):
     assert keys <= set(paper_runs[0])
     assert set(paper_runs[0]["joint_trajectory"]) == {"t_s", "q_deg"}
     assert math.isfinite(paper_runs[0]["arm_s"])
+
+
+def test_the_gripper_turns_from_the_start_orientation_to_the_goal_orientation():
+    from scipy.spatial.transform import Rotation
+
+    from core.arm import kinematics
+
+    text = PAPER.read_text().replace(
+        "position = [21, 8, 12]", "position = [21, 8, 12]\norientation_rpy_deg = [150, 20, 45]"
+    )
+    s = sc.loads(text, PAPER)
+    r = planners.plan(s, "esaco", seed=1)
+    assert r.success, r.message
+    q = np.radians(np.array(r.extra["joint_trajectory"]["q_deg"])[[0, -1]])
+    R = kinematics.fk(ARM, q)[:, :3, :3]
+    want_start = kinematics.rotation_of(None)
+    want_goal = Rotation.from_euler("xyz", np.radians([150, 20, 45]))
+    assert (Rotation.from_matrix(R[0]) * want_start.inv()).magnitude() < 1e-6
+    assert (Rotation.from_matrix(R[1]) * want_goal.inv()).magnitude() < 1e-6
+
+
+def test_a_failed_plan_keeps_the_arm_keys_as_null():
+    walled = POST.replace(
+        "[planner]", '[[obstacles]]\nname = "lid"\nmin = [12, 20, 5]\nmax = [16, 24, 8]\n[planner]'
+    )
+    d = planners.plan(sc.loads(walled), "esaco", seed=1).to_json()
+    assert d["success"] is False and d["message"].startswith(
+        "no path: the arm cannot take the goal"
+    )
+    assert d["arm_collision_free"] is None and d["joint_trajectory"] is None
