@@ -347,8 +347,9 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 "paper energy/J",
             ],
             rows,
-            "energy: the arm's mean total energy over successful runs (n/a until the arm model "
-            "gives it).",
+            "energy: the arm's mean total motor energy over the successful runs (core.arm: "
+            "RNEA torques along the timed trajectory); every run includes the arm stage, so a "
+            "success means the whole arm follows the path.",
             ("mean time/s", "paper mean time/s"),
         )
     )
@@ -563,7 +564,8 @@ def run_bench(
     runs_path = out / "runs.jsonl"
     with runs_path.open("w") as f:
         for r in records:
-            slim = {k: v for k, v in r.items() if k not in ("joint_trajectory",)}
+            # Joint trajectories are kept for the paper scene's colony runs (Figs. 9 and 10).
+            slim = {k: v for k, v in r.items() if k != "joint_trajectory" or r["group"] == "paper"}
             f.write(json.dumps(slim, allow_nan=True) + "\n")
     files.append(runs_path)
     notes = []

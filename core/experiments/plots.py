@@ -239,33 +239,58 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
         ax.set_ylabel("joint angle / deg")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-    fig.suptitle("Fig. 9: joint angles along the best path")
+    fig.suptitle("Fig. 9: joint angles along the best path (heuristic goal)", y=1.03)
     images.append(("Fig. 9: joint angles", _save(fig, out / "fig9_joint_angles.png")))
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for lab, b in best.items():
-        jt = b["joint_trajectory"]
-        if "energy_j" in jt and len(jt["energy_j"]) == len(jt["t_s"]):
-            ax.plot(
-                jt["t_s"], jt["energy_j"], color=COLORS[lab], label=f"{lab} {b['energy_j']:.1f} J"
-            )
-        elif b.get("energy_j") is not None and b.get("duration_s"):
-            ax.plot(
-                [0, b["duration_s"]],
-                [0, b["energy_j"]],
-                "--",
-                color=COLORS[lab],
-                label=f"{lab} {b['energy_j']:.1f} J (total only)",
-            )
+        t, e = cumulative_energy(cfg.paper_scene, b["joint_trajectory"])
+        if t is None:
+            continue
+        ax.plot(
+            t,
+            e,
+            color=COLORS[lab],
+            label=f"{lab}: {b['energy_j']:.1f} J in {b['duration_s']:.2f} s",
+        )
     for lab, (dur, e) in paper.FIG10.items():
-        ax.scatter([dur], [e], marker="x", color=COLORS[lab], label=f"paper {lab} {e:.0f} J")
+        ax.scatter(
+            [dur],
+            [e],
+            marker="x",
+            color=COLORS[lab],
+            label=f"paper {lab}: {e:.0f} J in {dur:.2f} s",
+        )
     ax.set_xlabel("t / s")
-    ax.set_ylabel("cumulative energy / J")
-    ax.set_yscale("symlog")
+    ax.set_ylabel("cumulative motor energy / J")
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=0.1)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("Fig. 10: energy along the best path")
+    ax.set_title("Fig. 10: energy along the best path (paper's totals as x)")
     images.append(("Fig. 10: energy", _save(fig, out / "fig10_energy.png")))
     return images, notes
+
+
+def cumulative_energy(scenario, jt: dict):
+    """Cumulative energy (J) over time along a joint trajectory {t_s, q_deg}: the arm's torques
+    (pinocchio RNEA, core.arm.energy) at velocities and accelerations taken by finite differences
+    of the samples, integrated as core.arm.energy does. (None, None) without the arm."""
+    try:
+        from core.arm import energy, pipeline
+    except ImportError:
+        return None, None
+    arm = pipeline.arm_of(scenario)
+    t = np.asarray(jt["t_s"], dtype=np.float64)
+    if arm is None or t.size < 3:
+        return None, None
+    q = np.radians(np.asarray(jt["q_deg"], dtype=np.float64))
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    payload = scenario.part.mass_kg if scenario.part is not None else 0.0
+    tau = energy.torques(arm, q, qd, qdd, payload)
+    p = np.sum(np.abs(tau * qd), axis=1)
+    e = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
+    return t, e
 
 
 def _box(ax, lo, hi) -> None:

@@ -29,6 +29,10 @@ MAX_PATH_POINTS = (
 )
 
 
+class _NoPath(Exception):
+    """The arm cannot take the start or the goal: a failed run, not an error."""
+
+
 @dataclass(frozen=True)
 class Task:
     group: str  # "paper" (Tables 4-6), "scenes" (Table 7), "table8", "peers", "sensitivity"
@@ -99,14 +103,24 @@ def run_task(task: Task) -> dict:
         s = task.scenario
         if task.overrides:
             s = s.with_planner(**dict(task.overrides))
+        arm = with_arm(task)
+        if arm:
+            from core.arm import pipeline
+
+            blocked = pipeline.check_ends(s)
+            if blocked is not None:
+                raise _NoPath(blocked)
         problem = planners.make_problem(s)
         r = _planner(task.algorithm, task.budget_s).solve(problem, task.seed, s.planner)
+        if arm:
+            # The arm stage (IK, whole-arm collision, timing, energy): a path the arm cannot
+            # follow is not a success. Its time (arm_s) is apart from runtime_s.
+            r = pipeline.apply(problem, r)
         extra = dict(r.extra)
-        extra.update(arm_extras(s, r))
         conv = np.asarray(r.convergence, dtype=np.float64)
         rec.update(
             success=bool(r.success),
-            collision_free=bool(r.collision_free),
+            collision_free=bool(r.collision_free) and extra.get("arm_collision_free") is not False,
             message=r.message,
             length_cm=r.path_length * 100 if math.isfinite(r.path_length) else math.nan,
             runtime_s=r.runtime_s,
@@ -116,14 +130,18 @@ def run_task(task: Task) -> dict:
             path_cm=_cm(_thin(r.path)),
             energy_j=extra.get("energy_j"),
             duration_s=extra.get("duration_s"),
+            arm_collision_free=extra.get("arm_collision_free"),
+            arm_path=extra.get("arm_path"),
+            arm_s=extra.get("arm_s"),
             joint_trajectory=extra.get("joint_trajectory"),
             error="",
         )
     except Exception as e:  # one bad run must not lose the sweep; the table shows it
+        no_path = isinstance(e, _NoPath)
         rec.update(
             success=False,
             collision_free=False,
-            message=f"error: {type(e).__name__}: {e}",
+            message=str(e) if no_path else f"error: {type(e).__name__}: {e}",
             length_cm=math.nan,
             runtime_s=math.nan,
             iterations_to_best=0,
@@ -132,33 +150,25 @@ def run_task(task: Task) -> dict:
             path_cm=[],
             energy_j=None,
             duration_s=None,
+            arm_collision_free=None,
+            arm_path=None,
+            arm_s=None,
             joint_trajectory=None,
-            error=traceback.format_exc(limit=4),
+            error="" if no_path else traceback.format_exc(limit=4),
         )
     return rec
 
 
-def arm_extras(scenario: Scenario, result) -> dict:
-    """The arm's energy, duration and joint trajectory for a successful path, when the arm model
-    (core.arm) is there; {} otherwise. Keys as in DESIGN section 5."""
-    if not result.success:
-        return {}
-    if "energy_j" in result.extra:
-        return {}
+def with_arm(task: Task) -> bool:
+    """Every run goes through the arm stage except the sensitivity sweep's (only the colony's
+    lengths matter there), and only when the scenario has an arm (not `preset = "none"`)."""
+    if task.group == "sensitivity":
+        return False
     try:
-        from core import arm  # noqa: F401
+        from core.arm import pipeline
     except ImportError:
-        return {}
-    fn = getattr(arm, "evaluate_plan", None) or getattr(arm, "annotate", None)
-    if fn is None:
-        return {}
-    try:
-        out = fn(scenario, result)
-    except Exception:
-        return {}
-    if hasattr(out, "extra"):
-        out = out.extra
-    return {k: out[k] for k in ("energy_j", "duration_s", "joint_trajectory") if k in out}
+        return False
+    return pipeline.arm_of(task.scenario) is not None
 
 
 # ------------------------------------------------------------------------------------------

@@ -19,6 +19,8 @@ PLOTS = (
     "table6_convergence.png",
     "best_paths_3d.png",
     "sensitivity.png",
+    "fig9_joint_angles.png",
+    "fig10_energy.png",
 )
 EVERY_PLANNER = (
     "ACO",
