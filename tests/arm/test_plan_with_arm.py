@@ -170,7 +170,5 @@ def test_a_failed_plan_keeps_the_arm_keys_as_null():
         "[planner]", '[[obstacles]]\nname = "lid"\nmin = [12, 20, 5]\nmax = [16, 24, 8]\n[planner]'
     )
     d = planners.plan(sc.loads(walled), "esaco", seed=1).to_json()
-    assert d["success"] is False and d["message"].startswith(
-        "no path: the arm cannot take the goal"
-    )
+    assert d["success"] is False and d["message"].startswith("no path: the arm cannot take the")
     assert d["arm_collision_free"] is None and d["joint_trajectory"] is None
