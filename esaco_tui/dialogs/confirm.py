@@ -11,7 +11,10 @@ from textual.widgets import Button, Footer, Label
 
 
 class ConfirmDialog(ModalScreen[str]):
-    BINDINGS = [Binding("escape", "dismiss('cancel')", "Cancel")]
+    BINDINGS = [
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("escape", "dismiss('cancel')", "Cancel"),
+    ]
 
     def __init__(self, question: str, answers: list[tuple[str, str, str]]) -> None:
         """`answers`: (id, label, button variant)."""

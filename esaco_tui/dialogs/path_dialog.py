@@ -13,7 +13,10 @@ from textual.widgets import Button, Footer, Input, Label, Static
 
 
 class PathDialog(ModalScreen[str | None]):
-    BINDINGS = [Binding("escape", "dismiss(None)", "Cancel")]
+    BINDINGS = [
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("escape", "dismiss(None)", "Cancel"),
+    ]
 
     def __init__(self, title: str, initial: str = "", must_exist: bool = False, ok: str = "OK"):
         super().__init__(classes="dialog-screen")

@@ -29,7 +29,10 @@ KEYS = (
 
 
 class HelpScreen(ModalScreen[None]):
-    BINDINGS = [Binding("escape,f1,q", "dismiss", "Close")]
+    BINDINGS = [
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("escape,f1,q", "dismiss", "Close"),
+    ]
 
     def compose(self) -> ComposeResult:
         t = Table(title="ESACO planner: keys", expand=True, show_lines=False)

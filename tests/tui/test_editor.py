@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from textual.widgets import DataTable, Input, Static
+from textual.widgets._footer import FooterKey
 
 from core import scenario as sc
 from esaco_tui.app import EsacoApp
@@ -118,7 +119,9 @@ def test_quit_with_unsaved_changes_asks_first(paper_copy):
             await pilot.press("ctrl+q")
             await pilot.pause()
             assert isinstance(app.screen, ConfirmDialog)
-            # STOP works from a dialog too (here: there is no board to stop, and it says so)
+            # STOP is in the dialog's footer and works from it (no board here: it says so)
+            keys = {(k.key, k.description) for k in app.screen.query(FooterKey)}
+            assert ("f9", "STOP") in keys
             await pilot.press("f9")
             await pilot.pause()
             assert any("STOP: no board connected" in n.message for n in app._notifications)
