@@ -361,6 +361,10 @@ class EsacoApp(App):
             "The scenario has unsaved changes. Start a new one?",
         )
 
+    async def action_quit(self) -> None:
+        """The palette's Quit asks about unsaved changes as ctrl+q does."""
+        self.action_request_quit()
+
     def action_request_quit(self) -> None:
         if not self.document.dirty:
             self.exit()
@@ -805,6 +809,9 @@ class EsacoApp(App):
             return
         if self.selected is None:
             self.notify("select a result (runs tab) to send its trajectory", severity="warning")
+            return
+        if any(w.group == "board-send" and w.is_running for w in self.workers):
+            self.notify("a trajectory is still being sent (f9 stops the board)", severity="warning")
             return
         r = self.results[self.selected]
         try:

@@ -130,6 +130,11 @@ def test_quit_with_unsaved_changes_asks_first(paper_copy):
             await pilot.pause()
             assert not isinstance(app.screen, ConfirmDialog) and app.is_running
             assert app.query_one("#f-name", Input).value == "renamed"
+            await app.action_quit()  # the palette's Quit asks too
+            await pilot.pause()
+            assert isinstance(app.screen, ConfirmDialog)
+            await pilot.click("#cancel")
+            await pilot.pause()
             await pilot.press("ctrl+q")
             await pilot.pause()
             await pilot.click("#quit")
