@@ -79,8 +79,8 @@ def simulate_slip(
     return abs(part_body.position.y - y0) / mm
 
 
-def check_grasp(arm: ArmPreset, size: float, mass: float, peak_accel: float) -> GraspResult:
-    """The three checks, in order; the message names the first that fails."""
+def check_size_and_mass(arm: ArmPreset, size: float, mass: float) -> GraspResult | None:
+    """Eqs. 3, 4 and 6: the failure, or None when the part fits the jaws and the load."""
     g = arm.gripper
     if size > g.jaw_max:
         return GraspResult(
@@ -96,6 +96,15 @@ def check_grasp(arm: ArmPreset, size: float, mass: float, peak_accel: float) -> 
         return GraspResult(
             False, f"part too heavy: {mass:g} kg > maximum load {arm.max_load:g} kg (Eq. 6)"
         )
+    return None
+
+
+def check_grasp(arm: ArmPreset, size: float, mass: float, peak_accel: float) -> GraspResult:
+    """The three checks, in order; the message names the first that fails."""
+    bad = check_size_and_mass(arm, size, mass)
+    if bad is not None:
+        return bad
+    g = arm.gripper
     slip = simulate_slip(size, mass, g.grip_force, g.friction, peak_accel)
     if slip > SLIP_TOL:
         need = mass * (G + peak_accel)

@@ -220,6 +220,12 @@ def check_ends(scenario) -> str | None:
     arm = arm_of(scenario)
     if arm is None:
         return None
+    if scenario.part is not None:  # size and mass need no trajectory: say so before planning
+        from core.arm.grasp import check_size_and_mass
+
+        bad = check_size_and_mass(arm, scenario.part.size, scenario.part.mass_kg)
+        if bad is not None:
+            return bad.message
     origin = np.asarray(origin_in_base(scenario))
     col = None
     for what, p in (("start", scenario.start), ("goal", scenario.goal)):
@@ -295,7 +301,13 @@ def without_arm(scenario, result):
     """A failed result with the arm's keys present and null (the JSON keeps one shape)."""
     import dataclasses
 
-    if arm_of(scenario) is None:
+    arm = arm_of(scenario)
+    if arm is None:
         return result
     keys = ArmResult(False, "").to_json(scenario.part is not None)
+    if scenario.part is not None:
+        from core.arm.grasp import check_size_and_mass
+
+        if check_size_and_mass(arm, scenario.part.size, scenario.part.mass_kg) is not None:
+            keys["grasp_ok"] = False
     return dataclasses.replace(result, extra={**result.extra, **keys})
