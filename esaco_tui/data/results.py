@@ -1,6 +1,7 @@
 """Run results in the shape of the paper's Tables 4 and 5 (plain data, centimetres and seconds).
 
-Table 4 lists every run: path length, running time, iterations to the best, collision, success.
+Table 4 lists every run: path length, running time, iterations to the best, collision, success;
+then, when the arm model gives them, whether the whole arm stays clear and its least clearance.
 Table 5 sums each planner up: minimum, mean and standard deviation of the length (over the runs
 that succeeded), mean and standard deviation of the time (over all runs). The standard deviation
 is the sample one, as `esaco plan` prints it.
@@ -23,11 +24,16 @@ class RunRow:
     collision: bool | None  # None: no path to judge
     success: bool
     message: str
+    arm_free: bool | None = None  # the whole arm along the trajectory (arm model), if known
+    min_clearance_cm: float | None = None
 
 
 def row_of(result) -> RunRow:
     length = result.path_length * 100 if math.isfinite(result.path_length) else None
     collision = None if len(result.path) == 0 else (not result.collision_free)
+    extra = result.extra or {}
+    arm_free = extra.get("arm_collision_free")
+    clearance = extra.get("min_clearance_cm")
     return RunRow(
         result.algorithm,
         result.seed,
@@ -37,6 +43,8 @@ def row_of(result) -> RunRow:
         collision,
         result.success,
         result.message,
+        None if arm_free is None else bool(arm_free),
+        None if clearance is None else float(clearance),
     )
 
 
@@ -49,10 +57,22 @@ def table4_cells(r: RunRow) -> tuple[str, ...]:
         str(r.iterations_to_best),
         "-" if r.collision is None else ("1" if r.collision else "0"),
         "yes" if r.success else "no",
+        "-" if r.arm_free is None else ("ok" if r.arm_free else "HIT"),
+        "-" if r.min_clearance_cm is None else f"{r.min_clearance_cm:.2f}",
     )
 
 
-TABLE4_COLUMNS = ("planner", "seed", "length/cm", "time/s", "iter-to-best", "collision", "success")
+TABLE4_COLUMNS = (
+    "planner",
+    "seed",
+    "len/cm",
+    "time/s",
+    "iter",  # iterations to the best
+    "coll",  # 1: the final path touches a box
+    "success",
+    "arm",  # the whole arm clear along the trajectory (arm model)
+    "clear/cm",
+)
 TABLE5_COLUMNS = (
     "planner",
     "runs",

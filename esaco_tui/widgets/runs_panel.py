@@ -103,7 +103,10 @@ class RunsPanel(Vertical):
                 yield Static("", id="run-status")
             yield ConvergencePlot(id="convergence")
         yield VerticalScroll(id="progress")
-        yield Label("Runs (the paper's Table 4; collision 1 = touches a box)", classes="section")
+        yield Label(
+            "Runs (Table 4) iter: to best; coll 1: path hits a box; arm: whole arm",
+            classes="section",
+        )
         t4 = DataTable(id="table4", cursor_type="row", zebra_stripes=True)
         t4.add_columns(*TABLE4_COLUMNS)
         yield t4

@@ -127,3 +127,13 @@ def test_the_real_arm_trajectory_fits_the_board_when_the_arm_model_gives_one(pap
     ms = np.round(jt.t_s * 1000).astype(int)
     q7 = np.array([to_ddeg(list(r) + [trajectory.GRIPPER_DEG]) for r in jt.q_deg[1:]])
     check_limits(q7, np.diff(ms), np.array(to_ddeg([0] * 6 + [trajectory.GRIPPER_DEG])))
+
+
+def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_result):
+    from dataclasses import replace
+
+    hit = replace(esaco_result, extra={"arm_collision_free": False, "min_clearance_cm": -0.25})
+    cells = results.table4_cells(results.row_of(hit))
+    assert cells[7:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
+    bare = results.table4_cells(results.row_of(replace(esaco_result, extra={})))
+    assert bare[5:] == ("0", "yes", "-", "-")

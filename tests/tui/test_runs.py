@@ -36,7 +36,7 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             assert its[0] == 1 and its[-1] == 50 and its == sorted(its)
             assert all(of == 50 for run, _, of in app.progress_log)
             row = table.get_row_at(0)
-            assert row[0] == "esaco" and row[1] == "1" and row[-1] == "yes"
+            assert row[0] == "esaco" and row[1] == "1" and row[6] == "yes"
             assert float(row[2]) > 22.9  # longer than the blocked straight segment
             summary = app.query_one("#table5", DataTable).get_row_at(0)
             assert summary[0] == "esaco" and summary[2] == "2/2"

@@ -77,7 +77,7 @@ def test_app_in_tmux_shows_the_scene_runs_with_ctrl_r_and_quits_cleanly(paper_co
             90,
             "result rows in the runs table",
         )
-        assert "Runs (the paper's Table 4" in screen
+        assert "Runs (Table 4)" in screen
         # quit while the remaining runs may still be going: the worker is cancelled, no trace
         subprocess.run(["tmux", "send-keys", "-t", session, "C-q"], check=True)
         screen = wait_screen(session, lambda s: "__EXIT__" in s, 30, "the app to exit")
