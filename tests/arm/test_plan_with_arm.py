@@ -172,3 +172,19 @@ def test_a_failed_plan_keeps_the_arm_keys_as_null():
     d = planners.plan(sc.loads(walled), "esaco", seed=1).to_json()
     assert d["success"] is False and d["message"].startswith("no path: the arm cannot take the")
     assert d["arm_collision_free"] is None and d["joint_trajectory"] is None
+
+
+def test_every_cell_of_a_colony_path_is_one_the_whole_arm_can_take(paper_runs):
+    from core.arm import kinematics
+    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+
+    s = sc.load(PAPER)
+    col = ArmCollision(ARM, obstacles_in_base(s))
+    o = np.asarray(origin_in_base(s))
+    for d in paper_runs[:5]:
+        for p in np.array(d["waypoints_cm"]) / 100:
+            q = kinematics.ik_nearest(
+                ARM, kinematics.pose(p + o, kinematics.rotation_of(None)), ARM.home
+            )
+            assert q is not None
+            assert col.check(q) is None, (p * 100, col.check(q))
