@@ -1,5 +1,9 @@
 """Property tests on random scenes: paths connect start and goal, miss every inflated box, and the
-grid optimum is never longer than a colony's grid path."""
+grid optimum is never longer than a colony's grid path.
+
+The scenes are random boxes in a small cell with no arm (`plan(..., arm=False)`): these are
+properties of the planners and the exact checker; the arm stage has its own tests (tests/arm).
+"""
 
 from __future__ import annotations
 
@@ -64,7 +68,7 @@ def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_
 ):
     if not ends_are_free(s):
         return
-    r = planners.plan(s, algorithm, seed=seed)
+    r = planners.plan(s, algorithm, seed=seed, arm=False)
     if not r.success:
         assert r.message.startswith("no path") or "touches" in r.message
         return
@@ -82,8 +86,8 @@ def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_
 def test_grid_optimum_is_never_longer_than_a_colony_grid_path(s, algorithm, seed):
     if not ends_are_free(s):
         return
-    best = planners.plan(s, "astar")
-    r = planners.plan(s, algorithm, seed=seed)
+    best = planners.plan(s, "astar", arm=False)
+    r = planners.plan(s, algorithm, seed=seed, arm=False)
     assert r.success <= best.success  # a colony never finds a path where the grid has none
     if r.success:
         colony_grid = np.linalg.norm(np.diff(r.waypoints, axis=0), axis=1).sum()
