@@ -99,9 +99,12 @@ def run(args: argparse.Namespace) -> int:
             else (getattr(e, "filename", None) or out)
         )
         raise CliError(f"esaco bench: {where}: {getattr(e, 'strerror', None) or e}") from None
-    print(
-        f"esaco bench: {len(outcome.records)} runs in {outcome.seconds:.0f} s; wrote {len(outcome.files)} files to {out}/ (see {out}/report.md)"
+    what = (
+        f"tables and plots remade from {args.from_runs} ({len(outcome.records)} runs)"
+        if args.from_runs
+        else f"{len(outcome.records)} runs in {outcome.seconds:.0f} s"
     )
+    print(f"esaco bench: {what}; wrote {len(outcome.files)} files to {out}/ (see {out}/report.md)")
     for n in outcome.notes:
         print(f"note: {n}")
     return 0
