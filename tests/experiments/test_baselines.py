@@ -164,3 +164,16 @@ def test_table8_em_and_ef_follow_eqs_20_and_21():
     assert math.isclose(rows["GA"]["Em"], (50.0 - 30.0) / 50.0)
     assert math.isclose(rows["GA"]["Ef"], 10 * 2.0 / 50)
     assert rows["ESACO"]["Em"] == 0.0
+
+
+def test_importing_the_planners_and_the_cli_loads_no_bench_library():
+    code = (
+        "import sys, core.planners, esaco_tui.cli; "
+        "heavy = [m for m in ('mealpy', 'ompl', 'matplotlib', 'distributed', 'dask') "
+        "if m in sys.modules]; print(heavy)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
