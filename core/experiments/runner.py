@@ -227,10 +227,10 @@ def execute(
     """Run every task; records come back in task order.
 
     workers=0 runs in this process (OMPL runs then go to fresh subprocesses, see ompl_peers);
-    otherwise a process pool of `workers` (default: the CPU count). Ordinary runs share
-    long-lived warm workers; OMPL runs come after them, each in a fresh worker
-    (max_tasks_per_child=1). With `dask` (a scheduler address or a distributed.Client) the same
-    tasks go to the cluster through `Client.get_executor()`.
+    otherwise a process pool of `workers` (default: the CPU count), forked from a warm fork
+    server. Ordinary runs share long-lived workers; OMPL runs come after them, each in a fresh
+    worker (max_tasks_per_child=1). With `dask` (a scheduler address or a distributed.Client)
+    the same tasks go to the cluster through `Client.get_executor()`.
     """
     tasks = list(tasks)
     records: list[dict | None] = [None] * len(tasks)
@@ -256,18 +256,20 @@ def _execute_pool(tasks: list[Task], workers: int, finished) -> None:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    # Workers fork from a single-threaded server that has the planning core and the arm stage
+    # loaded (core.experiments._warm): warm, and safe to fork even when this process has threads.
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["core.experiments._warm"])
     plain = [i for i, t in enumerate(tasks) if not t.fresh_process]
     fresh = [i for i, t in enumerate(tasks) if t.fresh_process]
     if plain:
         with ProcessPoolExecutor(
-            max_workers=workers, mp_context=mp.get_context("fork"), initializer=_warm_worker
+            max_workers=workers, mp_context=ctx, initializer=_warm_worker
         ) as ex:
             futs = {ex.submit(run_task, tasks[i]): i for i in plain}
             for f in as_completed(futs):
                 finished(futs[f], f.result())
     if fresh:
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["core.experiments._warm"])
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=1) as ex:
             futs = {ex.submit(run_task, tasks[i]): i for i in fresh}
             for f in as_completed(futs):
