@@ -170,13 +170,21 @@ _POOL: ThreadPoolExecutor | None = None
 
 
 def default_threads() -> int:
-    """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 1.
+    """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 2 when the process may
+    use two cores or more, else 1. The path is the same bit for bit either way.
 
-    Measured on a 2-core machine (docs/benchmarks.md): two threads pay for their hand-off only when
-    both cores are idle, so one is the default; the path is the same bit for bit either way.
+    Measured on a 2-core machine (docs/benchmarks.md): ESACO on the paper scene takes 0.033 s on
+    two threads against 0.045 s on one when both cores are idle; on a machine already busy on
+    both cores the hand-off costs more than it gains, and ESACO_THREADS=1 is better.
     """
     env = os.environ.get("ESACO_THREADS", "")
-    return int(env) if env.isdigit() and int(env) > 0 else 1
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return 2 if cores >= 2 else 1
 
 
 def _ant_pool() -> ThreadPoolExecutor:
@@ -303,8 +311,10 @@ class AntColonyPlanner:
                 raise Cancelled()
             if pool is None:
                 walk(it, 0)
-            else:
-                for f in [pool.submit(walk, it, t) for t in range(threads)]:
+            else:  # the calling thread walks the first share of the ants itself
+                futures = [pool.submit(walk, it, t) for t in range(1, threads)]
+                walk(it, 0)
+                for f in futures:
                     f.result()
             colony.update_pheromone(
                 grid.neighbors,

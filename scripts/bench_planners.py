@@ -4,9 +4,12 @@ ESACO's time grows with the grid (1, 0.5, 0.25 cm on the paper scene).
 
     ./dev.sh bench                 # or: .venv/bin/python scripts/bench_planners.py [--runs 15]
 
-Prints Markdown tables (the ones in docs/benchmarks.md). Times are wall-clock medians in a warm
-process (the compiled kernels loaded and the grid built before the first timed run); the grid
-build is reported on its own. Nothing here is asserted: these machines are shared and noisy.
+Prints Markdown tables (the ones in docs/benchmarks.md). Times are wall-clock medians of the
+planner's own `runtime_s` in a warm process (the compiled kernels loaded and the grid built
+before the first timed run); the grid build is reported on its own and the arm stage, which runs
+after the planner, is not timed here (scripts/bench_arm.py). Planning uses the arm's allowed
+cells and tool boxes (the product's default) and, for comparison with the paper's problem, the
+gripper point alone. Nothing here is asserted: these machines are shared and noisy.
 """
 
 from __future__ import annotations
@@ -28,8 +31,8 @@ SCENES = ["paper-3-obstacles", "paper-scenario-1", "paper-scenario-2"]
 ALGORITHMS = ["astar", "aco", "eaco", "esaco"]
 
 
-def measure(s: sc.Scenario, algorithm: str, runs: int) -> dict:
-    problem = planners.make_problem(s)
+def measure(s: sc.Scenario, algorithm: str, runs: int, arm: bool) -> dict:
+    problem = planners.make_problem(s, arm=arm)
     planner = planners.get_planner(algorithm)
     results = [planner.solve(problem, seed, s.planner) for seed in range(1, runs + 1)]
     ok = [r for r in results if r.success]
@@ -53,8 +56,9 @@ def main() -> int:
         f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
         f"{args.runs} seeds per cell; {time.strftime('%Y-%m-%d')}\n"
     )
-    for heuristic in ("goal", "paper"):
-        print(f'### heuristic = "{heuristic}"\n')
+    for heuristic, arm in (("goal", True), ("goal", False), ("paper", False)):
+        what = "the arm's cells and tool boxes" if arm else "the gripper point only (`arm=False`)"
+        print(f'### heuristic = "{heuristic}", {what}\n')
         print("| scene | planner | median time / s | median length / cm | successes |")
         print("|---|---|---:|---:|---:|")
         for name in SCENES:
@@ -62,13 +66,13 @@ def main() -> int:
             for alg in ALGORITHMS:
                 if alg == "astar" and heuristic == "paper":
                     continue
-                m = measure(s, alg, 1 if alg == "astar" else args.runs)
+                m = measure(s, alg, 1 if alg == "astar" else args.runs, arm)
                 print(
                     f"| {name} | {alg} | {m['time']:.4f} | {m['length']:.2f} | {m['ok']}/{m['n']} |",
                     flush=True,
                 )
         print()
-    print("### ESACO and the grid size (paper scene, heuristic goal)\n")
+    print("### ESACO and the grid size (paper scene, heuristic goal, gripper point only)\n")
     print(
         "| resolution / cm | cells | grid build / s | median ESACO time / s | median length / cm | successes |"
     )
@@ -78,7 +82,7 @@ def main() -> int:
         from dataclasses import replace
 
         s = replace(base, workspace=replace(base.workspace, resolution=res_cm / 100))
-        m = measure(s, "esaco", args.grid_runs)
+        m = measure(s, "esaco", args.grid_runs, arm=False)
         print(
             f"| {res_cm:g} | {m['cells']:,} | {m['grid_s']:.2f} | {m['time']:.3f} | {m['length']:.2f} | "
             f"{m['ok']}/{m['n']} |",

@@ -212,7 +212,11 @@ class ProgressBar:
 
 
 def _warm_worker() -> None:
-    """Process-pool initializer: load the compiled kernels before the first timed run."""
+    """Process-pool initializer: load the compiled kernels before the first timed run. The runs
+    already fill the cores, one per process, so each colony walks its ants on one thread."""
+    import os
+
+    os.environ["ESACO_THREADS"] = "1"
     from core import planners
 
     planners.warm_up()
