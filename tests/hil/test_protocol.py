@@ -74,16 +74,25 @@ def test_vector_decodes_to_its_listed_frames(name):
                 assert got == expect, key
 
 
-@pytest.mark.parametrize("name", _vector_ids())
+def _clean_frame_ids():
+    """The vectors that are exactly one good frame (no damage, no STOP byte, two flags)."""
+    try:
+        return [
+            r["name"]
+            for r in read_vectors()
+            if "name" in r
+            and int(r["ok"]) == 1
+            and not int(r["bad"])
+            and not int(r["stops"])
+            and bytes.fromhex(r["wire"]).count(p.FLAG) == 2
+        ]
+    except pytest.skip.Exception:
+        return []
+
+
+@pytest.mark.parametrize("name", _clean_frame_ids())
 def test_encoding_the_decoded_frame_gives_the_vector_bytes(name):
     rec = next(r for r in read_vectors() if r.get("name") == name)
-    if (
-        int(rec["ok"]) != 1
-        or int(rec["bad"])
-        or int(rec["stops"])
-        or bytes.fromhex(rec["wire"]).count(p.FLAG) != 2
-    ):
-        pytest.skip("vector is not a single clean frame")
     (frame,) = p.FrameDecoder().feed(bytes.fromhex(rec["wire"]))
     assert p.encode(frame.seq, frame.message).hex().upper() == rec["wire"].upper()
 
