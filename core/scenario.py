@@ -611,10 +611,59 @@ def dumps(s: Scenario) -> str:
     return tomli_w.dumps(to_dict(s))
 
 
+def _plain(item: Any) -> Any:
+    """A tomlkit item as plain Python data."""
+    return item.unwrap() if hasattr(item, "unwrap") else item
+
+
+def _merge(doc: Any, new: dict) -> None:
+    """Write `new` into the tomlkit container `doc` in place. Values that did not change are left
+    exactly as written, with their comments; tables and arrays of tables are merged item by item;
+    keys that are gone are removed."""
+    import tomlkit.items as ti
+
+    for key in [k for k in doc if k not in new]:
+        del doc[key]
+    for key, value in new.items():
+        old = doc.get(key)
+        if isinstance(value, dict) and isinstance(old, (ti.Table, ti.InlineTable)):
+            _merge(old, value)
+        elif (
+            isinstance(value, list)
+            and isinstance(old, ti.AoT)
+            and len(old) == len(value)
+            and all(isinstance(v, dict) for v in value)
+        ):
+            for table, v in zip(old, value):
+                _merge(table, v)
+        elif old is None or _plain(old) != value:
+            doc[key] = value
+
+
+def dumps_over(s: Scenario, previous: str) -> str:
+    """The scenario as TOML written over an earlier text of the same file, so that its comments
+    and layout survive wherever the values did not change (tomlkit); plain `dumps` when the
+    earlier text is not TOML."""
+    import tomlkit
+
+    try:
+        doc = tomlkit.parse(previous)
+    except Exception:  # not TOML (any tomlkit parse error): nothing to keep
+        return dumps(s)
+    _merge(doc, to_dict(s))
+    return tomlkit.dumps(doc)
+
+
 def save(s: Scenario, path: str | os.PathLike) -> Path:
-    """Write the scenario atomically: a temporary file in the same folder, fsync, rename."""
+    """Write the scenario atomically: a temporary file in the same folder, fsync, rename.
+
+    When the file exists, its comments and layout are kept wherever the values did not change.
+    """
     p = Path(path)
-    text = dumps(s)
+    try:
+        text = dumps_over(s, p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        text = dumps(s)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

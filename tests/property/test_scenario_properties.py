@@ -150,3 +150,20 @@ def test_bad_input_exits_2_with_one_line_from_the_real_command(tmp_path):
         assert p.returncode == 2
         assert p.stderr.strip().count("\n") == 0
         assert f"{f}: obstacles[0] (B1): min (3, 8, 0) must be below max (2, 12, 8)" in p.stderr
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(valid_scenarios(), valid_scenarios())
+def test_saving_one_scenario_over_another_file_gives_back_the_new_one(
+    tmp_path_factory, first, second
+):
+    try:
+        a, b = sc.parse(first, "a.toml"), sc.parse(second, "b.toml")
+    except sc.ScenarioError:
+        return
+    path = tmp_path_factory.mktemp("over") / "s.toml"
+    path.write_text(PAPER_TEXT)  # a file with comments, then a written one, then another
+    sc.save(a, path)
+    assert sc.load(path) == a
+    sc.save(b, path)
+    assert sc.load(path) == b

@@ -204,3 +204,29 @@ def test_save_is_atomic_and_leaves_no_temporary_file(tmp_path, monkeypatch):
         sc.save(s, target)
     assert target.read_text() == "original"
     assert [p.name for p in tmp_path.iterdir()] == ["scene.toml"]
+
+
+def test_saving_over_a_file_keeps_its_comments_where_values_did_not_change(tmp_path):
+    src = ROOT / "scenarios" / "paper-scenario-1.toml"
+    target = tmp_path / "s1.toml"
+    target.write_text(src.read_text())
+    s = sc.load(target)
+    moved = sc.Box("P1", (0.14, 0.12, 0.0), (0.175, 0.17, 0.25))  # P1 widened by 5 mm
+    edited = sc.replace(s, obstacles=tuple(moved if b.name == "P1" else b for b in s.obstacles))
+    sc.save(edited, target)
+    text = target.read_text()
+    assert "# Section 5.3, scenario 1: four obstacles" in text  # the design notes survive
+    assert "# thin wall across the way" in text  # and so do comments on unchanged boxes
+    assert "max = [17.5, 17, 25]" in text
+    back = sc.load(target)
+    assert back == edited
+    sc.save(back, target)  # saving again changes nothing
+    assert target.read_text() == text
+
+
+def test_saving_over_a_file_that_is_not_toml_replaces_it(tmp_path):
+    s = sc.load(ROOT / "scenarios" / "paper-3-obstacles.toml")
+    target = tmp_path / "junk.toml"
+    target.write_text("this is [not toml")
+    sc.save(s, target)
+    assert sc.load(target) == s
