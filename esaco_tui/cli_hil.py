@@ -40,6 +40,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--amplitude", type=float, default=30.0, help="degrees (default 30)")
     sp.add_argument(
+        "--record", metavar="FILE.rrd", help="record the board's telemetry into a Rerun file"
+    )
+    sp.add_argument(
         "--plan",
         metavar="RUN.json",
         help="a line of `esaco plan --json` output ('-' for stdin): stream its joint_trajectory",
@@ -140,9 +143,22 @@ def cmd_stream(args) -> int:
             args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed
         )
 
+    recorder = None
+    if getattr(args, "record", None):
+        from core.recording import Recorder, RecordingError
+
+        try:
+            recorder = Recorder(args.record, name=f"esaco hil stream {args.port}")
+        except RecordingError as e:
+            print(f"esaco hil: --record {e}", file=sys.stderr)
+            return 2
+
     def go(rig, b):
         b.arm(q[0], 45.0)
-        rep = b.stream(t, q, 45.0)
+        if recorder is None:
+            rep = b.stream(t, q, 45.0)
+        else:
+            rep = _stream_recorded(rig, b, t, q, recorder, args.seed)
         st = b.status()
         print(
             f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion), all sent in "
@@ -154,7 +170,64 @@ def cmd_stream(args) -> int:
         )
         return 0
 
-    return _with_board(args.port, go)
+    try:
+        return _with_board(args.port, go)
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _stream_recorded(rig, b, t, q, rec, seed: int):
+    """Stream, recording the telemetry (core.recording): every STATUS as it arrives (queue fill,
+    link counters), the commanded angles, events, and on the simulated Uno the angles recovered
+    from the measured servo pulses. Time: seconds since ARM, in emulated time on the sim, host
+    time on a real board."""
+    import numpy as np
+
+    from core.recording import BoardTelemetry
+    from hil import measure
+    from hil.sim import F_CPU_HZ
+
+    run = rec.new_run("board", seed)
+    c0, h0 = rig.cycle(), time.monotonic()
+
+    def now() -> float:
+        if rig.is_sim:
+            return (rig.cycle() - c0) / F_CPU_HZ
+        return time.monotonic() - h0
+
+    rec.event(run, 0.0, f"ARMED on {rig.name}")
+    t_start = now()
+    try:
+        report = b.stream(t, q, 45.0, wait=False)
+        deadline = time.monotonic() + float(t[-1] - t[0]) + 10
+        while True:
+            st = b.status()
+            s = b.link.stats
+            counters = {"resends": s.resends, "naks": st.naks, "bad_frames": st.bad_crc}
+            rec.status(run, now(), st.queue_fill, counters)
+            if st.state_name == "IDLE" and st.queue_fill == 0:
+                break
+            if st.state_name not in ("MOVING", "IDLE") or time.monotonic() > deadline:
+                rec.event(run, now(), f"ended in {st.state_name} ({st.error_name})", "ERROR")
+                break
+            time.sleep(0.05)
+        rec.event(run, now(), f"done: {report.segments} segments, {report.resends} resends")
+    except BaseException as e:
+        if isinstance(e, KeyboardInterrupt):
+            b.stop()
+            rec.event(run, now(), "STOP (Ctrl-C)", "WARN")
+        else:
+            rec.event(run, now(), f"{type(e).__name__}: {e}", "ERROR")
+        raise
+    finally:
+        tm = {"commanded_t_s": t_start + (t - t[0]), "commanded_deg": np.asarray(q)}
+        if rig.is_sim and rig.uno.running:
+            frames = measure.servo_frames(rig.uno, since=c0)
+            tm["measured_t_s"] = (frames.start - c0) / F_CPU_HZ
+            tm["measured_deg"] = frames.angles_deg()
+        rec.telemetry(run, BoardTelemetry(**tm))
+    return report
 
 
 def cmd_sim(args) -> int:

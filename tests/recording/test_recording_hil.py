@@ -98,3 +98,40 @@ def test_telemetry_from_the_simulated_uno_reads_back_and_the_pulses_follow_the_c
     times, text = readback.rows(path, f"{root}/events", "TextLog:text", "time")
     assert [x[0] for x in text] == ["ARMED", "STOP (byte)"]
     assert times[1] > ct[-1]  # STOP came after the last segment was due
+
+
+@pytest.mark.hil
+def test_esaco_hil_stream_record_writes_the_sims_telemetry(tmp_path, firmware_image, capsys):
+    """`esaco hil stream --port sim --record FILE.rrd`: the file passes `rerun rrd verify` and
+    holds STATUS series, the commanded and the measured angles, and the events."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from esaco_tui.cli import main
+
+    out = tmp_path / "hil.rrd"
+    rc = main(["hil", "stream", "--port", "sim", "--duration", "1.2", "--record", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    verify = subprocess.run(
+        [str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert verify.returncode == 0, verify.stderr
+    root = "/runs/board-0/board"
+    _, fill = readback.scalars(out, f"{root}/queue_fill", "time")
+    assert len(fill) >= 1 and fill[-1] == 0
+    ct, cv = readback.scalars(out, f"{root}/commanded/q1", "time")
+    mt, mv = readback.scalars(out, f"{root}/measured/q1", "time")
+    assert len(cv) == 31  # 1.2 s at 0.04 s: 31 samples
+    assert len(mv) >= 50  # one per 20 ms servo frame
+    during = (mt > ct[0] + 0.06) & (mt < ct[-1])
+    rms = min(
+        np.sqrt(np.nanmean((mv[during] - np.interp(mt[during] - lag, ct, cv)) ** 2))
+        for lag in np.arange(0.0, 0.0605, 0.005)
+    )
+    assert rms < 0.5
+    _, text = readback.rows(out, f"{root}/events", "TextLog:text", "time")
+    assert text[0][0] == "ARMED on sim" and text[-1][0].startswith("done:")
