@@ -23,9 +23,10 @@ def boxes_array(pairs) -> np.ndarray:
     return np.array([list(lo) + list(hi) for lo, hi in pairs], dtype=np.float64)
 
 
-@njit(cache=True)
-def segment_hits_box(p, q, box, tol) -> bool:
-    """Slab test: does segment p->q touch the closed box grown by tol?"""
+@njit(cache=True, inline="always")
+def slab_clip(p, q, box, tol):
+    """Slab method: the parameter interval (t0, t1) of segment p->q, t in [0, 1], inside the closed
+    box grown by tol; t0 > t1 when the segment misses the box."""
     t0 = 0.0
     t1 = 1.0
     for a in range(3):
@@ -34,7 +35,7 @@ def segment_hits_box(p, q, box, tol) -> bool:
         d = q[a] - p[a]
         if abs(d) < 1e-300:
             if p[a] < lo or p[a] > hi:
-                return False
+                return 1.0, 0.0
         else:
             ta = (lo - p[a]) / d
             tb = (hi - p[a]) / d
@@ -45,8 +46,15 @@ def segment_hits_box(p, q, box, tol) -> bool:
             if tb < t1:
                 t1 = tb
             if t0 > t1:
-                return False
-    return True
+                return t0, t1
+    return t0, t1
+
+
+@njit(cache=True)
+def segment_hits_box(p, q, box, tol) -> bool:
+    """Does segment p->q touch the closed box grown by tol?"""
+    t0, t1 = slab_clip(p, q, box, tol)
+    return t0 <= t1
 
 
 @njit(cache=True)

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from core import smoothing
+from core.geometry import slab_clip
 from core.planners import Cancelled, Problem, Progress, finish
 from core.scenario import PlannerConfig
 
@@ -46,27 +47,11 @@ MODELS = {
 
 @njit(cache=True)
 def inside_length(p, q, box, tol) -> float:
-    """Length of segment p->q inside the closed box grown by tol (slab clip), exact."""
-    t0 = 0.0
-    t1 = 1.0
-    for a in range(3):
-        lo = box[a] - tol
-        hi = box[3 + a] + tol
-        d = q[a] - p[a]
-        if abs(d) < 1e-300:
-            if p[a] < lo or p[a] > hi:
-                return -1.0
-        else:
-            ta = (lo - p[a]) / d
-            tb = (hi - p[a]) / d
-            if ta > tb:
-                ta, tb = tb, ta
-            if ta > t0:
-                t0 = ta
-            if tb < t1:
-                t1 = tb
-            if t0 > t1:
-                return -1.0
+    """Length of segment p->q inside the closed box grown by tol (slab clip), exact; -1 when it
+    misses the box."""
+    t0, t1 = slab_clip(p, q, box, tol)
+    if t0 > t1:
+        return -1.0
     seg = math.sqrt((q[0] - p[0]) ** 2 + (q[1] - p[1]) ** 2 + (q[2] - p[2]) ** 2)
     return (t1 - t0) * seg
 
