@@ -293,7 +293,6 @@ class AntColonyPlanner:
                 problem.goal_cell,
                 cfg.ants,
                 cfg.alpha,
-                cfg.beta,
                 cfg.omega,
                 self.elite,
                 die,

@@ -231,7 +231,8 @@ def smooth_path(
     taut = tighten(base, roomy if roomy.path_free(base) else checker, resolution)
     if not checker.path_free(taut):
         taut = base
-    # Corner radius: room for a cut of depth margin / 2 at a right-angle corner (depth ~ r/4 there).
+    # Corner radius: the curve cuts a corner of turning angle phi by r * sin(phi / 2) / 2, so with
+    # r = 2 * margin the cut stays within the margin the taut path left (0.71 margin at 90 deg).
     rounded = round_corners(
         taut, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4
     )
