@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 
-from esaco_tui import cli_bench, cli_check, cli_hil, cli_plan
+from esaco_tui import cli_bench, cli_check, cli_export, cli_hil, cli_plan
 from esaco_tui.cli_common import CliError
 
 
@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan collision-free paths for a 6-DOF grasping arm with ESACO and drive it through an Uno.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (cli_plan, cli_check, cli_hil, cli_bench):
+    for module in (cli_plan, cli_check, cli_hil, cli_bench, cli_export):
         module.add_parser(sub)
     return parser
 
