@@ -13,7 +13,10 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-APT_PACKAGES=(make gcc pkg-config gcc-avr avr-libc avrdude simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux)
+# Everything a minimal Debian 12 lacks (CI proves it: .ci/run runs set-up and tests in a fresh
+# debootstrap --variant=minbase root).
+APT_PACKAGES=(python3 python3-venv make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude simavr
+    libsimavr-dev libelf-dev clang arduino-core-avr tmux)
 PY=${PYTHON:-python3}
 VENV=.venv
 

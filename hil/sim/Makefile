@@ -3,7 +3,14 @@
 #   make -C hil/sim testfw     -> hil/sim/build/blink_echo.elf (the launcher's own test program)
 CC ?= cc
 CFLAGS ?= -O2 -g -Wall -Wextra -Wno-unused-parameter -std=gnu11
-SIMAVR_CFLAGS := $(shell pkg-config --cflags simavr simavrparts)
+# Only simavr is asked of pkg-config: simavrparts.pc lists `gl` in Requires.private, so asking
+# for it fails where libgl-dev is absent, although the launcher never uses OpenGL. The parts'
+# headers sit in simavr/parts under the same include folder.
+SIMAVR_INCLUDEDIR := $(shell pkg-config --variable=includedir simavr)
+ifeq ($(SIMAVR_INCLUDEDIR),)
+$(error pkg-config finds no simavr: install libsimavr-dev and libelf-dev (./dev.sh setup))
+endif
+SIMAVR_CFLAGS := $(shell pkg-config --cflags simavr) -I$(SIMAVR_INCLUDEDIR)/simavr/parts
 SIMAVR_LIBS := -lsimavrparts -lsimavr -lelf -lpthread -lutil
 BUILD := build
 
