@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from core import colony, smoothing
+from core import cache, colony, smoothing
 from core.collision import BoxChecker
 from core.geometry import path_length
 from core.grid import Grid, NoPathError, build_grid
@@ -441,24 +441,27 @@ def get_planner(name: str):
         raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(PLANNERS)}") from None
 
 
-def _grid_key(s: Scenario, arm: bool = True) -> tuple:
-    ws = s.workspace
-    key = (ws.min, ws.max, ws.resolution, ws.clearance, tuple((b.min, b.max) for b in s.obstacles))
+GRID_VERSION = 1  # bump when what a cached grid holds changes
+
+
+def _grid_key(s: Scenario, arm: bool = True) -> str:
+    """The grid's cache key: the scene's geometry, and with `arm` the arm itself (core.cache)."""
+    preset = None
     if arm:
-        from core.arm.mask import grid_key
+        from core.arm.pipeline import arm_of
 
-        key += grid_key(s)
-    return key
-
-
-_GRIDS: dict[tuple, tuple[Grid, BoxChecker, float, float]] = {}
+        preset = arm_of(s)
+    return cache.key("grid", GRID_VERSION, cache.scene_inputs(s, preset))
 
 
-def _cached_grid(key: tuple, scenario: Scenario, arm: bool = True):
+_GRIDS = cache.Memo(4)
+
+
+def _cached_grid(key: str, scenario: Scenario, arm: bool = True):
     """The grid of a scenario's geometry, built once per process (a few recent ones are kept).
     With `arm`, only the cells the scenario's arm can take are free (core.arm.mask)."""
     if key in _GRIDS:
-        return _GRIDS[key]
+        return _GRIDS.get(key)
     checker = BoxChecker.for_scenario(scenario)
     allowed, mask_s = None, 0.0
     if arm:
@@ -475,10 +478,7 @@ def _cached_grid(key: tuple, scenario: Scenario, arm: bool = True):
         allowed=allowed,
     )
     _ = grid.components
-    if len(_GRIDS) >= 4:
-        _GRIDS.pop(next(iter(_GRIDS)))
-    _GRIDS[key] = (grid, checker, time.perf_counter() - t0, mask_s)
-    return _GRIDS[key]
+    return _GRIDS.put(key, (grid, checker, time.perf_counter() - t0, mask_s))
 
 
 _WARM = False

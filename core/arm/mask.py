@@ -10,13 +10,12 @@ cell's relative position, d(S, c) / (d(S, c) + d(c, G)) (exact when both ends sh
 orientation, as in the paper's scenes).
 
 Computed once per scenario geometry and preset: kept in the process and on disk under
-`$ESACO_CACHE` (default `.esaco-cache/` in the current folder), keyed by a hash of everything it
-depends on.
+`$ESACO_CACHE` (default `.esaco-cache/` in the current folder), keyed by core.cache from
+everything it is computed from (the clearance among them: it decides which cells are free).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import dataclass
@@ -24,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from core import cache
 from core.arm import kinematics
 from core.arm.preset import ArmPreset
 
 ORIENTATION_WINDOW = 0.15  # see tool_boxes
-MASK_VERSION = 4  # bump when the meaning of the mask changes
+MASK_VERSION = 5  # bump when the meaning of the mask changes
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,32 +46,17 @@ REASONS = {
     4: "the gripper point is not free",
 }
 
-_MEMORY: dict[str, ArmMask] = {}
+_MEMORY = cache.Memo(8)
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("ESACO_CACHE", ".esaco-cache"))
+    return cache.cache_dir()
 
 
-def _key(scenario, arm: ArmPreset, coords: np.ndarray) -> str:
-    from core.arm.collision import origin_in_base
-
-    h = hashlib.sha256()
-    parts = [
-        MASK_VERSION,
-        arm.fingerprint(),
-        origin_in_base(scenario),
-        [(b.name, b.min, b.max) for b in scenario.obstacles],
-        coords.shape,
-        coords[0].tolist(),
-        coords[-1].tolist(),
-    ]
-    if scenario.start.orientation_rpy != scenario.goal.orientation_rpy:
-        parts += [scenario.start, scenario.goal]
-    else:
-        parts += [scenario.start.orientation_rpy]
-    h.update(repr(parts).encode())
-    return h.hexdigest()[:24]
+def _key(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> str:
+    """Everything the mask is computed from: the scene's geometry with the arm (core.cache), the
+    lattice and its free cells."""
+    return cache.key("arm-mask", MASK_VERSION, cache.scene_inputs(scenario, arm), coords, free)
 
 
 def cell_orientations(scenario, coords: np.ndarray):
@@ -115,10 +100,10 @@ def compute(scenario, arm: ArmPreset, coords: np.ndarray, candidates: np.ndarray
 
 def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> ArmMask:
     """The allowed cells of a grid with lattice `coords` (N, 3) whose free cells are `free`."""
-    key = _key(scenario, arm, coords)
+    key = _key(scenario, arm, coords, free)
     if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f"arm-mask-{key}.npy"
+        return _MEMORY.get(key)
+    path = cache_dir() / f"{key}.npy"
     reason = None
     if path.is_file():
         try:
@@ -141,23 +126,7 @@ def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> 
             os.replace(tmp, path)
         except OSError:
             pass  # a read-only folder: the in-process cache still works
-    if len(_MEMORY) >= 8:
-        _MEMORY.pop(next(iter(_MEMORY)))
-    _MEMORY[key] = m
-    return m
-
-
-def grid_key(scenario) -> tuple:
-    """What the mask of a scenario depends on besides its geometry (a cheap key for caches)."""
-    from core.arm.collision import origin_in_base
-
-    preset = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
-    where = str(scenario.source.parent) if scenario.source is not None else ""
-    key = ("arm", preset, where, origin_in_base(scenario), scenario.start.orientation_rpy,
-           scenario.goal.orientation_rpy)  # fmt: skip
-    if scenario.start.orientation_rpy != scenario.goal.orientation_rpy:
-        key += (scenario.start.position, scenario.goal.position)
-    return key
+    return _MEMORY.put(key, m)
 
 
 def grid_mask(scenario, checker) -> tuple[np.ndarray | None, float]:
