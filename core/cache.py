@@ -76,6 +76,8 @@ def _encode(obj: Any, out: list[bytes]) -> None:
         cls = type(obj)
         _encode(("dataclass", f"{cls.__module__}.{cls.__qualname__}"), out)
         _encode({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}, out)
+    elif hasattr(obj, "cache_inputs"):  # says what it is made from (core.arm.urdf.UrdfArm)
+        _encode(("object", type(obj).__qualname__, obj.cache_inputs()), out)
     else:
         raise TypeError(f"cache key: cannot serialize a {type(obj).__name__}")
 

@@ -92,6 +92,7 @@ class PlannerConfig:
 @dataclass(frozen=True)
 class ArmConfig:
     preset: str = "paper-6dof"
+    urdf: Any = None  # core.arm.urdf.UrdfSpec when [arm] names a URDF (`urdf = "..."`)
 
 
 @dataclass(frozen=True)
@@ -480,8 +481,10 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                 )
 
     arm = None
-    at = c.table(data, "arm", {"preset"})
-    if at is not None:
+    at = c.table(data, "arm", {"preset"} | _urdf_keys())
+    if at is not None and "urdf" in at:
+        arm = _urdf_arm(c, at, source)
+    elif at is not None:
         arm = ArmConfig(preset=c.string(at, "preset", "arm", "paper-6dof") or "paper-6dof")
         _check_arm(c, arm.preset, source)
 
@@ -525,6 +528,35 @@ def _check_arm(c: _Checker, preset: str, source) -> None:
         for key, message in e.problems:
             where = "arm.preset" if e.source == "arm.preset" else f"arm.preset ({e.source})"
             c.add(where, f"{key}: {message}")
+
+
+def _urdf_keys() -> set[str]:
+    from core.arm.urdf import KEYS
+
+    return set(KEYS)
+
+
+def _urdf_arm(c: _Checker, table: dict, source) -> ArmConfig | None:
+    """`[arm] urdf = "..."` with base_link, tip_link and the rest (core.arm.urdf), loaded so
+    that a missing link or an unreadable URDF is reported with the scenario."""
+    from core.arm.urdf import KEYS, UrdfArmError, load, parse_table
+
+    if "preset" in table:
+        c.add("arm", "give either preset or urdf, not both")
+        return None
+    try:
+        spec = parse_table(table, str(source or "<scenario>"), prefix="arm")
+        load(spec)
+    except UrdfArmError as e:
+        for key, message in e.problems:
+            if key.startswith("arm."):
+                c.add(key, message)
+            elif key in KEYS:
+                c.add(f"arm.{key}", message)
+            else:
+                c.add("arm.urdf", f"{e.source}: {key}: {message}")
+        return None
+    return ArmConfig(preset="urdf", urdf=spec)
 
 
 def loads(text: str, source: str | os.PathLike | None = None) -> Scenario:
@@ -588,7 +620,12 @@ def to_dict(s: Scenario) -> dict:
     doc["obstacles"] = [{"name": b.name, "min": vec(b.min), "max": vec(b.max)} for b in s.obstacles]
     doc["planner"] = {f.name: getattr(s.planner, f.name) for f in fields(PlannerConfig)}
     if s.arm is not None:
-        doc["arm"] = {"preset": s.arm.preset}
+        if s.arm.urdf is not None:
+            from core.arm.urdf import spec_to_table
+
+            doc["arm"] = spec_to_table(s.arm.urdf)
+        else:
+            doc["arm"] = {"preset": s.arm.preset}
     if s.part is not None:
         doc["part"] = {"size": num(s.part.size), "mass_kg": s.part.mass_kg}
     return doc

@@ -71,6 +71,8 @@ def frames(arm: ArmPreset, q) -> np.ndarray:
 
 def fk(arm: ArmPreset, q) -> np.ndarray:
     """The TCP pose (..., 4, 4) in the base frame (Eq. 10 times the tool offset)."""
+    if not isinstance(arm, ArmPreset):  # a URDF arm (core.arm.urdf) has its own FK
+        return arm.fk(q)
     return frames(arm, q)[..., 7, :, :]
 
 

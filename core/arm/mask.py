@@ -134,7 +134,7 @@ def grid_mask(scenario, checker) -> tuple[np.ndarray | None, float]:
     from core.arm.pipeline import arm_of
 
     arm = arm_of(scenario)
-    if arm is None:
+    if arm is None or not isinstance(arm, ArmPreset):  # URDF arms: checked by the arm stage
         return None, 0.0
     ws = scenario.workspace
     lo, hi = np.asarray(ws.min), np.asarray(ws.max)
@@ -207,7 +207,7 @@ def arm_checker(scenario, checker):
     from core.collision import BoxChecker
 
     arm = arm_of(scenario)
-    if arm is None:
+    if arm is None or not isinstance(arm, ArmPreset):
         return checker
     extra = tool_boxes(scenario, arm)
     ws_lo, ws_hi = np.asarray(scenario.workspace.min), np.asarray(scenario.workspace.max)

@@ -24,6 +24,10 @@ MAX_REFINE = 12  # halvings allowed where the collision check cannot certify an 
 
 def arm_of(scenario) -> ArmPreset | None:
     """The scenario's arm (the default preset when it has no [arm] table); None for "none"."""
+    if scenario.arm is not None and scenario.arm.urdf is not None:  # a URDF arm (core.arm.urdf)
+        from core.arm import urdf
+
+        return urdf.load(scenario.arm.urdf)
     name = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
     if name == NONE:
         return None
@@ -103,6 +107,10 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
 
     t0 = time.perf_counter()
     arm = arm or arm_of(scenario)
+    if not isinstance(arm, ArmPreset):  # a URDF arm: the same stage on its own model
+        from core.arm import urdf_stage
+
+        return urdf_stage.follow(scenario, path, arm)
     origin = np.asarray(origin_in_base(scenario))
     res = ArmResult(False, "")
 
@@ -220,6 +228,10 @@ def check_ends(scenario) -> str | None:
     arm = arm_of(scenario)
     if arm is None:
         return None
+    if not isinstance(arm, ArmPreset):
+        from core.arm import urdf_stage
+
+        return urdf_stage.check_ends(scenario, arm)
     if scenario.part is not None:  # size and mass need no trajectory: say so before planning
         from core.arm.grasp import check_size_and_mass
 
@@ -305,7 +317,7 @@ def without_arm(scenario, result):
     if arm is None:
         return result
     keys = ArmResult(False, "").to_json(scenario.part is not None)
-    if scenario.part is not None:
+    if scenario.part is not None and isinstance(arm, ArmPreset):
         from core.arm.grasp import check_size_and_mass
 
         if check_size_and_mass(arm, scenario.part.size, scenario.part.mass_kg) is not None:

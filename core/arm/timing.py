@@ -79,7 +79,7 @@ def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
     T = float(traj.duration)
     n = max(int(np.ceil(T / DT)), 4)
     t = np.linspace(0.0, T, n + 1)
-    qs = np.asarray(traj(t))[:, :6]
+    qs = np.asarray(traj(t))[:, : q.shape[1]]
     tcp = kinematics.fk(arm, qs)[:, :3, 3]
     v, a = finite_differences(t, qs)
     tv, ta_ = finite_differences(t, tcp)

@@ -1,0 +1,949 @@
+"""Arms from URDF: kinematics, dynamics and inverse kinematics with pinocchio, whole-arm
+collision geometry from the URDF's collision elements in python-fcl.
+
+An arm is the chain from `base_link` to `tip_link` of a URDF (joints off that chain, such as a
+hand's fingers, are locked at their neutral value); its tool point (TCP) is `tip_link` moved by
+`tcp_xyz`/`tcp_rpy_deg` and, when the arm carries the project's own gripper (`[gripper]`), by the
+gripper's length along the TCP frame's z. Everything is in the base link's frame, metres and
+radians.
+
+- FK and the frame Jacobian: pinocchio (`framesForwardKinematics`, `computeFrameJacobian`).
+- IK: damped least squares (Levenberg-Marquardt) on the pose error, projected into the joint
+  limits at every step, seeded from the previous configuration so that along a path the branch
+  stays continuous; arms with fewer than six joints solve for the position and the tool axis
+  only (the turn about the tool axis is free). Written here (pinocchio gives the Jacobians; a
+  dozen lines of Gauss-Newton on top, as in pinocchio's own IK example) because pinocchio ships
+  no IK solver.
+- Dynamics: pinocchio's RNEA on the URDF's own inertias (the payload a point mass at the TCP).
+- Collision: every collision element of the chain's links (meshes through trimesh into
+  `fcl.BVHModel`, boxes, cylinders, spheres as fcl primitives), plus the project gripper's body
+  and finger rod when there is one, against the scene's obstacles, in fcl managers.
+
+Arm files (`format = "esaco-urdf-arm/1"`, in `core/arms/` or anywhere) and a scenario's
+`[arm] urdf = ...` table take the same keys (`parse_table`). `package://NAME/...` URIs resolve
+through `package_dirs` and the share folder of the `example-robot-data` wheel, so the shipped
+arms need nothing downloaded at run time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "esaco-urdf-arm/1"
+ERD = "example-robot-data"
+IK_TOL = 1e-9  # m: a solution's position error (the tests ask 1e-6 m along a path)
+# rad: a solution's orientation error. Not zero: URDFs often write their angles rounded
+# (1.57079 for pi/2), and then an arm with five joints cannot point its tool exactly down.
+IK_ROT_TOL = 1e-4
+_POS_WEIGHT = 10.0  # position rows weigh this much more than orientation rows (m against rad)
+IK_ITERATIONS = 100
+IK_RESTARTS = 24  # seeds tried for a first pose that the given seed does not reach
+_LIMIT_TOL = 1e-9
+
+
+class UrdfArmError(ValueError):
+    """A problem with a URDF arm: `FILE: KEY: MESSAGE` lines, like the preset loader's."""
+
+    def __init__(self, source: str, problems: list[tuple[str, str]]):
+        self.source = source
+        self.problems = problems
+        super().__init__("\n".join(f"{source}: {k}: {m}" for k, m in problems))
+
+
+@lru_cache(maxsize=1)
+def erd_share() -> Path | None:
+    """The folder that holds `example-robot-data/robots` (from the installed wheel), or None."""
+    from importlib import metadata
+
+    try:
+        d = metadata.distribution(ERD)
+    except metadata.PackageNotFoundError:
+        return None
+    p = Path(str(d.locate_file("cmeel.prefix/share")))
+    return p if (p / ERD / "robots").is_dir() else None
+
+
+def resolve(uri: str, relative_to: str | os.PathLike | None, package_dirs=()) -> Path:
+    """A URDF (or mesh) location as a file: `package://PKG/rest` through the package folders
+    (each holding PKG/), else a path relative to the file that names it."""
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        for d in [*package_dirs, erd_share()]:
+            if d is not None and (Path(d) / rest).is_file():
+                return Path(d) / rest
+        pkg = rest.split("/", 1)[0]
+        hint = " (pip install example-robot-data)" if pkg == ERD else ""
+        raise FileNotFoundError(f"{uri}: package {pkg!r} not found{hint}")
+    p = Path(uri)
+    if not p.is_absolute() and relative_to is not None:
+        p = Path(relative_to).parent / p
+    return p
+
+
+@dataclass(frozen=True)
+class GripperGeometry:
+    """The project's gripper on a bare flange: a box body then a finger rod along the TCP z."""
+
+    length: float  # flange -> TCP
+    finger_length: float
+    finger_radius: float
+    body_size: tuple[float, float]
+    mass: float
+
+
+@dataclass(frozen=True)
+class UrdfSpec:
+    """What an arm file or a scenario's [arm] table says (SI units)."""
+
+    name: str
+    urdf: Path
+    base_link: str
+    tip_link: str
+    tcp_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tcp_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    home: tuple[float, ...] | None = None  # rad; default: the middle of each joint's range
+    max_accel: tuple[float, ...] | None = None  # rad/s^2; default: 4 x the URDF's speed limit
+    speed_scale: float = 1.0  # the URDF's velocity limits times this
+    max_tcp_speed: float = 1.0  # m/s
+    max_tcp_accel: float = 5.0  # m/s^2
+    max_energy: float = 1000.0  # J
+    max_load: float = 3.0  # kg
+    gripper: GripperGeometry | None = None
+    package_dirs: tuple[Path, ...] = ()
+    source: str = field(default="", compare=False)
+    table: str = ""  # the table as written (JSON), so that saving a scenario gives it back
+
+
+KEYS = {
+    "urdf", "base_link", "tip_link", "tcp_xyz", "tcp_rpy_deg", "home_deg", "max_accel_deg_s2",
+    "speed_scale", "max_tcp_speed_m_s", "max_tcp_accel_m_s2", "max_energy_j", "max_load_kg",
+    "gripper", "package_dirs",
+}  # fmt: skip
+GRIPPER_KEYS = {"length", "finger_length", "finger_radius", "body_size", "mass_kg"}
+
+
+def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None) -> UrdfSpec:
+    """Validate the keys of a URDF arm (an arm file's top level, or a scenario's [arm]
+    table with `prefix="arm"`); lengths in metres, angles in degrees."""
+    problems: list[tuple[str, str]] = []
+
+    def key(k: str) -> str:
+        return f"{prefix}.{k}" if prefix else k
+
+    def text(k: str, required: bool = True) -> str | None:
+        v = t.get(k)
+        if v is None:
+            if required:
+                problems.append((key(k), "missing"))
+            return None
+        if not isinstance(v, str) or not v.strip():
+            problems.append((key(k), f"must be a non-empty string, got {v!r}"))
+            return None
+        return v
+
+    def nums(k: str, n: int | None) -> list[float] | None:
+        v = t.get(k)
+        if v is None:
+            return None
+        if (
+            not isinstance(v, list)
+            or (n is not None and len(v) != n)
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+            or not all(math.isfinite(x) for x in v)
+        ):
+            what = f"{n} numbers" if n else "a list of numbers"
+            problems.append((key(k), f"must be {what}, got {v!r}"))
+            return None
+        return [float(x) for x in v]
+
+    def pos(k: str, default: float) -> float:
+        v = t.get(k, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or v == math.inf:
+            problems.append((key(k), f"must be a positive number, got {v!r}"))
+            return default
+        return float(v)
+
+    for k in t:
+        if k not in KEYS and k not in ("format", "name", "preset"):
+            problems.append((key(k), f"unknown key; known: {', '.join(sorted(KEYS))}"))
+    uri = text("urdf")
+    base = text("base_link")
+    tip = text("tip_link")
+    dirs = t.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        problems.append((key("package_dirs"), "must be a list of folder paths"))
+        dirs = []
+    pdirs = tuple(Path(d) if Path(d).is_absolute() else Path(source).parent / d for d in dirs)
+    urdf = None
+    if uri is not None:
+        try:
+            urdf = resolve(uri, source, pdirs)
+        except FileNotFoundError as e:
+            problems.append((key("urdf"), str(e)))
+        else:
+            if not urdf.is_file():
+                problems.append((key("urdf"), f"{urdf}: no such file"))
+    xyz = nums("tcp_xyz", 3) or [0.0, 0.0, 0.0]
+    rpy = nums("tcp_rpy_deg", 3) or [0.0, 0.0, 0.0]
+    home = nums("home_deg", None)
+    acc = nums("max_accel_deg_s2", None)
+    if acc is not None and not all(a > 0 for a in acc):
+        problems.append((key("max_accel_deg_s2"), "must all be > 0"))
+    gripper = None
+    g = t.get("gripper")
+    if g is not None:
+        if not isinstance(g, dict):
+            problems.append((key("gripper"), "must be a table"))
+        else:
+            for k in g:
+                if k not in GRIPPER_KEYS:
+                    problems.append(
+                        (
+                            key(f"gripper.{k}"),
+                            f"unknown key; known: {', '.join(sorted(GRIPPER_KEYS))}",
+                        )
+                    )
+            sub = {k: g.get(k) for k in ("length", "finger_length", "finger_radius", "mass_kg")}
+            vals = {}
+            for k, v in sub.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                    problems.append((key(f"gripper.{k}"), f"must be a positive number, got {v!r}"))
+                    v = 1.0
+                vals[k] = float(v)
+            bs = g.get("body_size")
+            if (
+                not isinstance(bs, list)
+                or len(bs) != 2
+                or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in bs
+                )
+            ):
+                problems.append(
+                    (key("gripper.body_size"), f"must be two positive numbers, got {bs!r}")
+                )
+                bs = [0.01, 0.01]
+            if vals["finger_length"] >= vals["length"]:
+                problems.append(
+                    (key("gripper.finger_length"), "must be shorter than gripper.length")
+                )
+            gripper = GripperGeometry(
+                vals["length"], vals["finger_length"], vals["finger_radius"],
+                (float(bs[0]), float(bs[1])), vals["mass_kg"],
+            )  # fmt: skip
+    spec_kwargs = dict(
+        speed_scale=pos("speed_scale", 1.0),
+        max_tcp_speed=pos("max_tcp_speed_m_s", 1.0),
+        max_tcp_accel=pos("max_tcp_accel_m_s2", 5.0),
+        max_energy=pos("max_energy_j", 1000.0),
+        max_load=pos("max_load_kg", 3.0),
+    )
+    if problems:
+        raise UrdfArmError(source, problems)
+    return UrdfSpec(
+        name=name or (urdf.stem if urdf else "urdf-arm"),
+        urdf=urdf,  # type: ignore[arg-type]
+        base_link=base,  # type: ignore[arg-type]
+        tip_link=tip,  # type: ignore[arg-type]
+        tcp_xyz=tuple(xyz),  # type: ignore[arg-type]
+        tcp_rpy=tuple(math.radians(a) for a in rpy),  # type: ignore[arg-type]
+        home=None if home is None else tuple(math.radians(a) for a in home),
+        max_accel=None if acc is None else tuple(math.radians(a) for a in acc),
+        gripper=gripper,
+        package_dirs=pdirs,
+        source=source,
+        table=json.dumps({k: v for k, v in t.items() if k in KEYS}, sort_keys=True),
+        **spec_kwargs,
+    )
+
+
+def spec_to_table(spec: UrdfSpec) -> dict:
+    """The [arm] table a spec was read from (for saving a scenario)."""
+    return json.loads(spec.table)
+
+
+def load_file(path: str | os.PathLike) -> UrdfArm:
+    """An arm file (`format = "esaco-urdf-arm/1"`)."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise UrdfArmError(str(p), [("(file)", f"cannot be read: {e}")]) from None
+    except tomllib.TOMLDecodeError as e:
+        raise UrdfArmError(str(p), [("(syntax)", f"not valid TOML: {e}")]) from None
+    if data.get("format") != FORMAT:
+        raise UrdfArmError(str(p), [("format", f'must be "{FORMAT}", got {data.get("format")!r}')])
+    spec = parse_table(data, str(p), name=str(data.get("name", p.stem)))
+    return load(spec)
+
+
+def load(spec: UrdfSpec) -> UrdfArm:
+    return _load(spec, _digest(spec.urdf))
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+@lru_cache(maxsize=8)
+def _load(spec: UrdfSpec, digest: str) -> UrdfArm:
+    return UrdfArm(spec, digest)
+
+
+def is_urdf_file(path: Path) -> bool:
+    """Whether an arm .toml file is a URDF arm (`esaco-urdf-arm/1`) rather than a D-H preset."""
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8")).get("format") == FORMAT
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
+def _unique_names(xml: str) -> str | None:
+    """The URDF text with each joint that shares its name with a link renamed `NAME_joint`
+    (pinocchio's model reduction cannot tell such a joint's frame from the link's), or None
+    when the names are already unique."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    links = {e.get("name") for e in root.iter("link")}
+    clash = {e.get("name") for e in root.iter("joint")} & links
+    if not clash:
+        return None
+    for e in root.iter():
+        if e.tag in ("joint", "mimic") and e.get("name" if e.tag == "joint" else "joint") in clash:
+            key = "name" if e.tag == "joint" else "joint"
+            e.set(key, e.get(key) + "_joint")
+    return ET.tostring(root, encoding="unicode")
+
+
+def _se3(xyz, rpy):
+    import pinocchio as pin
+
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.asarray(xyz, dtype=np.float64))
+
+
+class UrdfArm:
+    """A URDF arm's chain with pinocchio's model, its limits and its collision geometry."""
+
+    def __init__(self, spec: UrdfSpec, digest: str = ""):
+        import pinocchio as pin
+
+        self.spec = spec
+        self.name = spec.name
+        self.source = spec.source
+        self.digest = digest
+        src = str(spec.urdf)
+        dirs = [str(d) for d in spec.package_dirs] + [str(erd_share() or "")]
+        try:
+            xml = _unique_names(Path(src).read_text(encoding="utf-8"))
+            if xml is None:
+                full = pin.buildModelFromUrdf(src)
+                geom = pin.buildGeomFromUrdf(full, src, pin.COLLISION, package_dirs=dirs)
+            else:
+                full = pin.buildModelFromXML(xml)
+                geom = pin.buildGeomFromUrdfString(
+                    full, xml, pin.COLLISION, package_dirs=[*dirs, str(Path(src).parent)]
+                )
+        except Exception as e:  # pinocchio raises plain RuntimeError/ValueError with a message
+            raise UrdfArmError(src, [("(urdf)", f"cannot be loaded: {e}")]) from None
+        problems = []
+        for what, link in (("base_link", spec.base_link), ("tip_link", spec.tip_link)):
+            if not full.existFrame(link, pin.BODY):
+                links = sorted(f.name for f in full.frames if f.type == pin.BODY)
+                problems.append((what, f"no link {link!r} in the URDF; links: {', '.join(links)}"))
+        if problems:
+            raise UrdfArmError(spec.source or src, problems)
+        tip_f = full.getFrameId(spec.tip_link, pin.BODY)
+        base_f = full.getFrameId(spec.base_link, pin.BODY)
+        chain = []
+        j = full.frames[tip_f].parentJoint
+        while j != 0:
+            chain.append(j)
+            j = full.parents[j]
+        chain = chain[::-1]
+        base_joint = full.frames[base_f].parentJoint
+        if base_joint in chain:
+            chain = chain[chain.index(base_joint) + 1 :]
+        elif base_joint != 0:
+            raise UrdfArmError(
+                spec.source or src,
+                [("base_link", f"{spec.base_link!r} moves with joints that are not on the chain")],
+            )
+        if not chain:
+            raise UrdfArmError(spec.source or src, [("tip_link", "no joint between base and tip")])
+        for jid in chain:
+            if full.joints[jid].nq != 1 or full.joints[jid].nv != 1:
+                raise UrdfArmError(
+                    spec.source or src,
+                    [(full.names[jid], "only revolute and prismatic joints are supported")],
+                )
+        lock = [jid for jid in range(1, full.njoints) if jid not in chain]
+        qref = pin.neutral(full)
+        qref = np.clip(qref, full.lowerPositionLimit, full.upperPositionLimit)
+        self.model, self.geom = pin.buildReducedModel(full, geom, lock, qref)
+        self.data = self.model.createData()
+        self.gdata = pin.GeometryData(self.geom)
+        self.tip_frame = self.model.getFrameId(spec.tip_link, pin.BODY)
+        self.base_frame = self.model.getFrameId(spec.base_link, pin.BODY)
+        self.n = self.model.nq
+        self.joint_names = tuple(self.model.names[1:])
+        pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
+        self._base_inv = self.data.oMf[self.base_frame].inverse()
+        tcp = _se3(spec.tcp_xyz, spec.tcp_rpy)
+        self.flange = tcp  # tip -> the frame the gripper is mounted in
+        if spec.gripper is not None:
+            tcp = tcp * _se3((0.0, 0.0, spec.gripper.length), (0.0, 0.0, 0.0))
+        self.tcp_in_tip = tcp
+        self.lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
+        self.upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
+        vel = np.array(self.model.velocityLimit, dtype=np.float64) * spec.speed_scale
+        if not (np.all(np.isfinite(self.lower)) and np.all(self.upper > self.lower)):
+            raise UrdfArmError(spec.source or src, [("(urdf)", "every joint needs limits")])
+        if not np.all(vel > 0):
+            raise UrdfArmError(
+                spec.source or src, [("(urdf)", "every joint needs a velocity limit > 0")]
+            )
+        self.max_speed = vel
+        if spec.max_accel is not None:
+            if len(spec.max_accel) != self.n:
+                raise UrdfArmError(
+                    spec.source or src,
+                    [("max_accel_deg_s2", f"needs {self.n} values, one per joint")],
+                )
+            self.max_accel = np.asarray(spec.max_accel)
+        else:
+            self.max_accel = 4.0 * vel
+        if spec.home is not None:
+            if len(spec.home) != self.n:
+                raise UrdfArmError(
+                    spec.source or src, [("home_deg", f"needs {self.n} angles, one per joint")]
+                )
+            if not self.within_limits(np.asarray(spec.home)):
+                raise UrdfArmError(
+                    spec.source or src, [("home_deg", "is outside the joint limits")]
+                )
+            self.home = tuple(spec.home)
+        else:
+            self.home = tuple(0.5 * (self.lower + self.upper))
+        self.max_tcp_speed = spec.max_tcp_speed
+        self.max_tcp_accel = spec.max_tcp_accel
+        self.max_energy = spec.max_energy
+        self.max_load = spec.max_load
+        self.gripper = spec.gripper
+        self.orientation = "full" if self.n >= 6 else "axis"
+
+    # -- kinematics --------------------------------------------------------------------------
+
+    def fingerprint(self) -> str:
+        return repr((self.spec, self.digest))
+
+    def cache_inputs(self) -> tuple:
+        """What the arm is made from, for core.cache keys: its spec and the URDF's digest."""
+        return (self.spec, self.digest)
+
+    @cached_property
+    def working_radius(self) -> float:
+        """No tool point is farther than this from the base origin (a sum of the chain's
+        lengths: an upper bound, used as the quick reach check of Eqs. 7-8)."""
+        return float(self.reach[0])
+
+    @cached_property
+    def reach(self) -> np.ndarray:
+        """reach[i]: no point of the arm beyond joint i is farther than this from joint i's
+        origin (reach[0]: from the base origin), for any configuration: the chain's lengths
+        and the collision geometry's bounding radii, summed (triangle inequality)."""
+        m = self.model
+        seg = np.array(
+            [np.linalg.norm(m.jointPlacements[j].translation) for j in range(1, m.njoints)]
+        )
+        tip_off = np.linalg.norm(m.frames[self.tip_frame].placement.translation) + np.linalg.norm(
+            self.tcp_in_tip.translation
+        )
+        extra = tip_off
+        if self.gripper is not None:
+            extra += math.hypot(*self.gripper.body_size)
+        geo = np.zeros(self.n + 1)
+        for g in self.geom.geometryObjects:
+            r = np.linalg.norm(g.placement.translation) + _radius(g)
+            geo[g.parentJoint] = max(geo[g.parentJoint], r)
+        out = np.zeros(self.n + 1)
+        for i in range(self.n + 1):  # i = 0: the base origin; i >= 1: joint i
+            down = seg[i:].sum() if i < self.n else 0.0
+            out[i] = down + max(extra, geo[i:].max())
+        # from the base origin to joint 1's origin as well
+        out[0] += np.linalg.norm(self._base_inv.translation)
+        return out
+
+    def motion_bound(self) -> np.ndarray:
+        """rho (n,): a change dq moves no point of the arm by more than sum |dq_i| rho_i."""
+        return self.reach[1:]
+
+    def _place(self, q) -> None:
+        import pinocchio as pin
+
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=np.float64))
+
+    def fk_one(self, q):
+        """The TCP pose as a pinocchio SE3 in the base frame."""
+        self._place(q)
+        return self._base_inv * self.data.oMf[self.tip_frame] * self.tcp_in_tip
+
+    def fk(self, q) -> np.ndarray:
+        """TCP poses (..., 4, 4) in the base frame for q (..., n)."""
+        q = np.asarray(q, dtype=np.float64)
+        flat = q.reshape(-1, self.n)
+        out = np.empty((len(flat), 4, 4))
+        for k, qk in enumerate(flat):
+            out[k] = self.fk_one(qk).homogeneous
+        return out.reshape(q.shape[:-1] + (4, 4))
+
+    def within_limits(self, q) -> np.ndarray:
+        q = np.asarray(q)
+        return np.all((q >= self.lower - _LIMIT_TOL) & (q <= self.upper + _LIMIT_TOL), axis=-1)
+
+    def _error(self, T_target, q) -> tuple[np.ndarray, np.ndarray]:
+        """The pose error (6,) in the base frame and its Jacobian (6, n) at q."""
+        import pinocchio as pin
+
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        oMtip = d.oMf[self.tip_frame]
+        cur = self._base_inv * oMtip * self.tcp_in_tip
+        J6 = pin.getFrameJacobian(m, d, self.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+        R_b = self._base_inv.rotation
+        Jv = R_b @ J6[:3]
+        Jw = R_b @ J6[3:]
+        # The TCP is offset from the tip frame: v_tcp = v_tip + w x r.
+        r = cur.translation - (self._base_inv * oMtip).translation
+        Jv = Jv - np.cross(r, Jw.T).T
+        ep = T_target.translation - cur.translation
+        if self.orientation == "full":
+            ew = cur.rotation @ pin.log3(cur.rotation.T @ T_target.rotation)
+            return np.r_[ep, ew], np.vstack([Jv, Jw])
+        z, zt = cur.rotation[:, 2], T_target.rotation[:, 2]
+        ew = np.cross(z, zt)
+        P = np.eye(3) - np.outer(z, z)
+        return np.r_[ep, ew], np.vstack([Jv, P @ Jw])
+
+    def ik(self, T, seed, tol: float = IK_TOL, rot_tol: float = IK_ROT_TOL) -> np.ndarray | None:
+        """A configuration within the limits whose TCP pose is T (4x4), near `seed`; None when
+        the solver does not converge from there (position within `tol`, orientation within
+        `rot_tol`)."""
+        import pinocchio as pin
+
+        T = np.asarray(T, dtype=np.float64)
+        target = pin.SE3(T[:3, :3], T[:3, 3])
+        q = np.clip(np.asarray(seed, dtype=np.float64), self.lower, self.upper)
+        w = np.r_[np.full(3, _POS_WEIGHT), np.ones(3)]
+        lam = 1e-4
+        e, J = self._error(target, q)
+        err = float(np.sum((w * e) ** 2))
+
+        def good(e) -> bool:
+            return bool(np.max(np.abs(e[:3])) < tol and np.max(np.abs(e[3:])) < rot_tol)
+
+        for _ in range(IK_ITERATIONS):
+            if np.max(np.abs(e)) < 1e-12 or (good(e) and lam > 1e-2):
+                break
+            Jw, ew = J * w[:, None], e * w
+            step = np.linalg.solve(Jw.T @ Jw + lam * np.eye(self.n), Jw.T @ ew)
+            qn = np.clip(q + step, self.lower, self.upper)
+            en, Jn = self._error(target, qn)
+            errn = float(np.sum((w * en) ** 2))
+            if errn < err:
+                q, e, J, err = qn, en, Jn, errn
+                lam = max(lam * 0.3, 1e-12)
+            else:
+                lam *= 10.0
+                if lam > 1e6:
+                    break
+        return q if good(e) else None
+
+    def ik_nearest(self, T, ref) -> np.ndarray | None:
+        """A solution for T: from `ref` first, then from seeded restarts (the nearest to ref)."""
+        q = self.ik(T, ref)
+        if q is not None:
+            return q
+        rng = np.random.default_rng(0)
+        best = None
+        for _ in range(IK_RESTARTS):
+            seed = rng.uniform(self.lower, self.upper)
+            q = self.ik(T, seed)
+            if q is not None and (
+                best is None or np.sum(np.abs(q - ref)) < np.sum(np.abs(best - ref))
+            ):
+                best = q
+        return best
+
+    def solve_path(self, points, rots, q_start=None, max_jump: float = 0.1, max_depth: int = 8):
+        """Like core.arm.kinematics.solve_path: configurations for TCP points with orientations
+        `rots`, each IK seeded from the previous solution; where a joint would jump more than
+        `max_jump` or the solver fails, poses are inserted (lerp / slerp) up to `max_depth`
+        halvings. Returns (u, q, bad)."""
+        from core.arm.kinematics import pose
+
+        mats = rots.as_matrix()
+        ref = np.asarray(self.home if q_start is None else q_start, dtype=np.float64)
+        pts = np.asarray(points, dtype=np.float64)
+        q0 = self.ik_nearest(pose(pts[0], rots[0]), ref)
+        if q0 is None:
+            return np.zeros(0), np.zeros((0, self.n)), 0
+        us, qs = [0.0], [q0]
+        for i in range(1, len(pts)):
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = mats[i], pts[i]
+            q = self.ik(T, qs[-1])
+            if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
+                us.append(float(i))
+                qs.append(q)
+            elif not self._advance(pts, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
+                return np.array(us), np.array(qs), i
+        return np.array(us), np.array(qs), None
+
+    def _advance(self, pts, rots, u0, u1, qs, us, max_jump, depth) -> bool:
+        from scipy.spatial.transform import Rotation, Slerp
+
+        from core.arm.kinematics import pose
+
+        i = max(0, min(int(np.floor(u1)) if u1 < len(pts) - 1 else len(pts) - 2, len(pts) - 2))
+        t = u1 - i
+        p = (1 - t) * pts[i] + t * pts[i + 1]
+        R = Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[i + 1]]))([t])[0]
+        q = self.ik(pose(p, R), qs[-1])
+        if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
+            qs.append(q)
+            us.append(u1)
+            return True
+        if depth == 0:
+            return False
+        mid = 0.5 * (u0 + u1)
+        return self._advance(pts, rots, u0, mid, qs, us, max_jump, depth - 1) and self._advance(
+            pts, rots, mid, u1, qs, us, max_jump, depth - 1
+        )
+
+    # -- dynamics ----------------------------------------------------------------------------
+
+    def torques(self, q, qd, qdd, payload_kg: float = 0.0) -> np.ndarray:
+        """Joint torques (K, n) by RNEA on the URDF's inertias, with the project gripper's mass
+        (when it has one) and the payload as point masses at its middle and at the TCP."""
+        import pinocchio as pin
+
+        m = self.model.copy()
+        m.gravity = pin.Motion(np.array([0, 0, -9.81, 0, 0, 0]))
+        tip = m.frames[self.tip_frame]
+        jid, place = tip.parentJoint, tip.placement
+        if self.gripper is not None:
+            mid = place * self.flange * _se3((0, 0, self.gripper.length / 2), (0, 0, 0))
+            m.appendBodyToJoint(
+                jid,
+                pin.Inertia(self.gripper.mass, mid.translation, np.eye(3) * 1e-6),
+                pin.SE3.Identity(),
+            )
+        if payload_kg > 0:
+            at = (place * self.tcp_in_tip).translation
+            m.appendBodyToJoint(
+                jid, pin.Inertia(payload_kg, at, np.eye(3) * 1e-6), pin.SE3.Identity()
+            )
+        d = m.createData()
+        out = np.empty((len(q), self.n))
+        for k in range(len(q)):
+            out[k] = pin.rnea(m, d, q[k], qd[k], qdd[k])
+        return out
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(i.mass for i in self.model.inertias)) + (
+            self.gripper.mass if self.gripper else 0.0
+        )
+
+    # -- geometry for collision and recordings ----------------------------------------------
+
+    def geometry_poses(self, q) -> list[np.ndarray]:
+        """The base-frame pose (4x4) of every collision element of the chain at q."""
+        import pinocchio as pin
+
+        pin.updateGeometryPlacements(
+            self.model, self.data, self.geom, self.gdata, np.asarray(q, float)
+        )
+        return [(self._base_inv * M).homogeneous for M in self.gdata.oMg]
+
+    def gripper_poses(self, q) -> list[np.ndarray]:
+        """Base-frame poses of the project gripper's body (box centre) and finger rod centre."""
+        if self.gripper is None:
+            return []
+        self._place(q)
+        fl = self._base_inv * self.data.oMf[self.tip_frame] * self.flange
+        g = self.gripper
+        body = fl * _se3((0, 0, (g.length - g.finger_length) / 2), (0, 0, 0))
+        fing = fl * _se3(
+            (0, 0, g.length - g.finger_radius - (g.finger_length - g.finger_radius) / 2), (0, 0, 0)
+        )
+        return [body.homogeneous, fing.homogeneous]
+
+
+def _radius(g) -> float:
+    """The bounding radius of a pinocchio geometry object around its own origin."""
+    geo = g.geometry
+    kind = type(geo).__name__
+    if kind == "Box":
+        return float(np.linalg.norm(geo.halfSide))
+    if kind in ("Cylinder", "Capsule"):
+        return float(
+            math.hypot(geo.radius, geo.halfLength) + (geo.radius if kind == "Capsule" else 0)
+        )
+    if kind == "Sphere":
+        return float(geo.radius)
+    return float(np.max(np.linalg.norm(_mesh(g.meshPath, tuple(g.meshScale))[0], axis=1)))
+
+
+@lru_cache(maxsize=64)
+def _mesh(path: str, scale: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, triangles) of a mesh file, scaled (trimesh reads STL, OBJ, PLY, DAE)."""
+    import trimesh
+
+    m = trimesh.load(path, force="mesh", process=False)
+    return np.asarray(m.vertices, dtype=np.float64) * np.asarray(scale), np.asarray(
+        m.faces, dtype=np.int64
+    )
+
+
+@dataclass(frozen=True)
+class Hit:
+    body: str
+    obstacle: str
+
+
+@dataclass(eq=False)
+class UrdfCollision:
+    """The arm's collision elements against the scene's obstacles (base frame), python-fcl.
+
+    `obstacles` is a list of (name, fcl geometry, 4x4 pose), as made by `core.mesh` and
+    `box_obstacles`; every query is one manager-against-manager call, like core.arm.collision."""
+
+    arm: UrdfArm
+    obstacles: list
+    _fcl: object = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        import fcl
+
+        self._fcl = fcl
+        self._keep = []
+        self._obstacle_names = {}
+        objs = []
+        for name, geom, T in self.obstacles:
+            objs.append(fcl.CollisionObject(geom, fcl.Transform(T[:3, :3], T[:3, 3])))
+            self._obstacle_names[id(geom)] = name
+            self._keep.append(geom)
+        self.obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
+        self.obstacle_manager.registerObjects(objs)
+        self.obstacle_manager.setup()
+        self._obstacle_objs = objs
+        self._body_names = {}
+        self._bodies = []
+        for g in self.arm.geom.geometryObjects:
+            geom = _fcl_geometry(g)
+            self._body_names[id(geom)] = g.name
+            self._bodies.append(fcl.CollisionObject(geom, fcl.Transform()))
+            self._keep.append(geom)
+        self._n_urdf = len(self._bodies)
+        gr = self.arm.gripper
+        if gr is not None:
+            body = fcl.Box(gr.body_size[0], gr.body_size[1], gr.length - gr.finger_length)
+            fing = fcl.Capsule(gr.finger_radius, gr.finger_length - 2 * gr.finger_radius)
+            for name, geom in (("gripper", body), ("fingers", fing)):
+                self._body_names[id(geom)] = name
+                self._bodies.append(fcl.CollisionObject(geom, fcl.Transform()))
+                self._keep.append(geom)
+        self.body_manager = fcl.DynamicAABBTreeCollisionManager()
+        self.body_manager.registerObjects(self._bodies)
+        self.body_manager.setup()
+
+    def place(self, q) -> None:
+        fcl = self._fcl
+        poses = self.arm.geometry_poses(q) + self.arm.gripper_poses(q)
+        for obj, T in zip(self._bodies, poses):
+            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+        self.body_manager.update()
+
+    def hit(self) -> Hit | None:
+        fcl = self._fcl
+        if not self._obstacle_objs:
+            return None
+        cd = fcl.CollisionData(
+            request=fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+        )
+        self.body_manager.collide(self.obstacle_manager, cd, fcl.defaultCollisionCallback)
+        if not cd.result.is_collision:
+            return None
+        c = cd.result.contacts[0]
+        a = self._body_names.get(id(c.o1)) or self._body_names.get(id(c.o2), "?")
+        b = self._obstacle_names.get(id(c.o2)) or self._obstacle_names.get(id(c.o1), "?")
+        return Hit(a, b)
+
+    def distance(self) -> float:
+        fcl = self._fcl
+        if not self._obstacle_objs:
+            return math.inf
+        dd = fcl.DistanceData()
+        self.body_manager.distance(self.obstacle_manager, dd, fcl.defaultDistanceCallback)
+        return float(dd.result.min_distance)
+
+    def check(self, q) -> Hit | None:
+        self.place(q)
+        return self.hit()
+
+    def clearance(self, q) -> float:
+        self.place(q)
+        return 0.0 if self.hit() is not None else self.distance()
+
+
+def _fcl_geometry(g):
+    """A python-fcl geometry for a pinocchio collision element (primitives as themselves,
+    meshes as a BVH of their triangles, read by trimesh)."""
+    import fcl
+
+    geo = g.geometry
+    kind = type(geo).__name__
+    if kind == "Box":
+        return fcl.Box(*(2 * np.asarray(geo.halfSide)))
+    if kind == "Cylinder":
+        return fcl.Cylinder(geo.radius, 2 * geo.halfLength)
+    if kind == "Capsule":
+        return fcl.Capsule(geo.radius, 2 * geo.halfLength)
+    if kind == "Sphere":
+        return fcl.Sphere(geo.radius)
+    v, f = _mesh(g.meshPath, tuple(float(s) for s in g.meshScale))
+    return bvh(v, f)
+
+
+def bvh(vertices: np.ndarray, faces: np.ndarray):
+    import fcl
+
+    m = fcl.BVHModel()
+    m.beginModel(len(vertices), len(faces))
+    m.addSubModel(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
+    m.endModel()
+    return m
+
+
+def box_obstacles(boxes) -> list:
+    """(name, lo, hi) boxes as (name, fcl.Box, pose) obstacles."""
+    import fcl
+
+    out = []
+    for name, lo, hi in boxes:
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        T = np.eye(4)
+        T[:3, 3] = (lo + hi) / 2
+        out.append((name, fcl.Box(*(hi - lo)), T))
+    return out
+
+
+def dh_to_urdf(arm) -> str:
+    """A URDF of a D-H preset (core.arm.preset.ArmPreset): the same chain, limits, masses and
+    envelopes. Joint i turns about z of D-H frame i-1; the fixed part of T_i,
+    Tz(d_i) Tx(a_i) Rx(alpha_i), is the origin of joint i+1 (then of the flange joint), and the
+    TCP link sits the gripper's length along the flange's z. Each link's inertia is the solid
+    cylinder of core.arm.energy, so both models give the same torques; its collision element
+    is a cylinder of the envelope radius along the link's D-H segment; the gripper's mass is the
+    flange link's."""
+    from core.arm.energy import _cylinder_inertia
+
+    def f(v: float) -> str:
+        return repr(float(v))
+
+    def vec(v) -> str:
+        return " ".join(f(x) for x in v)
+
+    out = [
+        '<?xml version="1.0"?>',
+        f"<!-- Generated by scripts/dh_to_urdf.py from core/arms/{arm.name}.toml: do not edit. -->",
+        f'<robot name="{arm.name}">',
+        '  <link name="base_link">',
+        "    <inertial>",
+        f'      <origin xyz="0 0 {f(arm.links[0].d / 2)}"/>',
+        f'      <mass value="{f(arm.base_mass)}"/>',
+        '      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/>',
+        "    </inertial>",
+        "    <collision>",
+        f'      <origin xyz="0 0 {f(arm.links[0].d / 2)}"/>',
+        f'      <geometry><cylinder radius="{f(arm.base_radius)}" length="{f(arm.links[0].d)}"/></geometry>',
+        "    </collision>",
+        "  </link>",
+    ]
+    parent = "base_link"
+    origin_xyz, origin_rpy = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    for i, lk in enumerate(arm.links, 1):
+        seg = np.array([lk.a, 0.0, lk.d])
+        length = float(np.linalg.norm(seg))
+        I = _cylinder_inertia(lk.mass, lk.radius, seg, length)
+        out += [
+            f'  <joint name="joint{i}" type="revolute">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="link{i}"/>',
+            f'    <origin xyz="{vec(origin_xyz)}" rpy="{vec(origin_rpy)}"/>',
+            '    <axis xyz="0 0 1"/>',
+            f'    <limit lower="{f(lk.lo)}" upper="{f(lk.hi)}" velocity="{f(lk.max_speed)}" effort="1000"/>',
+            "  </joint>",
+            f'  <link name="link{i}">',
+            "    <inertial>",
+            f'      <origin xyz="{vec(seg / 2)}"/>',
+            f'      <mass value="{f(lk.mass)}"/>',
+            f'      <inertia ixx="{f(I[0, 0])}" ixy="{f(I[0, 1])}" ixz="{f(I[0, 2])}" '
+            f'iyy="{f(I[1, 1])}" iyz="{f(I[1, 2])}" izz="{f(I[2, 2])}"/>',
+            "    </inertial>",
+        ]
+        if length > 1e-9:
+            # a cylinder along the segment: z of the element's frame turned onto seg
+            pitch = math.atan2(seg[0], seg[2])
+            out += [
+                "    <collision>",
+                f'      <origin xyz="{vec(seg / 2)}" rpy="0 {f(pitch)} 0"/>',
+                f'      <geometry><cylinder radius="{f(lk.radius)}" length="{f(length)}"/></geometry>',
+                "    </collision>",
+            ]
+        else:
+            out += [
+                "    <collision>",
+                f'      <geometry><sphere radius="{f(lk.radius)}"/></geometry>',
+                "    </collision>",
+            ]
+        out.append("  </link>")
+        parent = f"link{i}"
+        origin_xyz, origin_rpy = (lk.a, 0.0, lk.d), (lk.alpha, 0.0, 0.0)
+    g = arm.gripper
+    Ig = _cylinder_inertia(g.mass, max(g.body_size) / 2, np.array([0.0, 0.0, 1.0]), g.length)
+    out += [
+        '  <joint name="flange_joint" type="fixed">',
+        f'    <parent link="{parent}"/>',
+        '    <child link="flange"/>',
+        f'    <origin xyz="{vec(origin_xyz)}" rpy="{vec(origin_rpy)}"/>',
+        "  </joint>",
+        '  <link name="flange">',
+        "    <inertial>",
+        f'      <origin xyz="0 0 {f(g.length / 2)}"/>',
+        f'      <mass value="{f(g.mass)}"/>',
+        f'      <inertia ixx="{f(Ig[0, 0])}" ixy="0" ixz="0" iyy="{f(Ig[1, 1])}" iyz="0" '
+        f'izz="{f(Ig[2, 2])}"/>',
+        "    </inertial>",
+        "  </link>",
+        '  <joint name="tcp_joint" type="fixed">',
+        '    <parent link="flange"/>',
+        '    <child link="tcp"/>',
+        f'    <origin xyz="0 0 {f(g.length)}"/>',
+        "  </joint>",
+        '  <link name="tcp"/>',
+        "</robot>",
+        "",
+    ]
+    return "\n".join(out)

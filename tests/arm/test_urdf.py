@@ -1,0 +1,208 @@
+"""Arms from URDF: the paper arm's URDF against its D-H table, and the UR5, Panda and SO-100 of
+the example-robot-data wheel planned end to end by `esaco plan`."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from core import scenario as sc
+from core.arm import energy, kinematics, urdf
+from core.arm.preset import PRESET_DIR, load_preset
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER_URDF = PRESET_DIR / "paper-6dof.urdf"
+SCENES = {
+    "ur5": ROOT / "scenarios" / "ur5-pick-place.toml",
+    "panda": ROOT / "scenarios" / "panda-shelf.toml",
+    "so100": ROOT / "scenarios" / "so100-desk.toml",
+}
+
+
+def paper_from_urdf() -> urdf.UrdfArm:
+    spec = urdf.parse_table(
+        {"urdf": str(PAPER_URDF), "base_link": "base_link", "tip_link": "tcp"}, str(PAPER_URDF)
+    )
+    return urdf.load(spec)
+
+
+def test_the_committed_paper_urdf_is_what_the_generator_writes():
+    assert PAPER_URDF.read_text(encoding="utf-8") == urdf.dh_to_urdf(load_preset("paper-6dof"))
+
+
+_DH = load_preset("paper-6dof")
+_q = st.tuples(*(st.floats(lk.lo, lk.hi) for lk in _DH.links))
+
+
+@settings(max_examples=200, deadline=None)
+@given(_q)
+def test_paper_arm_fk_from_its_urdf_equals_its_dh_fk(q):
+    arm = paper_from_urdf()
+    T_urdf = arm.fk(np.array(q))
+    T_dh = kinematics.fk(_DH, np.array(q))
+    assert np.max(np.abs(T_urdf[:3, 3] - T_dh[:3, 3])) <= 1e-9
+    assert np.max(np.abs(T_urdf[:3, :3] - T_dh[:3, :3])) <= 1e-9
+
+
+def test_paper_arm_torques_from_its_urdf_equal_the_dh_models():
+    arm = paper_from_urdf()
+    rng = np.random.default_rng(3)
+    q = rng.uniform(_DH.lower, _DH.upper, (20, 6))
+    qd, qdd = rng.normal(size=(20, 6)), rng.normal(size=(20, 6)) * 5
+    assert np.allclose(
+        arm.torques(q, qd, qdd, 0.4), energy.torques(_DH, q, qd, qdd, 0.4), atol=1e-9
+    )
+
+
+def test_numerical_ik_of_the_paper_arm_finds_the_analytic_ik_pose():
+    arm = paper_from_urdf()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(_DH.lower, _DH.upper)
+        T = kinematics.fk(_DH, q)
+        qi = arm.ik(T, q + rng.normal(scale=0.05, size=6))
+        assert qi is not None
+        assert np.all(arm.within_limits(qi))
+        assert np.linalg.norm(kinematics.fk(_DH, qi)[:3, 3] - T[:3, 3]) < 1e-9
+
+
+def esaco(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "esaco_tui.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
+
+
+def urdf_limits(scene: sc.Scenario) -> dict[str, tuple[float, float]]:
+    """The joint limits as the URDF file writes them, read with ElementTree (not pinocchio)."""
+    root = ET.parse(scene.arm.urdf.urdf).getroot()
+    out = {}
+    for j in root.iter("joint"):
+        lim = j.find("limit")
+        if j.get("type") in ("revolute", "prismatic") and lim is not None:
+            out[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+    return out
+
+
+@pytest.fixture(scope="module", params=sorted(SCENES))
+def planned(request, tmp_path_factory):
+    path = SCENES[request.param]
+    p = esaco("plan", path, "--json")
+    assert p.returncode == 0, p.stderr
+    return request.param, sc.load(path), json.loads(p.stdout.splitlines()[0])
+
+
+def test_urdf_arm_plans_succeed_with_the_whole_arm_clear(planned):
+    name, scene, run = planned
+    assert run["success"] and run["collision_free"] and run["arm_collision_free"], run["message"]
+    assert run["min_clearance_cm"] > 0
+    assert run["duration_s"] > 0 and run["energy_j"] > 0
+    # The executed samples, checked again with coal (pinocchio's own collision library, not the
+    # python-fcl code the stage used) against the real boxes: every URDF collision element.
+    import coal
+    import pinocchio as pin
+
+    arm = urdf.load(scene.arm.urdf)
+    origin = np.asarray(scene.workspace.origin_in_base)
+    gd = pin.GeometryData(arm.geom)
+    q = np.radians(run["joint_trajectory"]["q_deg"])
+    boxes = []
+    for b in scene.obstacles:
+        lo, hi = np.asarray(b.min) + origin, np.asarray(b.max) + origin
+        boxes.append((coal.Box(*(hi - lo)), coal.Transform3s(np.eye(3), (lo + hi) / 2)))
+    for qk in q[:: max(1, len(q) // 200)]:
+        pin.updateGeometryPlacements(arm.model, arm.data, arm.geom, gd, qk)
+        for g, M in zip(arm.geom.geometryObjects, gd.oMg):
+            Mb = arm._base_inv * M
+            tf = coal.Transform3s(Mb.rotation, Mb.translation)
+            for box, btf in boxes:
+                req, res = coal.CollisionRequest(), coal.CollisionResult()
+                assert coal.collide(g.geometry, tf, box, btf, req, res) == 0, (name, g.name)
+
+
+def test_urdf_arm_plans_keep_every_sample_within_the_urdfs_joint_limits(planned):
+    name, scene, run = planned
+    limits = urdf_limits(scene)
+    names = run["joint_names"]
+    q = np.radians(np.asarray(run["joint_trajectory"]["q_deg"]))
+    assert q.shape[1] == len(names) == {"ur5": 6, "panda": 7, "so100": 5}[name]
+    lo = np.array([limits[n][0] for n in names])
+    hi = np.array([limits[n][1] for n in names])
+    # q_deg is rounded to 1e-6 degrees in the JSON
+    slack = math.radians(1e-6)
+    assert np.all(q >= lo - slack) and np.all(q <= hi + slack)
+
+
+def test_urdf_arm_fk_of_ik_is_on_the_path(planned):
+    name, scene, run = planned
+    arm = urdf.load(scene.arm.urdf)
+    assert run["ik_max_error_m"] < 1e-6
+    origin = np.asarray(scene.workspace.origin_in_base)
+    path = np.asarray(run["path_cm"]) / 100 + origin
+    # densify, as the arm stage does, then solve again from the home pose
+    from core.arm.pipeline import PATH_STEP, resample
+
+    pts = resample(path, PATH_STEP)
+    seg = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+    rots = kinematics.orientations(None, None, seg / seg[-1])
+    u, q, bad = arm.solve_path(pts, rots)
+    assert bad is None
+    on = u == np.round(u)  # the poses at the path's own samples
+    err = np.linalg.norm(arm.fk(q[on])[:, :3, 3] - pts[u[on].astype(int)], axis=1)
+    assert np.max(err) < 1e-6
+    assert np.all(arm.within_limits(q))
+    assert np.max(np.abs(np.diff(q, axis=0))) <= 0.1 + 1e-12  # one continuous branch
+
+
+def test_a_seven_joint_arms_ik_is_seeded_from_the_previous_pose():
+    scene = sc.load(SCENES["panda"])
+    arm = urdf.load(scene.arm.urdf)
+    assert arm.n == 7
+    home = np.asarray(arm.home)
+    T0 = arm.fk(home)
+    # a straight line of poses; each solved from the last is close to it (the redundancy does
+    # not jump), and the same pose from a different seed may land elsewhere on the self-motion
+    line = T0[:3, 3] + np.linspace(0, 1, 30)[:, None] * np.array([0.0, 0.15, -0.1])
+    q = home
+    for p in line:
+        T = T0.copy()
+        T[:3, 3] = p
+        qn = arm.ik(T, q)
+        assert qn is not None and np.all(arm.within_limits(qn))
+        assert np.linalg.norm(arm.fk(qn)[:3, 3] - p) < 1e-9
+        assert np.max(np.abs(qn - q)) < 0.1
+        q = qn
+
+
+def test_a_urdf_scenario_with_a_missing_link_is_one_line_naming_the_key(tmp_path):
+    text = SCENES["ur5"].read_text().replace('tip_link = "tool0"', 'tip_link = "tool9"')
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    p = esaco("check", bad)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "arm.tip_link" in lines[0] and "tool9" in lines[0], p.stderr
+    text = SCENES["ur5"].read_text().replace("ur5_robot.urdf", "nope.urdf")
+    bad.write_text(text)
+    p = esaco("check", bad)
+    assert p.returncode == 2 and "arm.urdf" in p.stderr and "nope.urdf" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_a_urdf_scenario_saves_and_loads_back_equal(tmp_path):
+    s = sc.load(SCENES["so100"])
+    out = tmp_path / "so100.toml"
+    sc.save(s, out)
+    assert sc.load(out) == s
