@@ -21,7 +21,8 @@ from scipy.sparse.csgraph import dijkstra
 from core import cache, colony, smoothing
 from core.collision import BoxChecker
 from core.geometry import path_length
-from core.grid import Grid, NoPathError, build_grid
+from core.grid import Grid, build_grid
+from core.interfaces import ArmTrajectory, Progress, ValidityChecker
 from core.scenario import PlannerConfig, Scenario
 
 # Pheromone: initial value and the bounds that keep it positive and finite (docs/algorithm.md).
@@ -31,18 +32,18 @@ TAU_MAX = 1e3
 # EACO/ESACO: the best path so far deposits again each iteration, as this many ants (elitism).
 ELITE_WEIGHT = 1.0
 
-Progress = Callable[[int, int, float], None]  # (iteration, of, best length in metres or inf)
-
 
 @dataclass(frozen=True, eq=False)
 class Problem:
     scenario: Scenario
     grid: Grid
-    checker: BoxChecker
+    checker: ValidityChecker  # injected: the gripper point's BoxChecker, or the arm-aware one
     start_cell: int
     goal_cell: int
     grid_s: float  # time spent building the grid
     arm_mask_s: float = 0.0  # time spent on the arm's allowed-cell mask (0 when cached on disk)
+    arm: bool = False  # made with the arm's allowed cells (make_problem(arm=True)); a planner
+    # that rebuilds the problem elsewhere (OMPL's subprocess) builds the same one from this
 
     @property
     def start(self) -> np.ndarray:
@@ -81,6 +82,8 @@ class PlanResult:
         default_factory=lambda: np.zeros(0)
     )  # best length per iteration
     extra: dict = field(default_factory=dict)
+    # The arm stage's timed joint trajectory (t s, q rad) when it gave one (core.arm.pipeline).
+    trajectory: ArmTrajectory | None = None
 
     def to_json(self) -> dict:
         def cm(a: np.ndarray) -> list:
@@ -103,6 +106,8 @@ class PlanResult:
             "convergence_cm": conv,
         }
         d.update(self.extra)
+        if "arm_collision_free" in self.extra:  # the arm stage ran: DESIGN section 5's key
+            d["joint_trajectory"] = None if self.trajectory is None else self.trajectory.to_json()
         return d
 
 
@@ -416,29 +421,10 @@ class GridOptimumPlanner:
         )
 
 
-PLANNERS: dict[str, Callable[[], object]] = {
-    "aco": lambda: AntColonyPlanner("aco"),
-    "eaco": lambda: AntColonyPlanner("eaco"),
-    "esaco": lambda: AntColonyPlanner("esaco"),
-    "astar": GridOptimumPlanner,
-}
+# The registry (core.registry, re-exported here): every list of planner names comes from it.
+from core.registry import PLANNERS, get_planner, planner_names, register  # noqa: E402
 
-
-def _register_experiments() -> None:
-    """GA/PSO/GWO/WOA and the OMPL peers of `esaco bench`, made lazily (core/experiments)."""
-    from core.experiments.registry import FACTORIES
-
-    PLANNERS.update(FACTORIES)
-
-
-_register_experiments()
-
-
-def get_planner(name: str):
-    try:
-        return PLANNERS[name]()
-    except KeyError:
-        raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(PLANNERS)}") from None
+__all__ = ["PLANNERS", "get_planner", "planner_names", "register", "Problem", "PlanResult", "plan"]
 
 
 GRID_VERSION = 1  # bump when what a cached grid holds changes
@@ -518,7 +504,7 @@ def make_problem(scenario: Scenario, warm: bool = True, arm: bool = True) -> Pro
     grid, checker, grid_s, mask_s = _cached_grid(_grid_key(scenario, arm), scenario, arm)
     start = grid.attach(np.asarray(scenario.start.position), "start")
     goal = grid.attach(np.asarray(scenario.goal.position), "goal")
-    return Problem(scenario, grid, checker, start, goal, grid_s, mask_s)
+    return Problem(scenario, grid, checker, start, goal, grid_s, mask_s, arm)
 
 
 def plan(
@@ -529,27 +515,15 @@ def plan(
     cancel: Callable[[], bool] | None = None,
     arm: bool = True,
 ) -> PlanResult:
-    """Plan one run. `algorithm` and `seed` default to the scenario's planner table.
+    """Plan one run: `core.pipeline.run(...).result` (the library's one-call entry point).
 
-    With `arm` (the default; `[arm] preset = "none"` turns it off too) the planner uses only the
-    cells the arm can take, and the final path goes through the arm stage (IK, whole-arm
-    collision, timing, energy, grasp): a path the arm cannot follow is not a success."""
-    algorithm = algorithm or scenario.planner.algorithm
-    seed = scenario.planner.seed if seed is None else seed
-    planner = get_planner(algorithm)
-    if arm:
-        from core.arm import pipeline
+    `algorithm` and `seed` default to the scenario's planner table. With `arm` (the default;
+    `[arm] preset = "none"` turns it off too) the planner uses only the cells the arm can take,
+    and the final path goes through the arm stage (IK, whole-arm collision, timing, energy,
+    grasp): a path the arm cannot follow is not a success. For the board's verified `Motion`,
+    call `core.pipeline.run`."""
+    from core import pipeline
 
-        blocked = pipeline.check_ends(scenario)
-        if blocked is not None:
-            return pipeline.without_arm(scenario, failure(algorithm, seed, blocked, 0.0))
-    try:
-        problem = make_problem(scenario, arm=arm)
-    except NoPathError as e:
-        r = failure(algorithm, seed, f"no path: {e}", 0.0)
-        return pipeline.without_arm(scenario, r) if arm else r
-    result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
-    if arm:
-        # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.
-        result = pipeline.apply(problem, result)
-    return result
+    return pipeline.run(
+        scenario, algorithm, seed, arm=arm, progress=progress, cancel=cancel, motion=False
+    ).result

@@ -309,13 +309,17 @@ class Recorder:
             )
             info["convergence"] = True
         self.flush()
-        jt = (result.extra or {}).get("joint_trajectory")
-        if jt:
-            links = None
-            if scenario is not None:
-                links = arm_link_points(scenario, jt["q_deg"])
-            self.trajectory(run, jt["t_s"], jt["q_deg"], links_cm=links)
+        traj = getattr(result, "trajectory", None)
+        if traj is not None:
+            self.arm_trajectory(run, traj, scenario)
         return run
+
+    def arm_trajectory(self, run: str, traj, scenario=None, t0: float = 0.0) -> None:
+        """A `core.interfaces.ArmTrajectory` (or a `Motion`'s): its joints in degrees (the
+        recording's labels) on the `time` timeline from `t0`, and the arm drawn by FK."""
+        q_deg = traj.q_deg()
+        links = arm_link_points(scenario, q_deg) if scenario is not None else None
+        self.trajectory(run, traj.t + t0, q_deg, links_cm=links)
 
     # -- the arm in motion -------------------------------------------------------------------
 
@@ -507,18 +511,14 @@ class Recorder:
 
 def arm_link_points(scenario, q_deg) -> np.ndarray | None:
     """The arm's frame origins (base, joints 1..6, TCP) in the scenario frame, cm, for each sample
-    of `q_deg` (N, 6): core.arm's forward kinematics. None when the arm model is not there."""
-    try:
-        from core.arm import kinematics
-        from core.arm.collision import origin_in_base
-        from core.arm.preset import load_preset
-    except ImportError:
+    of `q_deg` (N, 6): core.arm's forward kinematics. None for `[arm] preset = "none"`."""
+    from core.arm import kinematics
+    from core.arm.collision import origin_in_base
+    from core.arm.pipeline import arm_of
+
+    arm = arm_of(scenario)  # the scenario's arm, found as the planner found it
+    if arm is None:
         return None
-    preset = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
-    if preset == "none":
-        return None
-    src = scenario.source.parent if scenario.source is not None else None
-    arm = load_preset(preset, relative_to=src)
     q = np.radians(np.asarray(q_deg, dtype=np.float64))
     pos_base = kinematics.frames(arm, q)[..., :3, 3]  # (N, 8, 3), metres, base frame
     # DESIGN section 3: the workspace frame is axis-aligned with the base, its origin at

@@ -21,13 +21,15 @@ from typing import Any
 
 import tomli_w
 
+from core.registry import planner_names
+
 FORMAT = "esaco-scenario/1"
 UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
 # File units per metre: loading divides by these (a correctly rounded division).
 PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
-# The planner names of the contract (DESIGN 4); any "ompl-..." name is accepted too and checked
-# against the planner registry when a plan is made.
-ALGORITHMS = ("aco", "eaco", "esaco", "astar", "ga", "pso", "gwo", "woa")
+# The planner names (DESIGN 4): those of the registry (core.registry); any other "ompl-..." name
+# is accepted too and checked against the registry when a plan is made.
+ALGORITHMS = planner_names()
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
 # Significant digits tried first when converting SI back to file units on save: a value a person
@@ -272,7 +274,7 @@ def _algorithm(c: _Checker, table: dict, default: str) -> str | None:
     v = table.get("algorithm", default)
     if isinstance(v, str) and v.startswith("ompl-") and len(v) > 5:
         return v
-    return c.choice(table, "algorithm", "planner", default, ALGORITHMS + ("ompl-...",))
+    return c.choice(table, "algorithm", "planner", default, planner_names())
 
 
 def _join(prefix: str, key: str) -> str:

@@ -11,9 +11,8 @@ import math
 import statistics
 import sys
 
+from core.registry import planner_names
 from esaco_tui.cli_common import CliError, load_scenario
-
-ALGORITHMS = ("aco", "eaco", "esaco", "astar")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--algorithm",
         "-a",
         metavar="NAME",
-        help=f"planner: {', '.join(ALGORITHMS)} or another registered one (default: the scenario's)",
+        help=f"planner: {', '.join(planner_names())} (default: the scenario's)",
     )
     p.add_argument("--seed", type=int, help="first seed (default: the scenario's)")
     p.add_argument("--runs", type=int, default=1, help="runs with seeds seed..seed+N-1 (default 1)")
@@ -55,10 +54,8 @@ def run(args: argparse.Namespace) -> int:
         _positive(name, getattr(args, name))
     if args.seed is not None and args.seed < 0:
         raise CliError(f"esaco plan: --seed must be >= 0, got {args.seed}")
-    from core.planners import PLANNERS
-
-    if args.algorithm is not None and args.algorithm not in PLANNERS:
-        known = ", ".join(PLANNERS)
+    if args.algorithm is not None and args.algorithm not in planner_names():
+        known = ", ".join(planner_names())
         raise CliError(f"esaco plan: unknown algorithm {args.algorithm!r}; known: {known}")
     s = load_scenario(args.scenario)
     overrides = {
@@ -100,7 +97,7 @@ def _recorder(path: str | None, s):
 
 
 def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
-    from core.planners import plan
+    from core import pipeline
 
     if not args.json:
         _header(s)
@@ -113,15 +110,17 @@ def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
                 file=sys.stderr,
                 flush=True,
             )
-        r = plan(s, seed=seed)
+        pr = pipeline.run(s, seed=seed)
+        r = pr.result
         results.append(r)
         if recorder is not None:
             recorder.plan(r, s)
         if show_progress:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
         if args.json:
-            d = r.to_json()
+            d = pr.to_json()
             d["scenario"] = s.name
+            d["scenario_file"] = str(args.scenario)
             print(json.dumps(d, separators=(",", ":")), flush=True)
         else:
             _row(i + 1, r)

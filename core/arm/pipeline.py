@@ -23,7 +23,13 @@ MAX_REFINE = 12  # halvings allowed where the collision check cannot certify an 
 
 
 def arm_of(scenario) -> ArmPreset | None:
-    """The scenario's arm (the default preset when it has no [arm] table); None for "none"."""
+    """The scenario's arm (the default preset when it has no [arm] table); None for "none".
+
+    When the arm file names the board's actuator profile, this is the arm with the tighter of the
+    two sets of limits (core.arm.actuators.limited): everything downstream (the allowed-cell mask,
+    IK, timing, energy, the motion) sees the limits of the motion the board runs."""
+    from core.arm import actuators
+
     if scenario.arm is not None and scenario.arm.urdf is not None:  # a URDF arm (core.arm.urdf)
         from core.arm import urdf
 
@@ -31,7 +37,13 @@ def arm_of(scenario) -> ArmPreset | None:
     name = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
     if name == NONE:
         return None
-    return load_preset(name, relative_to=scenario.source)
+    arm = load_preset(name, relative_to=scenario.source)
+    return actuators.limited(arm, actuators.profile_of(arm))
+
+
+def trajectory_of(result):
+    """The `ArmTrajectory` of a result the arm stage timed, or None (no arm, or it failed)."""
+    return getattr(result, "trajectory", None)
 
 
 @dataclass
@@ -49,6 +61,14 @@ class ArmResult:
     seconds: float = 0.0
     details: dict = field(default_factory=dict)
 
+    def trajectory(self):
+        from core.interfaces import ArmTrajectory
+
+        if self.t is None:
+            return None
+        names = tuple(f"q{i + 1}" for i in range(np.shape(self.q)[1]))
+        return ArmTrajectory(self.t, self.q, names)
+
     def to_json(self, with_part: bool) -> dict:
         d = {
             "arm_collision_free": self.collision_free,
@@ -57,12 +77,6 @@ class ArmResult:
             else round(self.min_clearance * 100, 6),
             "duration_s": None if self.duration is None else round(self.duration, 6),
             "energy_j": None if self.energy is None else round(self.energy, 6),
-            "joint_trajectory": None
-            if self.t is None
-            else {
-                "t_s": [round(float(v), 9) for v in self.t],
-                "q_deg": [[round(math.degrees(float(a)), 6) for a in row] for row in self.q],
-            },
             "arm_s": round(self.seconds, 6),
         }
         if self.peak_tcp_accel is not None:
@@ -184,7 +198,8 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
 
 
 def _check_path(col, arm, spline, grid, rho):
-    """(None or (body, obstacle, s), min clearance) along the spline q(s) over `grid`."""
+    """(None or (body, obstacle, s), min clearance) along the curve q(s) over `grid` (`spline`
+    is any callable: toppra's spline for the plan, straight joint lines for the board's motion)."""
     qs = spline(grid)
     poses = col.poses(kinematics.frames(arm, qs))
     dist = np.empty(len(grid))
@@ -218,6 +233,48 @@ def _check_path(col, arm, spline, grid, rho):
             if max(d0, d1) <= dq:
                 todo.append((lo, hi, d0, d1, depth + 1))
     return None, best
+
+
+def check_motion(scenario, arm, traj, path: slice):
+    """The whole-arm check of a board motion (straight joint-space lines between its samples,
+    as the board moves): (why not, or None; least clearance overall; over `path` only), metres.
+    The same certified check as the planned path's (`_check_path`)."""
+    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+
+    col = ArmCollision(arm, obstacles_in_base(scenario))
+    origin = np.asarray(origin_in_base(scenario))
+    rho = motion_bound(arm)
+    t, q = traj.t, traj.q
+
+    def line(s):
+        s = np.asarray(s, float)
+        out = np.column_stack([np.interp(np.atleast_1d(s), t, q[:, j]) for j in range(q.shape[1])])
+        return out if s.ndim else out[0]
+
+    parts = (
+        ("the approach from the current pose", slice(0, path.start + 1)),
+        ("the planned path", path),
+        ("the return", slice(path.stop - 1, len(t))),
+    )
+    best, on_path = math.inf, math.inf
+    for what, sl in parts:
+        grid = t[sl]
+        if len(grid) < 2:
+            continue
+        hit, clearance = _check_path(col, arm, line, grid, rho)
+        if hit is not None:
+            body, obstacle, at = hit
+            tcp = kinematics.fk(arm, line(at))[:3, 3] - origin
+            return (
+                f"{what}: the arm's {body} hits obstacle {obstacle} at t = {at:.3f} s with the "
+                f"gripper at {_cm(tcp)}",
+                0.0,
+                0.0,
+            )
+        best = min(best, clearance)
+        if sl is path:
+            on_path = clearance
+    return None, best, on_path
 
 
 def check_ends(scenario) -> str | None:
@@ -306,6 +363,7 @@ def apply(problem, result):
         path=path,
         path_length=path_length(path),
         extra={**result.extra, **keys},
+        trajectory=ar.trajectory(),
     )
 
 

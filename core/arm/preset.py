@@ -64,6 +64,7 @@ class ArmPreset:
     max_energy: float
     home: tuple[float, ...]  # radians
     source: str = ""
+    actuators: str = ""  # the board's actuator profile (core.arm.actuators), a path; "" none
 
     @cached_property
     def d(self) -> np.ndarray:
@@ -99,7 +100,9 @@ class ArmPreset:
 
     def fingerprint(self) -> str:
         """A stable text of every number, for cache keys."""
-        return repr([getattr(self, f.name) for f in fields(self) if f.name != "source"])
+        return repr(
+            [getattr(self, f.name) for f in fields(self) if f.name not in ("source", "actuators")]
+        )
 
 
 class ArmPresetError(ValueError):
@@ -182,7 +185,7 @@ def parse(data: dict, source: str = "<arm>") -> ArmPreset:
     top = {
         "format", "name", "units", "max_load_kg", "working_radius", "max_tcp_speed_m_s",
         "max_tcp_accel_m_s2", "base_mass_kg", "base_radius", "max_energy_j", "home_deg",
-        "links", "gripper",
+        "links", "gripper", "actuators",
     }  # fmt: skip
     unknown(data, top, "")
     if data.get("format") != FORMAT:
@@ -276,6 +279,20 @@ def parse(data: dict, source: str = "<arm>") -> ArmPreset:
         problems.append(("home_deg", f"must be six angles, got {home!r}"))
         home = [0] * 6
     name = data.get("name", Path(source).stem)
+    actuators = data.get("actuators", "")
+    if not isinstance(actuators, str):
+        problems.append(
+            ("actuators", f"must be the path of an actuator profile, got {actuators!r}")
+        )
+        actuators = ""
+    elif actuators:
+        # relative to the arm file, like a scenario's own arm file is relative to the scenario
+        ap = Path(actuators)
+        if not ap.is_absolute():
+            ap = Path(source).resolve().parent / ap
+        if not ap.is_file():
+            problems.append(("actuators", f"no such actuator profile: {ap}"))
+        actuators = str(ap.resolve())
     preset = None
     if not problems:
         preset = ArmPreset(
@@ -291,6 +308,7 @@ def parse(data: dict, source: str = "<arm>") -> ArmPreset:
             max_energy=num(data, "max_energy_j", "", positive=True),
             home=tuple(math.radians(v) for v in home),
             source=source,
+            actuators=actuators,
         )
         for i, (lk, h) in enumerate(zip(preset.links, preset.home)):
             if not lk.lo <= h <= lk.hi:

@@ -87,7 +87,9 @@ class OmplPlanner:
             if here:
                 _SEEDED.append(seed)
         if not here:
-            result = _solve_in_subprocess(problem.scenario, self.name, self.budget_s, seed)
+            result = _solve_in_subprocess(
+                problem.scenario, self.name, self.budget_s, seed, arm=problem.arm
+            )
         else:
             result = _solve_here(problem, self.name, self.budget_s, seed)
         if progress is not None:
@@ -178,9 +180,10 @@ def _solve_here(problem: Problem, name: str, budget_s: float, seed: int):
     )
 
 
-def _solve_in_subprocess(scenario, name: str, budget_s: float, seed: int):
-    """One OMPL run in a fresh interpreter (OMPL seeds once per process)."""
-    payload = pickle.dumps((scenario, name, budget_s, seed))
+def _solve_in_subprocess(scenario, name: str, budget_s: float, seed: int, arm: bool):
+    """One OMPL run in a fresh interpreter (OMPL seeds once per process), on the same problem:
+    the same scenario, with the arm's allowed cells or without them as in this process."""
+    payload = pickle.dumps((scenario, name, budget_s, seed, arm))
     proc = subprocess.run(
         [sys.executable, "-m", "core.experiments.ompl_peers"],
         input=payload,
@@ -197,8 +200,8 @@ def _solve_in_subprocess(scenario, name: str, budget_s: float, seed: int):
 def _main() -> int:
     from core import planners
 
-    scenario, name, budget_s, seed = pickle.loads(sys.stdin.buffer.read())
-    problem = planners.make_problem(scenario, warm=False)
+    scenario, name, budget_s, seed, arm = pickle.loads(sys.stdin.buffer.read())
+    problem = planners.make_problem(scenario, warm=False, arm=arm)
     result = _solve_here(problem, name, budget_s, seed)
     sys.stdout.buffer.write(pickle.dumps(result))
     sys.stdout.buffer.flush()

@@ -1,9 +1,9 @@
 """The sweep behind `esaco bench`: tasks, one run per task, and where they run.
 
 A `Task` is one planning run (scene, planner, seed, parameter overrides, time budget). `run_task`
-plans it with the shared pieces of `core.planners` (the same grid, the same `BoxChecker`, the same
-length metric: `core.geometry.path_length` of the final path) and returns a plain, picklable
-record. `execute` runs a list of tasks across processes (`concurrent.futures`), or on a Dask
+plans it through `core.pipeline.run`, the same function every face calls (the same grid, the same
+`BoxChecker`, the same length metric: `core.geometry.path_length` of the final path, the same arm
+stage), and returns a plain, picklable record. `execute` runs a list of tasks across processes (`concurrent.futures`), or on a Dask
 cluster through distributed's executor interface, and returns the records in task order, so the
 tables never depend on which worker finished first.
 """
@@ -29,16 +29,12 @@ MAX_PATH_POINTS = (
 )
 
 
-class _NoPath(Exception):
-    """The arm cannot take the start or the goal: a failed run, not an error."""
-
-
 @dataclass(frozen=True)
 class Task:
     group: str  # "paper" (Tables 4-6), "scenes" (Table 7), "table8", "peers", "sensitivity"
     scene: str
     scenario: Scenario
-    algorithm: str  # a name of core.planners.PLANNERS
+    algorithm: str  # a name of core.planners.planner_names()
     label: str  # shown in the tables, e.g. "ESACO", "RRT* 1 s"
     seed: int
     run: int  # 1..R within its row
@@ -54,13 +50,12 @@ class Task:
 
 
 def _planner(algorithm: str, budget_s: float | None):
-    from core import planners
-
+    """An OMPL planner with the task's time budget; None: the registry's own (core.pipeline)."""
     if budget_s is not None:
         from core.experiments.ompl_peers import OmplPlanner
 
         return OmplPlanner(algorithm, budget_s)
-    return planners.get_planner(algorithm)
+    return None
 
 
 def _thin(path: np.ndarray, n: int = MAX_PATH_POINTS) -> np.ndarray:
@@ -84,8 +79,6 @@ def _cm(a) -> list:
 
 def run_task(task: Task) -> dict:
     """Plan one task and return its record (never raises: an error is a failed record)."""
-    from core import planners
-
     rec = {
         "group": task.group,
         "scene": task.scene,
@@ -100,22 +93,21 @@ def run_task(task: Task) -> dict:
         "pid": os.getpid(),
     }
     try:
+        from core import pipeline
+
         s = task.scenario
         if task.overrides:
             s = s.with_planner(**dict(task.overrides))
-        arm = with_arm(task)
-        if arm:
-            from core.arm import pipeline
-
-            blocked = pipeline.check_ends(s)
-            if blocked is not None:
-                raise _NoPath(blocked)
-        problem = planners.make_problem(s)
-        r = _planner(task.algorithm, task.budget_s).solve(problem, task.seed, s.planner)
-        if arm:
-            # The arm stage (IK, whole-arm collision, timing, energy): a path the arm cannot
-            # follow is not a success. Its time (arm_s) is apart from runtime_s.
-            r = pipeline.apply(problem, r)
+        # The arm stage (IK, whole-arm collision, timing, energy): a path the arm cannot follow
+        # is not a success. Its time (arm_s) is apart from runtime_s. No board motion is built.
+        r = pipeline.run(
+            s,
+            task.algorithm,
+            task.seed,
+            arm_stage=with_arm(task),
+            planner=_planner(task.algorithm, task.budget_s),
+            motion=False,
+        ).result
         extra = dict(r.extra)
         conv = np.asarray(r.convergence, dtype=np.float64)
         rec.update(
@@ -133,15 +125,14 @@ def run_task(task: Task) -> dict:
             arm_collision_free=extra.get("arm_collision_free"),
             arm_path=extra.get("arm_path"),
             arm_s=extra.get("arm_s"),
-            joint_trajectory=extra.get("joint_trajectory"),
+            joint_trajectory=None if r.trajectory is None else r.trajectory.to_json(),
             error="",
         )
     except Exception as e:  # one bad run must not lose the sweep; the table shows it
-        no_path = isinstance(e, _NoPath)
         rec.update(
             success=False,
             collision_free=False,
-            message=str(e) if no_path else f"error: {type(e).__name__}: {e}",
+            message=f"error: {type(e).__name__}: {e}",
             length_cm=math.nan,
             runtime_s=math.nan,
             iterations_to_best=0,
@@ -154,21 +145,15 @@ def run_task(task: Task) -> dict:
             arm_path=None,
             arm_s=None,
             joint_trajectory=None,
-            error="" if no_path else traceback.format_exc(limit=4),
+            error=traceback.format_exc(limit=4),
         )
     return rec
 
 
 def with_arm(task: Task) -> bool:
     """Every run goes through the arm stage except the sensitivity sweep's (only the colony's
-    lengths matter there), and only when the scenario has an arm (not `preset = "none"`)."""
-    if task.group == "sensitivity":
-        return False
-    try:
-        from core.arm import pipeline
-    except ImportError:
-        return False
-    return pipeline.arm_of(task.scenario) is not None
+    lengths matter there; its grid still has the arm's allowed cells)."""
+    return task.group != "sensitivity"
 
 
 # ------------------------------------------------------------------------------------------

@@ -121,7 +121,7 @@ class BoardRecording:
                 return
             self.rec.cell(scenario)
             run = self.rec.plan(result, scenario)
-            if not (result.extra or {}).get("joint_trajectory"):
+            if getattr(result, "trajectory", None) is None:
                 self.rec.trajectory(run, np.asarray(jt.t_s) + self._now(), jt.q_deg)
             self.rec.event(self.run, self._now(), f"sent {run}: {jt.source}", "INFO")
 

@@ -115,7 +115,8 @@ def _from_arm_model(t: np.ndarray, q: np.ndarray) -> JointTrajectory:
 
 def for_result(result, scenario) -> JointTrajectory:
     """The trajectory to send for a result: the arm model's if it has one, else synthetic."""
-    jt = (getattr(result, "extra", None) or {}).get("joint_trajectory")
+    traj = getattr(result, "trajectory", None)
+    jt = None if traj is None else traj.to_json()
     if jt:
         return _from_arm_model(np.asarray(jt["t_s"], float), np.asarray(jt["q_deg"], float))
     if len(result.path) < 2:

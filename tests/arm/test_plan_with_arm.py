@@ -157,7 +157,7 @@ def test_the_gripper_turns_from_the_start_orientation_to_the_goal_orientation():
     s = sc.loads(text, PAPER)
     r = planners.plan(s, "esaco", seed=1)
     assert r.success, r.message
-    q = np.radians(np.array(r.extra["joint_trajectory"]["q_deg"])[[0, -1]])
+    q = r.trajectory.q[[0, -1]]
     R = kinematics.fk(ARM, q)[:, :3, :3]
     want_start = kinematics.rotation_of(None)
     want_goal = Rotation.from_euler("xyz", np.radians([150, 20, 45]))

@@ -21,7 +21,7 @@ def scene():
 
 def plan_point_only(scene, algorithm="esaco", seed=1):
     """A plan of the gripper point alone (no arm stage: the recorder is tested on its own, fast);
-    the arm's part of a recording is fed through `extra["joint_trajectory"]` below."""
+    the arm's part of a recording is fed through `result.trajectory` below."""
     import inspect
 
     from core import planners

@@ -157,19 +157,21 @@ def test_the_blueprint_holds_a_3d_view_beside_time_series_views(recorded):
 
 
 def test_a_plans_joint_trajectory_is_recorded_with_the_arm_drawn_by_fk(tmp_path, scene, planned):
-    """`Recorder.plan` takes the arm model's `extra["joint_trajectory"]` (DESIGN section 5 keys)
-    and records its joints and the arm's links, one row per sample."""
+    """`Recorder.plan` takes the arm stage's `ArmTrajectory` (t s, q rad; the typed value, not
+    the JSON) and records its joints in degrees and the arm's links, one row per sample."""
     from dataclasses import replace
 
+    from core.interfaces import ArmTrajectory
+
     t, q = trajectory(n=23)
-    result = replace(planned, extra={"joint_trajectory": {"t_s": t.tolist(), "q_deg": q.tolist()}})
+    result = replace(planned, trajectory=ArmTrajectory(t, np.radians(q)))
     path = tmp_path / "arm.rrd"
     with Recorder(path) as rec:
         run = rec.plan(result, scene)
     for j, name in enumerate(JOINTS):
         times, values = readback.scalars(path, f"/runs/{run}/joints/{name}", "time")
         np.testing.assert_allclose(times, t, atol=1e-9)
-        np.testing.assert_array_equal(values, q[:, j])
+        np.testing.assert_allclose(values, q[:, j], rtol=1e-12, atol=1e-12)  # deg -> rad -> deg
     if arm_link_points(scene, q) is not None:
         _, strips = readback.rows(path, f"/runs/{run}/arm/links", "LineStrips3D:strips", "time")
         assert len(strips) == 23

@@ -38,7 +38,7 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
             hello = str(app.query_one("#hello").render())
             assert "HELLO from simulated Uno" in hello and "protocol 1" in hello
             # the arm model's trajectory when the plan has one, else the labelled synthetic one
-            source = "arm model" if app.results[0].extra.get("joint_trajectory") else "synthetic"
+            source = "arm model" if app.results[0].trajectory is not None else "synthetic"
             assert source in str(app.query_one("#trajectory").render())
             await pilot.click("#arm")
             await wait_for(pilot, lambda: app.telemetry.state == "IDLE", 10, "armed, IDLE")

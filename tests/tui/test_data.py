@@ -95,7 +95,7 @@ def test_table5_summary_matches_the_statistics(esaco_result, paper):
 def test_synthetic_trajectory_starts_at_home_and_respects_the_board_limits(paper, esaco_result):
     from dataclasses import replace
 
-    no_arm = replace(esaco_result, extra={})  # a result without the arm model's trajectory
+    no_arm = replace(esaco_result, extra={}, trajectory=None)  # without the arm model's trajectory
     jt = trajectory.for_result(no_arm, paper)
     assert jt.synthetic and "not the arm's IK" in jt.source
     assert np.allclose(jt.q_deg[0], 0) and jt.q_deg.shape[1] == 6
@@ -110,7 +110,9 @@ def test_the_arm_models_trajectory_is_used_when_the_result_has_one(paper, esaco_
 
     q = np.zeros((3, 6))
     q[:, 0] = [10, 20, 30]
-    r = replace(esaco_result, extra={"joint_trajectory": {"t_s": [0, 0.5, 1.0], "q_deg": q}})
+    from core.interfaces import ArmTrajectory
+
+    r = replace(esaco_result, trajectory=ArmTrajectory(np.array([0, 0.5, 1.0]), np.radians(q)))
     jt = trajectory.for_result(r, paper)
     assert jt.source == "arm model" and not jt.synthetic
     assert np.allclose(jt.q_deg[0], 0) and np.allclose(jt.q_deg[-1], q[-1])
@@ -120,7 +122,7 @@ def test_the_arm_models_trajectory_is_used_when_the_result_has_one(paper, esaco_
 
 
 def test_the_real_arm_trajectory_fits_the_board_when_the_arm_model_gives_one(paper, esaco_result):
-    if not (esaco_result.extra or {}).get("joint_trajectory"):
+    if esaco_result.trajectory is None:
         pytest.skip("the arm model gives no joint trajectory here")
     jt = trajectory.for_result(esaco_result, paper)
     assert jt.source == "arm model" and np.allclose(jt.q_deg[0], 0)

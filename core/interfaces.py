@@ -1,0 +1,190 @@
+"""The declared interfaces between the planning stages (DESIGN section 2; STYLE: the OMPL habit).
+
+scenario -> `Problem` (grid + an injected `ValidityChecker`) -> a `Planner`'s `PlanResult` ->
+final path -> `ArmTrajectory` (t in s, q in rad) -> `Motion` (what the board runs).
+
+`ValidityChecker` and `Planner` are protocols: any object with these members fits (the gripper
+point's `core.collision.BoxChecker`, the arm-aware checker of `core.arm.mask`, a test's own).
+`ArmTrajectory` and `Motion` are frozen values with read-only arrays, SI units inside.
+
+A `Motion` exists only if the pipeline's verification built it: its constructor checks a private
+token that only `core.arm.motion.verify` passes, so no face can hand the board a motion that was
+not checked (the whole arm against the scene at every sample and in between, the board's joint
+and speed limits, approach and return included).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from core.planners import PlanResult, Problem
+    from core.scenario import PlannerConfig
+
+Progress = Callable[[int, int, float], None]  # (iteration, of, best length in metres or inf)
+Cancel = Callable[[], bool]
+
+
+@runtime_checkable
+class ValidityChecker(Protocol):
+    """Point and segment queries against the obstacles (workspace frame, metres).
+
+    `boxes` (B, 6: min xyz, max xyz) and `tol` (the touch tolerance) are what the compiled fast
+    path (core.colony's ants, core.smoothing) reads directly; every other caller uses the methods.
+    """
+
+    boxes: np.ndarray
+    tol: float
+
+    def points_free(self, points: np.ndarray) -> np.ndarray: ...
+
+    def segments_free(self, p: np.ndarray, q: np.ndarray) -> np.ndarray: ...
+
+    def segment_free(self, p, q) -> bool: ...
+
+    def path_free(self, points: np.ndarray) -> bool: ...
+
+    def first_collision(self, points: np.ndarray) -> tuple[int, str] | None: ...
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """One planning algorithm. `solve` never reports success for a path that touches an obstacle
+    (`core.planners.finish` checks the final path exactly)."""
+
+    name: str
+
+    def solve(
+        self,
+        problem: Problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Cancel | None = None,
+    ) -> PlanResult: ...
+
+
+def _frozen_array(a, dtype=np.float64) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+JOINT_NAMES = ("q1", "q2", "q3", "q4", "q5", "q6")
+
+
+@dataclass(frozen=True, eq=False)
+class ArmTrajectory:
+    """A timed joint trajectory: sample i is q[i] (rad) at t[i] (s, from 0, increasing)."""
+
+    t: np.ndarray  # (N,) s
+    q: np.ndarray  # (N, n_joints) rad
+    joint_names: tuple[str, ...] = JOINT_NAMES
+
+    def __post_init__(self) -> None:
+        t = _frozen_array(self.t)
+        q = _frozen_array(self.q)
+        if t.ndim != 1 or len(t) < 2:
+            raise ValueError(f"ArmTrajectory: t must be (N,) with N >= 2, got shape {t.shape}")
+        if q.ndim != 2 or q.shape != (len(t), len(self.joint_names)):
+            raise ValueError(
+                f"ArmTrajectory: q must be (N, {len(self.joint_names)}) matching t (N = {len(t)}), "
+                f"got {q.shape}"
+            )
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+            raise ValueError("ArmTrajectory: t and q must be finite")
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("ArmTrajectory: t must be strictly increasing")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "joint_names", tuple(self.joint_names))
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def q_deg(self) -> np.ndarray:
+        """Degrees, for the edges (CLI JSON, display, recording labels)."""
+        return np.degrees(self.q)
+
+    def to_json(self) -> dict:
+        """DESIGN section 5's `joint_trajectory`: `t_s` and `q_deg` (six angles per sample)."""
+        return {
+            "t_s": [round(float(v), 9) for v in self.t],
+            "q_deg": [[round(math.degrees(float(a)), 6) for a in row] for row in self.q],
+        }
+
+    @classmethod
+    def from_json(cls, jt: dict) -> ArmTrajectory:
+        """Back from `joint_trajectory` (t_s, q_deg); ValueError/KeyError/TypeError on bad input."""
+        return cls(np.asarray(jt["t_s"], dtype=float), np.radians(np.asarray(jt["q_deg"], float)))
+
+
+_VERIFIED = object()  # the token only core.arm.motion.verify passes to Motion (module docstring)
+
+
+class UnverifiedMotion(TypeError):
+    """Raised when anything but the pipeline's verification tries to build a `Motion`."""
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """What the board runs, every sample verified (build one with `core.pipeline.run`).
+
+    `trajectory` holds every sample the board is sent, on the board's segment grid (one sample per
+    servo frame), time from 0: the approach from the current pose, the planned path, the return.
+    `path` is the slice of samples that is the planned path (its duration is the plan's
+    `duration_s`). The board moves linearly in joint space between samples; that is what was
+    checked.
+    """
+
+    trajectory: ArmTrajectory
+    path: slice  # samples of the planned path: trajectory.t[path][0] .. [-1]
+    min_clearance: float  # m: least whole-arm clearance over the whole motion (sampled and between)
+    path_min_clearance: float  # m: the same over the planned path's part only
+    stretch: float  # time scale the board's limits needed beyond the plan's timing (1 = none)
+    profile: str  # the actuator profile whose limits were applied (a file path)
+    home: tuple[float, ...]  # rad: where the approach starts and the return ends
+    _token: object = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self._token is not _VERIFIED:
+            raise UnverifiedMotion(
+                "a Motion is built only by the pipeline's verification (core.pipeline.run)"
+            )
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.duration
+
+    @property
+    def path_duration(self) -> float:
+        t = self.trajectory.t[self.path]
+        return float(t[-1] - t[0])
+
+    @property
+    def approach_duration(self) -> float:
+        return float(self.trajectory.t[self.path.start] - self.trajectory.t[0])
+
+    @property
+    def return_duration(self) -> float:
+        return float(self.trajectory.t[-1] - self.trajectory.t[self.path.stop - 1])
+
+    def to_json(self) -> dict:
+        """Keys beside DESIGN section 5's (seconds, centimetres)."""
+        return {
+            "motion_duration_s": round(self.duration, 6),
+            "approach_s": round(self.approach_duration, 6),
+            "return_s": round(self.return_duration, 6),
+            "motion_min_clearance_cm": round(self.min_clearance * 100, 6),
+            "motion_samples": len(self.trajectory),
+            "actuator_stretch": round(self.stretch, 6),
+        }

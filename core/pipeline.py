@@ -1,0 +1,154 @@
+"""The one function that runs the stages, from a scenario to the motion the board runs.
+
+    scenario -> Problem (grid, injected ValidityChecker) -> Planner.solve -> PlanResult
+             -> arm stage (IK, whole-arm check, timing at the board-limited speeds, energy, grasp)
+             -> ArmTrajectory (t s, q rad) -> Motion (approach, path, return; board samples;
+                verified)
+
+Every face calls `run`: `esaco plan`, `esaco bench` (core.experiments.runner), `esaco hil stream
+--plan`, the terminal app; `core.planners.plan` is `run(...).result`. SI units inside; the
+faces convert to cm and degrees for display. DESIGN section 2 draws the flow.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.interfaces import ArmTrajectory, Motion, Planner, Progress
+from core.scenario import Scenario
+
+
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """What one run gives. `motion` is the only thing a board may be sent; when it is None,
+    `why_no_motion` says why in one line (a failed plan, no arm stage, a refused motion)."""
+
+    result: object  # core.planners.PlanResult
+    trajectory: ArmTrajectory | None
+    motion: Motion | None
+    why_no_motion: str
+    motion_s: float = 0.0  # time spent building and verifying the motion
+
+    @property
+    def success(self) -> bool:
+        return bool(self.result.success)
+
+    def to_json(self) -> dict:
+        """DESIGN section 5's keys, plus the motion's (motion_duration_s, ...) when there is one
+        and `motion` (null, or the reason) when there is none."""
+        d = self.result.to_json()
+        if self.motion is not None:
+            d.update(self.motion.to_json())
+            d["motion"] = "verified"
+        else:
+            d["motion"] = None
+            d["why_no_motion"] = self.why_no_motion
+        return d
+
+
+def sendable(pr: PipelineResult) -> tuple[Motion | None, str]:
+    """(the Motion to send, "") or (None, one line saying why nothing may be sent)."""
+    if pr.motion is not None:
+        return pr.motion, ""
+    return None, pr.why_no_motion or "no verified motion"
+
+
+def no_motion_reason(result, arm_stage: bool) -> str:
+    if not arm_stage:
+        return "the plan is for the gripper point only (no arm stage): nothing to send"
+    if not result.success:
+        return f"the plan did not succeed ({result.message}): nothing to send"
+    if getattr(result, "trajectory", None) is None:
+        return "the plan has no arm trajectory: nothing to send"
+    return ""
+
+
+def run(
+    scenario: Scenario,
+    algorithm: str | None = None,
+    seed: int | None = None,
+    *,
+    arm: bool = True,
+    arm_stage: bool = True,
+    progress: Progress | None = None,
+    cancel: Callable[[], bool] | None = None,
+    planner: Planner | None = None,
+    motion: bool = True,
+    current=None,
+) -> PipelineResult:
+    """Plan one run and, with `motion` and an arm that has a board, build its verified Motion.
+
+    `algorithm` and `seed` default to the scenario's planner table; `planner` overrides the
+    registry (e.g. an OMPL planner with its own time budget). `arm=False` (or `[arm] preset =
+    "none"`) plans for the gripper point only: no trajectory, no motion; `arm_stage=False` keeps
+    the arm's allowed cells in the grid but stops after the planner (no IK, timing, motion: the
+    sensitivity sweep compares the colony's lengths only). `current` is the arm's
+    pose now (six angles, rad; default its home): the approach starts there, the return ends there.
+    """
+    from core import planners
+    from core.grid import NoPathError
+
+    algorithm = algorithm or (planner.name if planner is not None else scenario.planner.algorithm)
+    seed = scenario.planner.seed if seed is None else seed
+    planner = planner or planners.get_planner(algorithm)
+    arm_model = None
+    if arm:
+        from core.arm import pipeline as arm_pipeline
+
+        arm_model = arm_pipeline.arm_of(scenario)
+    if arm_model is not None and arm_stage:
+        blocked = arm_pipeline.check_ends(scenario)
+        if blocked is not None:
+            r = arm_pipeline.without_arm(scenario, planners.failure(algorithm, seed, blocked, 0.0))
+            return PipelineResult(r, None, None, no_motion_reason(r, True))
+    try:
+        problem = planners.make_problem(scenario, arm=arm)
+    except NoPathError as e:
+        r = planners.failure(algorithm, seed, f"no path: {e}", 0.0)
+        if arm_model is not None and arm_stage:
+            r = arm_pipeline.without_arm(scenario, r)
+        return PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
+    result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
+    if arm_model is None or not arm_stage:
+        return PipelineResult(result, None, None, no_motion_reason(result, False))
+    # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.
+    result = arm_pipeline.apply(problem, result)
+    return finish(scenario, result, arm_model, motion=motion, current=current)
+
+
+def finish(scenario, result, arm_model=None, *, motion: bool = True, current=None):
+    """The motion stage for a result the arm stage has timed (also for a trajectory read back
+    from `esaco plan --json`: `motion_for`)."""
+    from core.arm import pipeline as arm_stage
+
+    arm_model = arm_model or arm_stage.arm_of(scenario)
+    traj = result.trajectory
+    why = no_motion_reason(result, arm_model is not None)
+    if why or not motion:
+        return PipelineResult(result, traj, None, why or "the motion stage was not asked for")
+    m, why, spent = motion_for(scenario, traj, current=current, arm_model=arm_model)
+    return PipelineResult(result, traj, m, why, spent)
+
+
+def motion_for(scenario, trajectory: ArmTrajectory, *, current=None, arm_model=None):
+    """(Motion or None, why not, seconds): the verified board motion of a planned trajectory."""
+    from core.arm import actuators
+    from core.arm import motion as board_motion
+    from core.arm import pipeline as arm_stage
+
+    t0 = time.perf_counter()
+    arm_model = arm_model or arm_stage.arm_of(scenario)
+    if arm_model is None:
+        return None, no_motion_reason(None, False), 0.0
+    profile = actuators.profile_of(arm_model)
+    if current is not None:
+        current = np.asarray(current, dtype=float)
+    try:
+        m = board_motion.verify(scenario, arm_model, profile, trajectory, home=current)
+    except board_motion.MotionRefused as e:
+        return None, f"the motion is refused: {e}", time.perf_counter() - t0
+    return m, "", time.perf_counter() - t0
