@@ -47,10 +47,10 @@ class BoxChecker:
         )
 
     def segment_free(self, p, q) -> bool:
+        from core.geometry_jit import segment_free  # compiled: one segment in a microsecond
+
         return bool(
-            geometry.segment_free(
-                np.asarray(p, np.float64), np.asarray(q, np.float64), self.boxes, self.tol
-            )
+            segment_free(np.asarray(p, np.float64), np.asarray(q, np.float64), self.boxes, self.tol)
         )
 
     def path_free(self, points: np.ndarray) -> bool:

@@ -1,24 +1,39 @@
 """The ant colony on the grid: transition (Eqs. 11 and 14), deposit (Eqs. 12-13 and 15-16).
 
-The walk is compiled with numba (`cache=True`, so the compile is paid once per machine, not once per
-process). Each iteration, `walk_ants` runs the ants (on one or more threads: it releases the GIL)
-and `update_pheromone` then keeps the best path and updates the pheromone; the Python loop around
-them (core.planners) reports progress and honours cancel between iterations. See
-docs/algorithm.md for every equation and how the paper is read.
+The whole iteration loop is compiled with numba (`cache=True`, so the compile is paid once per
+machine, not once per process): `run_iterations` runs a block of iterations, each one the ants'
+walks (`walk_ants`, the ants split into chunks that run in parallel, `prange`) and then
+`update_pheromone`, which keeps the best path and updates the pheromone. The Python caller
+(core.planners) gets control back between blocks of a few iterations, to report progress and
+honour cancel. See docs/algorithm.md for every equation and how the paper is read.
 
 Pheromone lives on directed edges `(cell, move)`. Evaporation is applied lazily through one global
 factor `g` (tau_effective = tau_raw * g), so an iteration costs what its ants touch, not the size of
-the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and deposited.
+the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and deposited. The
+raw table starts as zeros, meaning "never deposited on": such an edge reads `base`, the raw value
+every edge started with (TAU0, scaled with the table when it is renormalised). Zeros cost nothing
+until touched (the pages are mapped on first write), so a fine grid's table is not filled up
+front; the values read are the same as from a table filled with TAU0.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
+import os
 
-from core.geometry import segment_free
+import numba
+import numpy as np
+from numba import njit, prange
+
+from core.geometry_jit import segment_free
 
 N_MOVES = 26
+
+# The parallel loop's threading layer: a fork-safe one (TBB if installed, else numba's own
+# workqueue; GNU OpenMP, numba's other default, hangs in a child forked after it ran, and
+# `esaco bench` forks its workers). core.planners.colony_threads serialises launches, which the
+# workqueue layer needs. NUMBA_THREADING_LAYER in the environment still wins.
+if not os.environ.get("NUMBA_THREADING_LAYER"):
+    numba.config.THREADING_LAYER = "forksafe"
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -56,6 +71,7 @@ def _walk(
     eta_cell,
     eta_dir,
     tau,
+    base,
     g,
     tau_min,
     tau_max,
@@ -101,7 +117,10 @@ def _walk(
             if heuristic_only:
                 wt = h
             else:
-                t = tau[cur, d] * g
+                raw = tau[cur, d]
+                if raw == 0.0:
+                    raw = base
+                t = raw * g
                 if t < tau_min:
                     t = tau_min
                 elif t > tau_max:
@@ -187,13 +206,16 @@ def sight_length(coords, cells, m, boxes, tol):
 
 
 @njit(cache=True)
-def _deposit(nbr, tau, g, tau_max, start, dirs, n_moves, amount):
+def _deposit(nbr, tau, base, g, tau_max, start, dirs, n_moves, amount):
     cur = start
     raw = amount / g
     cap = tau_max / g
     for i in range(n_moves):
         d = dirs[i]
-        v = tau[cur, d] + raw
+        old = tau[cur, d]
+        if old == 0.0:
+            old = base
+        v = old + raw
         tau[cur, d] = v if v < cap else cap
         cur = nbr[cur, d]
 
@@ -212,6 +234,7 @@ def walk_ants(
     boxes,
     tol,
     tau,
+    base,
     g,
     tau_min,
     tau_max,
@@ -251,6 +274,7 @@ def walk_ants(
             eta_cell,
             eta_dir,
             tau,
+            base,
             g,
             tau_min,
             tau_max,
@@ -305,7 +329,8 @@ def update_pheromone(
 ):
     """After all ants of an iteration have walked: keep the best path so far, evaporate, deposit.
 
-    `state` is a float64 array [g, unused, best_len, best_moves, n_arrived]; `best_dirs` holds the
+    `state` is a float64 array [g, base, best_len, best_moves, n_arrived] (base: the raw value of
+    an edge never deposited on, see the module's docstring); `best_dirs` holds the
     moves of the best path so far (elitism: it is kept across iterations and, with `elite` > 0,
     deposits again every iteration). Deposit per ant: (deposit_q - theta2) / L_k on its edges,
     where ACO passes deposit_q = Q, theta2 = 0 (Eq. 13) and EACO passes deposit_q = (1 - rho) Q,
@@ -326,20 +351,155 @@ def update_pheromone(
                 best_dirs[i] = ant_dirs[k, i]
     # Evaporation everywhere (lazily, through g), then the deposits of this iteration's ants.
     g = state[0] * (1.0 - rho)
+    base = state[1]
     if g < 1e-150:
         for i in range(tau.shape[0]):
             for d in range(N_MOVES):
-                tau[i, d] *= g
+                tau[i, d] *= g  # zeros (never deposited on) stay zeros and read base
+        base *= g
         g = 1.0
     for k in range(ants):
         if ant_moves[k] > 0:
             amount = (deposit_q - theta2) / ant_len[k]
-            _deposit(nbr, tau, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
+            _deposit(nbr, tau, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
     if elite > 0 and state[3] > 0:
         amount = elite * (deposit_q - theta2) / state[2]
-        _deposit(nbr, tau, g, tau_max, start, best_dirs, int(state[3]), amount)
+        _deposit(nbr, tau, base, g, tau_max, start, best_dirs, int(state[3]), amount)
     state[0] = g
+    state[1] = base
     return it_best
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def run_iterations(
+    it0,
+    it1,
+    seed,
+    nbr,
+    step_len,
+    eta_cell,
+    eta_dir,
+    coords,
+    boxes,
+    tol,
+    tau,
+    state,
+    tau_min,
+    tau_max,
+    start,
+    goal,
+    ants,
+    alpha,
+    omega,
+    use_omega,
+    die,
+    smooth,
+    bounds,
+    stamp,
+    pos,
+    pmark,
+    walk_cells,
+    walk_dirs,
+    sm_cells,
+    ant_dirs,
+    ant_moves,
+    ant_len,
+    max_steps,
+    rho,
+    deposit_q,
+    theta2,
+    elite,
+    best_dirs,
+    convergence,
+    recent_dirs,
+    recent_moves,
+    recent_len,
+):
+    """Iterations it0..it1-1 of the colony, compiled end to end; the state carries over between
+    calls (tau, state, best_dirs), so any split into blocks gives the same run.
+
+    The ants of an iteration are split into chunks `bounds[t]:bounds[t+1]`; chunk t walks with
+    its own buffers (row t of stamp, pos, pmark, walk_cells, walk_dirs, sm_cells) and the chunks
+    run in parallel (`prange`). Every ant draws from its own stream and writes only its own rows,
+    so the run is the same bit for bit whatever the number of chunks and threads. After the walks,
+    `update_pheromone` takes the ants in index order. `convergence[it]` gets the best length so
+    far. The best walk of each iteration (lowest index on ties) is kept in a ring of
+    `recent_*.shape[0]` rows (row it % rows): the last iterations' best ant paths, for the caller
+    to pick distinct alternatives from (`recent_len` is inf where no ant arrived).
+    """
+    chunks = bounds.shape[0] - 1
+    ring = recent_moves.shape[0]
+    for it in range(it0, it1):
+        g = state[0]
+        base = state[1]
+        for t in prange(chunks):
+            walk_ants(
+                bounds[t],
+                bounds[t + 1],
+                it,
+                seed,
+                nbr,
+                step_len,
+                eta_cell,
+                eta_dir,
+                coords,
+                boxes,
+                tol,
+                tau,
+                base,
+                g,
+                tau_min,
+                tau_max,
+                start,
+                goal,
+                ants,
+                alpha,
+                omega,
+                use_omega,
+                die,
+                smooth,
+                stamp[t],
+                pos[t],
+                pmark[t],
+                walk_cells[t],
+                walk_dirs[t],
+                sm_cells[t],
+                ant_dirs,
+                ant_moves,
+                ant_len,
+                max_steps,
+            )
+        if ring > 0:
+            r = it % ring
+            kb = -1
+            for k in range(ants):
+                if ant_moves[k] > 0 and (kb < 0 or ant_len[k] < ant_len[kb]):
+                    kb = k
+            if kb < 0:
+                recent_moves[r] = 0
+                recent_len[r] = np.inf
+            else:
+                recent_moves[r] = ant_moves[kb]
+                recent_len[r] = ant_len[kb]
+                for i in range(ant_moves[kb]):
+                    recent_dirs[r, i] = ant_dirs[kb, i]
+        update_pheromone(
+            nbr,
+            tau,
+            state,
+            tau_max,
+            start,
+            ants,
+            rho,
+            deposit_q,
+            theta2,
+            elite,
+            ant_dirs,
+            ant_moves,
+            ant_len,
+            best_dirs,
+        )
+        convergence[it] = state[2]
 
 
 @njit(cache=True)
@@ -362,4 +522,20 @@ def stream_draws(seed, index, n):
     out = np.empty(n)
     for i in range(n):
         out[i] = _rand(rng)
+    return out
+
+
+def distinct_walks(nbr, start, dirs, moves, lengths, unit=0.01):
+    """The walks kept by `run_iterations`'s ring, shortest first, each cell sequence once:
+    a list of (length in metres, cells). `lengths` are in the colony's unit (cm)."""
+    out = []
+    seen = set()
+    for r in np.argsort(lengths, kind="stable"):
+        if moves[r] == 0 or not np.isfinite(lengths[r]):
+            continue
+        cells = cells_of(nbr, start, dirs[r], int(moves[r]))
+        key = cells.tobytes()
+        if key not in seen:
+            seen.add(key)
+            out.append((float(lengths[r]) * unit, cells))
     return out

@@ -11,9 +11,20 @@ independent checker, open or closed boxes, agrees that a returned path is free.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 TOUCH_TOL = 1e-9  # metres
+
+# The compiled tests live in core.geometry_jit (numba is loaded only by what uses them); they are
+# still reachable here by name, e.g. `from core.geometry import segment_free`.
+_COMPILED = ("slab_clip", "segment_hits_box", "segment_free", "point_free", "polyline_free")
+
+
+def __getattr__(name: str):
+    if name in _COMPILED:
+        from core import geometry_jit
+
+        return getattr(geometry_jit, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def boxes_array(pairs) -> np.ndarray:
@@ -21,72 +32,6 @@ def boxes_array(pairs) -> np.ndarray:
     if len(pairs) == 0:
         return np.zeros((0, 6))
     return np.array([list(lo) + list(hi) for lo, hi in pairs], dtype=np.float64)
-
-
-@njit(cache=True, inline="always")
-def slab_clip(p, q, box, tol):
-    """Slab method: the parameter interval (t0, t1) of segment p->q, t in [0, 1], inside the closed
-    box grown by tol; t0 > t1 when the segment misses the box."""
-    t0 = 0.0
-    t1 = 1.0
-    for a in range(3):
-        lo = box[a] - tol
-        hi = box[3 + a] + tol
-        d = q[a] - p[a]
-        if abs(d) < 1e-300:
-            if p[a] < lo or p[a] > hi:
-                return 1.0, 0.0
-        else:
-            ta = (lo - p[a]) / d
-            tb = (hi - p[a]) / d
-            if ta > tb:
-                ta, tb = tb, ta
-            if ta > t0:
-                t0 = ta
-            if tb < t1:
-                t1 = tb
-            if t0 > t1:
-                return t0, t1
-    return t0, t1
-
-
-@njit(cache=True)
-def segment_hits_box(p, q, box, tol) -> bool:
-    """Does segment p->q touch the closed box grown by tol?"""
-    t0, t1 = slab_clip(p, q, box, tol)
-    return t0 <= t1
-
-
-@njit(cache=True)
-def segment_free(p, q, boxes, tol) -> bool:
-    for b in range(boxes.shape[0]):
-        if segment_hits_box(p, q, boxes[b], tol):
-            return False
-    return True
-
-
-@njit(cache=True)
-def point_free(p, boxes, tol) -> bool:
-    for b in range(boxes.shape[0]):
-        inside = True
-        for a in range(3):
-            if p[a] < boxes[b, a] - tol or p[a] > boxes[b, 3 + a] + tol:
-                inside = False
-                break
-        if inside:
-            return False
-    return True
-
-
-@njit(cache=True)
-def polyline_free(points, boxes, tol) -> bool:
-    """Every segment of the polyline misses every box."""
-    if points.shape[0] == 1:
-        return point_free(points[0], boxes, tol)
-    for i in range(points.shape[0] - 1):
-        if not segment_free(points[i], points[i + 1], boxes, tol):
-            return False
-    return True
 
 
 def segments_free_np(
@@ -118,6 +63,8 @@ def segments_free_np(
 
 def path_collides(points: np.ndarray, boxes: np.ndarray, tol: float = TOUCH_TOL) -> bool:
     """True when any segment of the path (or its single point) touches a box."""
+    from core.geometry_jit import polyline_free
+
     pts = np.ascontiguousarray(points, dtype=np.float64)
     if boxes.shape[0] == 0:
         return False

@@ -10,12 +10,15 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from core.collision import BoxChecker
+from core.geometry import segments_free_np
+
+if TYPE_CHECKING:
+    from scipy.sparse import csr_matrix
 
 # The 26 moves, in a fixed order (the order is part of what makes a seed reproducible).
 DIRECTIONS = np.array(
@@ -50,16 +53,54 @@ class Grid:
 
     @cached_property
     def graph(self) -> csr_matrix:
-        """The grid as a sparse weighted graph (for Dijkstra and connectivity)."""
+        """The grid as a sparse weighted graph (for Dijkstra)."""
+        from scipy.sparse import csr_matrix  # only the grid optimum needs scipy.sparse
+
         src, d = np.nonzero(self.neighbors >= 0)
         dst = self.neighbors[src, d]
         w = self.step_length[d]
         return csr_matrix((w, (src, dst)), shape=(self.n_cells, self.n_cells))
 
-    @cached_property
-    def components(self) -> np.ndarray:
-        _, labels = connected_components(self.graph, directed=False)
-        return labels
+    def reachable(self, cell: int, compiled: bool = False) -> np.ndarray:
+        """(N,) bool: the cells a walk from `cell` can reach (kept per cell).
+
+        Breadth first over the neighbour table. Written by hand rather than with scipy's
+        connected_components, which needs the whole grid as a sparse matrix (one entry per move)
+        and loads scipy.sparse: this is one pass over the moves of the reachable cells. The numpy
+        walk below goes one ring per step; `compiled` uses the numba walk of core.grid_jit
+        instead (the same set, several times faster on big grids; the planners use it, `esaco
+        check` does not load a compiler). The moves are symmetric (a segment is free both ways),
+        so this is also the set of cells that can reach `cell`."""
+        cell = int(cell)
+        cache = self.__dict__.setdefault("_reach", {})
+        if cell in cache:
+            return cache[cell]
+        if compiled:
+            from core import grid_jit
+
+            seen = grid_jit.reachable(self.neighbors, cell)
+            if len(cache) >= 4:
+                cache.pop(next(iter(cache)))
+            cache[cell] = seen
+            return seen
+        seen = np.zeros(self.n_cells, dtype=bool)
+        seen[cell] = True
+        slot = np.zeros(self.n_cells, dtype=np.int64)  # scratch: first position of a cell below
+        frontier = np.array([cell], dtype=np.int64)
+        while frontier.size:
+            nxt = self.neighbors[frontier].ravel()
+            nxt = nxt[nxt >= 0]
+            nxt = nxt[~seen[nxt]]
+            # Keep each new cell once: every copy writes its position, one of them wins.
+            pos = np.arange(nxt.size)
+            slot[nxt] = pos
+            nxt = nxt[slot[nxt] == pos]
+            seen[nxt] = True
+            frontier = nxt.astype(np.int64)
+        if len(cache) >= 4:
+            cache.pop(next(iter(cache)))
+        cache[cell] = seen
+        return seen
 
     def index_of(self, ijk) -> int:
         i, j, k = ijk
@@ -90,54 +131,121 @@ class Grid:
             if cand:
                 cand_arr = np.array(cand)
                 dist = np.linalg.norm(self.coords[cand_arr] - p, axis=1)
-                for idx in cand_arr[np.argsort(dist, kind="stable")]:
-                    if self.checker.segment_free(p, self.coords[idx]):
-                        return int(idx)
+                order = cand_arr[np.argsort(dist, kind="stable")]
+                clear = self.checker.segments_free(
+                    np.broadcast_to(p, (len(order), 3)), self.coords[order]
+                )
+                if clear.any():
+                    return int(order[np.argmax(clear)])
         raise NoPathError(f"the {what} {_cm(p)} cannot be joined to any free grid cell near it")
 
     def connected(self, a: int, b: int) -> bool:
-        return bool(self.components[a] == self.components[b])
+        return bool(self.reachable(a)[b])
 
 
 def _cm(p) -> str:
     return "(" + ", ".join(f"{v * 100:g}" for v in p) + ") cm"
 
 
+def _axis(lo: float, resolution: float, n: int) -> np.ndarray:
+    """The lattice coordinates along one axis, computed as `coords` computes them (lo + r * i)."""
+    return lo + resolution * np.arange(n, dtype=np.int64).astype(np.float64)
+
+
+def _span(ax: np.ndarray, lo: float, hi: float) -> slice:
+    """The index range of the (increasing) axis values in [lo, hi], as a slice."""
+    return slice(int(np.searchsorted(ax, lo, "left")), int(np.searchsorted(ax, hi, "right")))
+
+
+def _moves(shape, off):
+    """For one move `off`: the slices of the source cells that stay inside the grid, and of their
+    destinations."""
+    src, dst = [], []
+    for o, n in zip(off, shape):
+        src.append(slice(max(0, -o), n - max(0, o)))
+        dst.append(slice(max(0, o), n - max(0, -o)))
+    return tuple(src), tuple(dst)
+
+
 def build_grid(
     lo, hi, resolution: float, checker: BoxChecker, allowed: np.ndarray | None = None
 ) -> Grid:
     """Build the grid over [lo, hi] (metres). `allowed`, if given, is an extra (N,) mask of cells
-    the planner may use (for example, cells the arm can reach)."""
+    the planner may use (for example, cells the arm can reach).
+
+    Vectorised over the lattice (numpy only, so `esaco check` loads no compiler): the free cells
+    and the moves between free cells are array slices, and only the moves from cells within one
+    spacing of a box are tested exactly, each against that box alone, so the exact work grows
+    with the cells near the boxes, not with all moves. The result is the same, cell for cell and
+    move for move, as testing every move against every box (tests/unit/test_grid_build.py).
+    """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
     shape = tuple(int(np.floor((h - l) / resolution + 1e-9)) + 1 for l, h in zip(lo, hi))
     nx, ny, nz = shape
-    ii, jj, kk = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
-    ijk = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
-    coords = lo + resolution * ijk.astype(np.float64)
-    free = checker.points_free(coords)
+    n = nx * ny * nz
+    # Each axis value is computed as the matching coordinate of a lattice point (lo + r * i, the
+    # same two operations), so the per-axis box tests below are the same comparisons as on the
+    # (N, 3) points, bit for bit.
+    axes = [_axis(lo[a], resolution, shape[a]) for a in range(3)]
+    coords = np.empty((nx, ny, nz, 3))
+    coords[..., 0] = axes[0][:, None, None]
+    coords[..., 1] = axes[1][None, :, None]
+    coords[..., 2] = axes[2][None, None, :]
+    coords = coords.reshape(n, 3)
+    boxes = np.asarray(checker.boxes, dtype=np.float64).reshape(-1, 6)
+    tol = float(checker.tol)
+    free3 = np.ones(shape, dtype=bool)
+    near3 = np.zeros(shape, dtype=bool)
+    for box in boxes:
+        # A cell touches the box (grown by tol) when it does on all three axes.
+        inside = tuple(_span(axes[a], box[a] - tol, box[3 + a] + tol) for a in range(3))
+        free3[inside] = False
+        # Within one spacing of the box (no tol: the cells whose moves get an exact test).
+        near = tuple(_span(axes[a], box[a] - resolution, box[3 + a] + resolution) for a in range(3))
+        near3[near] = True
     if allowed is not None:
-        free &= allowed
-    n = coords.shape[0]
-    neighbors = np.full((n, len(DIRECTIONS)), -1, dtype=np.int32)
-    strides = np.array([ny * nz, nz, 1], dtype=np.int64)
-    free_idx = np.nonzero(free)[0]
-    src_ijk = ijk[free_idx]
-    # Only a move from a cell within one spacing of a box can meet that box (a move spans at most
-    # one spacing per axis); moves from every other free cell to a free cell are clear.
-    near = np.zeros(n, dtype=bool)
-    for box in checker.boxes:
-        near |= np.all((coords >= box[:3] - resolution) & (coords <= box[3:] + resolution), axis=1)
+        free3 &= np.asarray(allowed, dtype=bool).reshape(shape)
+    # valid[d] (a plane over the lattice): move d from the cell stays inside and ends on a free cell.
+    valid = np.zeros((len(DIRECTIONS),) + shape, dtype=bool)
     for d, off in enumerate(DIRECTIONS):
-        dst_ijk = src_ijk + off
-        inb = np.all((dst_ijk >= 0) & (dst_ijk < shape), axis=1)
-        src = free_idx[inb]
-        dst = dst_ijk[inb] @ strides
-        ok = free[dst]
-        src, dst = src[ok], dst[ok]
-        clear = np.ones(src.shape[0], dtype=bool)
-        test = near[src]
-        clear[test] = checker.segments_free(coords[src[test]], coords[dst[test]])
-        neighbors[src[clear], d] = dst[clear]
+        s, t = _moves(shape, off)
+        np.logical_and(free3[s], free3[t], out=valid[d][s])
+    # Exact tests. A move spans at most one spacing per axis, so a move that touches a box starts
+    # within (tol + one spacing) of it on every axis: each box tests only the moves that start in
+    # that neighbourhood (widened a little against rounding), and only from cells within one
+    # spacing of some box (the cells the all-boxes test looks at).
+    reach = 1.01 * resolution + tol
+    source = free3 & near3
+    for box in boxes:
+        block = tuple(_span(axes[a], box[a] - reach, box[3 + a] + reach) for a in range(3))
+        if any(b.stop <= b.start for b in block):
+            continue
+        b_lo = np.array([b.start for b in block])
+        src_ok = source[block]
+        for d, off in enumerate(DIRECTIONS):
+            plane = valid[d][block]
+            loc = np.nonzero(src_ok & plane)
+            if loc[0].size == 0:
+                continue
+            p = np.column_stack([axes[a][loc[a] + b_lo[a]] for a in range(3)])
+            q = np.column_stack([axes[a][loc[a] + b_lo[a] + off[a]] for a in range(3)])
+            hit = ~segments_free_np(p, q, box[None, :], tol)
+            if hit.any():
+                plane[tuple(x[hit] for x in loc)] = False
+    # The neighbour table: cell + the move's index offset where valid, else -1 (in chunks that
+    # stay in cache: the planes are per move, the table per cell).
+    delta = (DIRECTIONS @ np.array([ny * nz, nz, 1])).astype(np.int32)
+    neighbors = np.empty((n, len(DIRECTIONS)), dtype=np.int32)
+    cells = np.arange(n, dtype=np.int32)
+    planes = valid.reshape(len(DIRECTIONS), n)
+    chunk = 1 << 14
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        out = neighbors[a:b]
+        np.add(cells[a:b, None], delta[None, :], out=out)
+        np.copyto(out, -1, where=~planes[:, a:b].T)
+    del valid, planes
+    free = free3.ravel()
     step = resolution * np.linalg.norm(DIRECTIONS.astype(np.float64), axis=1)
     return Grid(lo, resolution, shape, coords, free, neighbors, step, checker)

@@ -10,15 +10,15 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
-from core import cache, colony, smoothing
+from core import cache
 from core.collision import BoxChecker
 from core.geometry import path_length
 from core.grid import Grid, build_grid
@@ -171,9 +171,6 @@ def finish(
 # ------------------------------------------------------------------------------------------
 
 
-_POOL: ThreadPoolExecutor | None = None
-
-
 def default_threads() -> int:
     """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 2 when the process may
     use two cores or more, else 1. The path is the same bit for bit either way.
@@ -192,11 +189,31 @@ def default_threads() -> int:
     return 2 if cores >= 2 else 1
 
 
-def _ant_pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(max_workers=8, thread_name_prefix="esaco-ants")
-    return _POOL
+# The compiled colony loop hands control back to Python (progress, cancel) every BLOCK iterations.
+BLOCK = 5
+# How many of the last iterations' best walks the loop keeps (PlanResult.extra is not the place:
+# `AntColonyPlanner.alternatives` holds them after a solve).
+RECENT = 8
+
+_THREADS_LOCK = threading.Lock()
+
+
+@contextmanager
+def colony_threads(chunks: int):
+    """Run the colony's parallel loop on min(chunks, numba's pool) threads, one loop at a time.
+
+    numba's parallel pool is process-wide; with the "workqueue" layer (the one numba picks here
+    when TBB is missing; it is fork-safe, which `esaco bench`'s forked workers need) two threads
+    must not launch parallel loops at once, so launches are serialised by a lock."""
+    import numba
+
+    with _THREADS_LOCK:
+        before = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(chunks, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            yield
+        finally:
+            numba.set_num_threads(before)
 
 
 class AntColonyPlanner:
@@ -209,6 +226,9 @@ class AntColonyPlanner:
         self.threads = default_threads() if threads is None else threads
         self.elite = name != "aco"
         self.smooth = name == "esaco"
+        # After a solve: up to RECENT distinct ant walks of the last iterations, shortest first,
+        # as (length in metres, cell indices) — alternatives to the best path, at no extra cost.
+        self.alternatives: list[tuple[float, np.ndarray]] = []
 
     def solve(
         self,
@@ -228,6 +248,8 @@ class AntColonyPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
+        from core import colony, smoothing
+
         n = grid.n_cells
         goal_xyz = grid.coords[problem.goal_cell]
         if cfg.heuristic == "goal":
@@ -241,26 +263,27 @@ class AntColonyPlanner:
             eta_dir = 1.0 / grid.step_length
         eta_cell = eta_cell**cfg.beta
         eta_dir = eta_dir**cfg.beta
-        tau = np.full((n, colony.N_MOVES), TAU0)
-        state = np.array([1.0, 0.0, math.inf, 0.0, 0.0])
-        threads = max(1, min(self.threads, cfg.ants))
-        # Per-thread buffers: tabu stamps, positions on the walk, the walk and its loop-free copy.
-        buffers = [
-            (
-                np.zeros(n, np.int64),
-                np.zeros(n, np.int64),
-                np.zeros(n, np.int64),
-                np.zeros(n + 1, np.int64),
-                np.zeros(n + 1, np.int8),
-                np.zeros(n + 1, np.int64),
-            )
-            for _ in range(threads)
-        ]
-        bounds = np.linspace(0, cfg.ants, threads + 1).round().astype(int)
+        # Raw pheromone; 0 means "never deposited on" and reads state[1] = TAU0 (core.colony).
+        tau = np.zeros((n, colony.N_MOVES))
+        state = np.array([1.0, TAU0, math.inf, 0.0, 0.0])
+        chunks = max(1, min(self.threads, cfg.ants))
+        # Per-chunk buffers: tabu stamps, positions on the walk, the walk and its loop-free copy
+        # (zeros: mapped as the ants touch them).
+        stamp = np.zeros((chunks, n), np.int64)
+        pos = np.zeros((chunks, n), np.int64)
+        pmark = np.zeros((chunks, n), np.int64)
+        walk_cells = np.zeros((chunks, n + 1), np.int64)
+        walk_dirs = np.zeros((chunks, n + 1), np.int8)
+        sm_cells = np.zeros((chunks, n + 1), np.int64)
+        bounds = np.linspace(0, cfg.ants, chunks + 1).round().astype(np.int64)
         ant_dirs = np.zeros((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
         ant_len = np.zeros(cfg.ants)
         best_dirs = np.zeros(n + 1, np.int8)
+        # The best walk of each of the last RECENT iterations (alternatives to the best path).
+        recent_dirs = np.zeros((RECENT, n + 1), np.int8)
+        recent_moves = np.zeros(RECENT, np.int64)
+        recent_len = np.full(RECENT, math.inf)
         if self.elite:
             deposit_q, theta2 = (1.0 - cfg.rho) * cfg.q, cfg.theta**2
         else:
@@ -269,79 +292,75 @@ class AntColonyPlanner:
         # meaning of its section 4.1 whatever the file's units; they are converted back below.
         unit = 0.01
         coords_u = grid.coords / unit
-        boxes_u = problem.checker.boxes / unit
+        boxes_u = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64) / unit
         step_u = grid.step_length / unit
-        convergence = np.full(cfg.iterations, math.inf)
-        it_best = 0
-        best_seen = math.inf
+        conv_u = np.full(cfg.iterations, math.inf)
         tol_u = problem.checker.tol / unit
         die = cfg.dead_end == "die"
-
-        def walk(it: int, t: int) -> None:
-            colony.walk_ants(
-                int(bounds[t]),
-                int(bounds[t + 1]),
-                it,
-                seed,
-                grid.neighbors,
-                step_u,
-                eta_cell,
-                eta_dir,
-                coords_u,
-                boxes_u,
-                tol_u,
-                tau,
-                state[0],
-                TAU_MIN,
-                TAU_MAX,
-                problem.start_cell,
-                problem.goal_cell,
-                cfg.ants,
-                cfg.alpha,
-                cfg.omega,
-                self.elite,
-                die,
-                self.smooth,
-                *buffers[t],
-                ant_dirs,
-                ant_moves,
-                ant_len,
-                4 * n,
-            )
-
-        pool = _ant_pool() if threads > 1 else None
-        for it in range(cfg.iterations):
-            if cancel is not None and cancel():
-                raise Cancelled()
-            if pool is None:
-                walk(it, 0)
-            else:  # the calling thread walks the first share of the ants itself
-                futures = [pool.submit(walk, it, t) for t in range(1, threads)]
-                walk(it, 0)
-                for f in futures:
-                    f.result()
-            colony.update_pheromone(
-                grid.neighbors,
-                tau,
-                state,
-                TAU_MAX,
-                problem.start_cell,
-                cfg.ants,
-                cfg.rho,
-                deposit_q,
-                theta2,
-                ELITE_WEIGHT if self.elite else 0.0,
-                ant_dirs,
-                ant_moves,
-                ant_len,
-                best_dirs,
-            )
-            if state[2] < best_seen:
-                best_seen = state[2]
-                it_best = it + 1
-            convergence[it] = state[2] * unit
-            if progress is not None:
-                progress(it + 1, cfg.iterations, convergence[it])
+        # The compiled loop runs BLOCK iterations at a time, then progress and cancel are served
+        # (progress once per iteration, as before, from the convergence the block filled in).
+        done = 0
+        with colony_threads(chunks):
+            while done < cfg.iterations:
+                if cancel is not None and cancel():
+                    raise Cancelled()
+                upto = min(cfg.iterations, done + BLOCK)
+                colony.run_iterations(
+                    done,
+                    upto,
+                    seed,
+                    grid.neighbors,
+                    step_u,
+                    eta_cell,
+                    eta_dir,
+                    coords_u,
+                    boxes_u,
+                    tol_u,
+                    tau,
+                    state,
+                    TAU_MIN,
+                    TAU_MAX,
+                    problem.start_cell,
+                    problem.goal_cell,
+                    cfg.ants,
+                    cfg.alpha,
+                    cfg.omega,
+                    self.elite,
+                    die,
+                    self.smooth,
+                    bounds,
+                    stamp,
+                    pos,
+                    pmark,
+                    walk_cells,
+                    walk_dirs,
+                    sm_cells,
+                    ant_dirs,
+                    ant_moves,
+                    ant_len,
+                    4 * n,
+                    cfg.rho,
+                    deposit_q,
+                    theta2,
+                    ELITE_WEIGHT if self.elite else 0.0,
+                    best_dirs,
+                    conv_u,
+                    recent_dirs,
+                    recent_moves,
+                    recent_len,
+                )
+                if progress is not None:
+                    for it in range(done, upto):
+                        progress(it + 1, cfg.iterations, conv_u[it] * unit)
+                done = upto
+        convergence = conv_u * unit
+        # The iteration that first reached the final best length (1-based).
+        it_best = int(np.argmax(conv_u == state[2])) + 1 if math.isfinite(state[2]) else 0
+        # Distinct alternatives to the best path: the best walks of the last iterations, shortest
+        # first, each a different cell sequence (cheap: kept by the compiled loop as it runs).
+        self.alternatives = colony.distinct_walks(
+            grid.neighbors, problem.start_cell, recent_dirs, recent_moves, recent_len
+        )
         if not math.isfinite(state[2]):
             return failure(
                 self.name,
@@ -388,6 +407,8 @@ class GridOptimumPlanner:
         progress: Progress | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> PlanResult:
+        from core import smoothing
+
         t0 = time.perf_counter()
         grid = problem.grid
         if not grid.connected(problem.start_cell, problem.goal_cell):
@@ -397,6 +418,8 @@ class GridOptimumPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
+        from scipy.sparse.csgraph import dijkstra  # loaded by the grid optimum alone
+
         dist, pred = dijkstra(
             grid.graph, directed=True, indices=problem.start_cell, return_predecessors=True
         )
@@ -463,7 +486,10 @@ def _cached_grid(key: str, scenario: Scenario, arm: bool = True):
         checker,
         allowed=allowed,
     )
-    _ = grid.components
+    try:  # what the start can reach, with the grid (the "no path" answer of every solve)
+        grid.reachable(grid.attach(np.asarray(scenario.start.position), "start"), compiled=True)
+    except NoPathError:
+        pass  # make_problem reports it
     return _GRIDS.put(key, (grid, checker, time.perf_counter() - t0, mask_s))
 
 

@@ -19,10 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import BSpline
 
 from core.collision import BoxChecker
-from core.geometry import segment_free
+from core.geometry_jit import segment_free
 
 
 @njit(cache=True)
@@ -151,6 +150,8 @@ def _corner_curve(
     else:
         # Control points on the two legs: the curve stays in triangle (a, v, b).
         ctrl = np.array([a, a + (v - a) * (2.0 / 3.0), b + (v - b) * (2.0 / 3.0), b])
+    from scipy.interpolate import BSpline  # loaded on the first corner, not with the planners
+
     k = len(ctrl) - 1
     knots = np.concatenate([np.zeros(k + 1), np.ones(k + 1)])
     spline = BSpline(knots, ctrl, k)

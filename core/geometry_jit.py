@@ -1,0 +1,75 @@
+"""The compiled box tests (numba), apart from core.geometry so that what needs only numpy (the
+grid build, `esaco check`) never loads the compiler. `core.geometry` re-exports these names.
+
+Same convention as core.geometry: closed boxes grown by `tol`; `boxes` is (B, 6) float64.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def slab_clip(p, q, box, tol):
+    """Slab method: the parameter interval (t0, t1) of segment p->q, t in [0, 1], inside the closed
+    box grown by tol; t0 > t1 when the segment misses the box."""
+    t0 = 0.0
+    t1 = 1.0
+    for a in range(3):
+        lo = box[a] - tol
+        hi = box[3 + a] + tol
+        d = q[a] - p[a]
+        if abs(d) < 1e-300:
+            if p[a] < lo or p[a] > hi:
+                return 1.0, 0.0
+        else:
+            ta = (lo - p[a]) / d
+            tb = (hi - p[a]) / d
+            if ta > tb:
+                ta, tb = tb, ta
+            if ta > t0:
+                t0 = ta
+            if tb < t1:
+                t1 = tb
+            if t0 > t1:
+                return t0, t1
+    return t0, t1
+
+
+@njit(cache=True)
+def segment_hits_box(p, q, box, tol) -> bool:
+    """Does segment p->q touch the closed box grown by tol?"""
+    t0, t1 = slab_clip(p, q, box, tol)
+    return t0 <= t1
+
+
+@njit(cache=True)
+def segment_free(p, q, boxes, tol) -> bool:
+    for b in range(boxes.shape[0]):
+        if segment_hits_box(p, q, boxes[b], tol):
+            return False
+    return True
+
+
+@njit(cache=True)
+def point_free(p, boxes, tol) -> bool:
+    for b in range(boxes.shape[0]):
+        inside = True
+        for a in range(3):
+            if p[a] < boxes[b, a] - tol or p[a] > boxes[b, 3 + a] + tol:
+                inside = False
+                break
+        if inside:
+            return False
+    return True
+
+
+@njit(cache=True)
+def polyline_free(points, boxes, tol) -> bool:
+    """Every segment of the polyline misses every box."""
+    if points.shape[0] == 1:
+        return point_free(points[0], boxes, tol)
+    for i in range(points.shape[0] - 1):
+        if not segment_free(points[i], points[i + 1], boxes, tol):
+            return False
+    return True
