@@ -21,7 +21,7 @@ import numpy as np
 from core import cache
 from core.collision import BoxChecker
 from core.geometry import path_length
-from core.grid import Grid, build_grid
+from core.grid import Grid, NoPathError, build_grid
 from core.interfaces import ArmTrajectory, Progress, ValidityChecker
 from core.scenario import PlannerConfig, Scenario
 
