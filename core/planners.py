@@ -471,7 +471,9 @@ def _cached_grid(key: str, scenario: Scenario, arm: bool = True):
     With `arm`, only the cells the scenario's arm can take are free (core.arm.mask)."""
     if key in _GRIDS:
         return _GRIDS.get(key)
-    checker = BoxChecker.for_scenario(scenario)
+    from core.mesh import checker_for
+
+    checker = checker_for(scenario)  # a BoxChecker, or a MeshChecker with the scene's meshes
     allowed, mask_s = None, 0.0
     if arm:
         from core.arm.mask import arm_checker, grid_mask

@@ -117,6 +117,7 @@ class Scenario:
     part: Part | None = None
     units: str = "cm"
     source: Path | None = field(default=None, compare=False)
+    meshes: tuple = ()  # core.mesh.MeshObstacle: `[[obstacles]] mesh = "..."`
 
     @property
     def scale(self) -> float:
@@ -385,8 +386,20 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         c.add("obstacles", "must be an array of tables ([[obstacles]])")
         obs = []
     seen: dict[str, int] = {}
+    meshes: list = []
     for i, o in enumerate(obs):
         prefix = f"obstacles[{i}]"
+        if "mesh" in o:
+            mo = _mesh_obstacle(c, o, i, source, per_m)
+            if mo is not None and mo.name in seen:
+                c.add(
+                    f"{prefix} ({mo.name}).name",
+                    f"duplicate obstacle name (also obstacles[{seen[mo.name]}])",
+                )
+            elif mo is not None:
+                seen[mo.name] = i
+                meshes.append(mo)
+            continue
         c.unknown(o, {"name", "min", "max", "center", "size"}, prefix)
         bname = c.string(o, "name", prefix, f"box-{i + 1}") or f"box-{i + 1}"
         prefix = f"obstacles[{i}] ({bname})"
@@ -451,6 +464,14 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                     )
                     c.add(f"{key}.position", f"{_fmt3(p)} is {what} {b.name}")
                     break
+            else:
+                for mo in meshes:
+                    from core.mesh import inside_or_within
+
+                    what = inside_or_within(mo, p_si, workspace.clearance)
+                    if what is not None:
+                        c.add(f"{key}.position", f"{_fmt3(p)} is {what} mesh {mo.name}")
+                        break
         rpy_rad = None if rpy is None else tuple(math.radians(a) for a in rpy)
         poses[key] = Pose(p_si, rpy_rad)  # type: ignore[arg-type]
 
@@ -515,7 +536,46 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         part=part,
         units=units,
         source=Path(source) if source is not None else None,
+        meshes=tuple(meshes),
     )
+
+
+def _mesh_obstacle(c: _Checker, o: dict, i: int, source, per_m: float):
+    """`[[obstacles]] mesh = "file.stl"` with position, rpy_deg, scale (core.mesh)."""
+    from core.mesh import MeshError, obstacle_from_table
+
+    prefix = f"obstacles[{i}]"
+    c.unknown(o, {"name", "mesh", "position", "rpy_deg", "scale"}, prefix)
+    name = c.string(o, "name", prefix, f"mesh-{i + 1}") or f"mesh-{i + 1}"
+    prefix = f"obstacles[{i}] ({name})"
+    n0 = len(c.issues)
+    file = c.string(o, "mesh", prefix, None)
+    pos = c.vec3(o, "position", prefix)
+    c.vec3(o, "rpy_deg", prefix, required=False)
+    sc = o.get("scale", 1.0)
+    if isinstance(sc, list):
+        ok = len(sc) == 3 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v != 0
+            for v in sc
+        )
+    else:
+        ok = (
+            isinstance(sc, (int, float))
+            and not isinstance(sc, bool)
+            and math.isfinite(sc)
+            and sc > 0
+        )
+    if not ok:
+        c.add(
+            f"{prefix}.scale", f"must be a number > 0 or three non-zero numbers, got {_short(sc)}"
+        )
+    if file is None or pos is None or len(c.issues) > n0:
+        return None
+    try:
+        return obstacle_from_table(o, name, source, per_m)
+    except MeshError as e:
+        c.add(f"{prefix}.mesh", str(e))
+        return None
 
 
 def _check_arm(c: _Checker, preset: str, source) -> None:
@@ -620,6 +680,16 @@ def to_dict(s: Scenario) -> dict:
                 float(f"{math.degrees(a):.{_SAVE_DIGITS}g}") for a in pose.orientation_rpy
             ]
     doc["obstacles"] = [{"name": b.name, "min": vec(b.min), "max": vec(b.max)} for b in s.obstacles]
+    for mo in s.meshes:
+        doc["obstacles"].append(
+            {
+                "name": mo.name,
+                "mesh": mo.file,
+                "position": vec(mo.position),
+                "rpy_deg": [float(f"{math.degrees(a):.{_SAVE_DIGITS}g}") for a in mo.rpy],
+                "scale": [num(v) for v in mo.scale],
+            }
+        )
     doc["planner"] = {f.name: getattr(s.planner, f.name) for f in fields(PlannerConfig)}
     if s.arm is not None:
         if s.arm.urdf is not None:
@@ -699,6 +769,10 @@ def save(s: Scenario, path: str | os.PathLike) -> Path:
     When the file exists, its comments and layout are kept wherever the values did not change.
     """
     p = Path(path)
+    if s.meshes:  # mesh files are named relative to the scenario's folder (core.mesh)
+        from core.mesh import relocated
+
+        s = replace(s, meshes=relocated(s.meshes, p.parent))
     try:
         text = dumps_over(s, p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError):

@@ -31,20 +31,24 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"  start      {fmt_point(s.start.position, k)} {u}")
     print(f"  goal       {fmt_point(s.goal.position, k)} {u}")
-    print(f"  obstacles  {len(s.obstacles)}")
+    print(f"  obstacles  {len(s.obstacles) + len(s.meshes)}")
     for b in s.obstacles:
         size = np.array(b.max) - np.array(b.min)
         print(
             f"    {b.name:<10} min {fmt_point(b.min, k)} max {fmt_point(b.max, k)}"
             f"  size {' x '.join(f'{v * k:g}' for v in size)} {u}"
         )
+    for mo in s.meshes:  # core.mesh
+        lo, hi = mo.bounds
+        print(f"    {mo.name:<10} mesh {mo.file}, bounds {fmt_point(lo, k)} .. {fmt_point(hi, k)} {u}")
     p = s.planner
     print(
         f"  planner    {p.algorithm}: m={p.ants} N={p.iterations} alpha={p.alpha:g} beta={p.beta:g} rho={p.rho:g} "
         f"Q={p.q:g} omega={p.omega:g} theta={p.theta:g} heuristic={p.heuristic} seed={p.seed} dead_end={p.dead_end}"
     )
     if s.arm is not None:
-        print(f"  arm        preset {s.arm.preset}")
+        arm = s.arm.urdf.urdf if s.arm.urdf is not None else f"preset {s.arm.preset}"
+        print(f"  arm        {arm}")
     if s.part is not None:
         print(f"  part       size {s.part.size * k:g} {u}, mass {s.part.mass_kg:g} kg")
     checker = BoxChecker.for_scenario(s)

@@ -176,9 +176,14 @@ class ArmCollision:
 
 
 def obstacles_in_base(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """The scenario's real boxes in the arm's base frame."""
+    """The scenario's real boxes in the arm's base frame, and each mesh obstacle's bounding box
+    (core.mesh: the envelope model checks meshes conservatively; URDF arms check them exactly)."""
     o = np.asarray(origin_in_base(scenario))
-    return [(b.name, np.asarray(b.min) + o, np.asarray(b.max) + o) for b in scenario.obstacles]
+    out = [(b.name, np.asarray(b.min) + o, np.asarray(b.max) + o) for b in scenario.obstacles]
+    for mo in getattr(scenario, "meshes", ()):
+        lo, hi = mo.bounds
+        out.append((mo.name, lo + o, hi + o))
+    return out
 
 
 # The default placement of the workspace origin in the base frame (DESIGN section 3): in front of

@@ -214,6 +214,9 @@ def arm_checker(scenario, checker):
     extra = [e for e in extra if np.all(e[1] <= ws_hi) and np.all(e[2] >= ws_lo)]
     if not extra:
         return checker
-    boxes = np.vstack([checker.boxes] + [np.r_[lo, hi][None, :] for _, lo, hi in extra])
-    names = tuple(checker.names) + tuple(n for n, _, _ in extra)
+    base = getattr(checker, "base", checker)  # a MeshChecker keeps its meshes (core.mesh)
+    boxes = np.vstack([base.boxes] + [np.r_[lo, hi][None, :] for _, lo, hi in extra])
+    names = tuple(base.names) + tuple(n for n, _, _ in extra)
+    if hasattr(checker, "with_boxes"):
+        return checker.with_boxes(boxes, names)
     return BoxChecker(boxes, names, checker.tol)

@@ -30,10 +30,12 @@ def _cm(p) -> str:
 def obstacles_in_base(scenario) -> list:
     """The scenario's obstacles (boxes, and meshes where core.mesh gives them) as fcl
     (name, geometry, pose) in the arm's base frame; not inflated (the arm's geometry is real)."""
-    from core.arm.collision import obstacles_in_base as boxes_in_base
     from core.arm.collision import origin_in_base
 
-    out = box_obstacles(boxes_in_base(scenario))
+    o = np.asarray(origin_in_base(scenario))
+    out = box_obstacles(
+        [(b.name, np.asarray(b.min) + o, np.asarray(b.max) + o) for b in scenario.obstacles]
+    )
     meshes = getattr(scenario, "meshes", ())
     if meshes:
         from core.mesh import fcl_obstacles
