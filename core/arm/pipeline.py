@@ -66,7 +66,8 @@ class ArmResult:
 
         if self.t is None:
             return None
-        names = tuple(f"q{i + 1}" for i in range(np.shape(self.q)[1]))
+        names = self.details.get("joint_names")  # a URDF arm's own (core.arm.urdf_stage)
+        names = tuple(names or (f"q{i + 1}" for i in range(np.shape(self.q)[1])))
         return ArmTrajectory(self.t, self.q, names)
 
     def to_json(self, with_part: bool) -> dict:
