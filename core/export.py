@@ -127,7 +127,8 @@ def from_run(run: dict, source: str = "<run>") -> Joints:
         raise ExportError(f"{where}: joint_trajectory needs t_s and q_deg ({e})") from None
     if q.ndim != 2:
         raise ExportError(f"{where}: joint_trajectory.q_deg must be one row of angles per sample")
-    names = tuple(jt.get("joint_names") or (f"joint{i + 1}" for i in range(q.shape[1])))
+    names = jt.get("joint_names") or run.get("joint_names")  # a URDF arm's plan names its joints
+    names = tuple(names or (f"joint{i + 1}" for i in range(q.shape[1])))
     tcp = jt.get("tcp_m")
     return _check(
         Joints(t, q, names, run.get("arm"), None if tcp is None else np.asarray(tcp, float)),

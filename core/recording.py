@@ -8,11 +8,13 @@ module that imports `rerun`, so `import core` and a plan without `--record` neve
 Entity tree (positions in centimetres, the scenario frame; angles in degrees; docs/recording.md):
 
     cell/workspace, cell/obstacles, cell/clearance      Boxes3D (static)
+    cell/meshes/<name>                                  Mesh3D (static): mesh obstacles
     cell/start, cell/goal                               Points3D (static)
     runs/<algorithm>-<seed>/waypoints, .../path         LineStrips3D (static)
     runs/<run>/convergence                              Scalars on the `iteration` timeline
     runs/<run>/joints/q1 .. q6                          Scalars on the `time` timeline (s)
     runs/<run>/arm/links, .../arm/joints                LineStrips3D / Points3D on `time`
+    runs/<run>/arm/<element> (a URDF arm)               Mesh3D (static) + Transform3D on `time`
     runs/<run>/board/commanded/q1.., measured/q1..      Scalars on `time`
     runs/<run>/board/queue_fill, board/link/<counter>   Scalars on `time`
     runs/<run>/board/events                             TextLog on `time`
@@ -249,6 +251,17 @@ class Recorder:
                 ),
                 static=True,
             )
+        for mo in getattr(scenario, "meshes", ()):  # mesh obstacles (core.mesh), placed
+            m = mo.mesh()
+            log(
+                f"cell/meshes/{_entity(mo.name)}",
+                rr.Mesh3D(
+                    vertex_positions=np.asarray(m.vertices) * CM_PER_M,
+                    triangle_indices=np.asarray(m.faces),
+                    albedo_factor=_OBSTACLE,
+                ),
+                static=True,
+            )
         log(
             "cell/start",
             rr.Points3D(_cm(scenario.start.position), labels=["start"], colors=[_START], radii=0.4),
@@ -318,8 +331,51 @@ class Recorder:
         """A `core.interfaces.ArmTrajectory` (or a `Motion`'s): its joints in degrees (the
         recording's labels) on the `time` timeline from `t0`, and the arm drawn by FK."""
         q_deg = traj.q_deg()
+        if scenario is not None and getattr(scenario.arm, "urdf", None) is not None:
+            self.urdf_trajectory(run, traj, scenario, t0)  # a URDF arm: its meshes move
+            return
         links = arm_link_points(scenario, q_deg) if scenario is not None else None
         self.trajectory(run, traj.t + t0, q_deg, links_cm=links)
+
+    def urdf_trajectory(self, run: str, traj, scenario, t0: float = 0.0) -> None:
+        """A URDF arm (core.arm.urdf): each joint's angle (degrees, named as in the URDF) on the
+        `time` timeline, and every collision mesh of the arm (the gripper's too) logged once as a
+        `Mesh3D` under `runs/<run>/arm/<element>` and moved by a `Transform3D` per sample."""
+        from core.arm import urdf
+        from core.arm.collision import origin_in_base
+        from core.arm.pipeline import arm_of
+
+        info = self._run(run)
+        arm = arm_of(scenario)
+        t = _column(traj.t + t0)
+        times = [rr.TimeColumn("time", duration=t)]
+        q_deg = traj.q_deg()
+        for j, name in enumerate(traj.joint_names):
+            path = f"runs/{run}/joints/{name}"
+            self.rec.send_columns(
+                path, indexes=times, columns=rr.Scalars.columns(scalars=q_deg[:, j])
+            )
+            self.rec.log(path, rr.SeriesLines(names=f"{name} / deg"), static=True)
+        info["joints"] = True
+        poses = urdf.display_poses(arm, traj.q)  # (N, G, 4, 4), base frame, m
+        origin = np.asarray(origin_in_base(scenario))
+        for g, (name, v, f) in enumerate(urdf.display_meshes(arm)):
+            path = f"runs/{run}/arm/{_entity(name)}"
+            self.rec.log(
+                path,
+                rr.Mesh3D(vertex_positions=v * CM_PER_M, triangle_indices=f, albedo_factor=_ARM),
+                static=True,
+            )
+            self.rec.send_columns(
+                path,
+                indexes=times,
+                columns=rr.Transform3D.columns(
+                    translation=(poses[:, g, :3, 3] - origin) * CM_PER_M,
+                    mat3x3=poses[:, g, :3, :3],
+                ),
+            )
+        info["arm"] = True
+        self.flush()
 
     # -- the arm in motion -------------------------------------------------------------------
 
@@ -507,6 +563,11 @@ class Recorder:
 
 
 # ------------------------------------------------------------------------------------------
+
+
+def _entity(name: str) -> str:
+    """A name as one entity path part (no slashes or spaces)."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "_"
 
 
 def arm_link_points(scenario, q_deg) -> np.ndarray | None:

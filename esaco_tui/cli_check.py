@@ -40,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
         )
     for mo in s.meshes:  # core.mesh
         lo, hi = mo.bounds
-        print(f"    {mo.name:<10} mesh {mo.file}, bounds {fmt_point(lo, k)} .. {fmt_point(hi, k)} {u}")
+        print(
+            f"    {mo.name:<10} mesh {mo.file}, bounds {fmt_point(lo, k)} .. {fmt_point(hi, k)} {u}"
+        )
     p = s.planner
     print(
         f"  planner    {p.algorithm}: m={p.ants} N={p.iterations} alpha={p.alpha:g} beta={p.beta:g} rho={p.rho:g} "

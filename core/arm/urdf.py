@@ -690,6 +690,45 @@ class UrdfArm:
         return [body.homogeneous, fing.homogeneous]
 
 
+def display_meshes(arm: UrdfArm) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(name, vertices (V, 3) m in the element's own frame, triangles (T, 3)) for every collision
+    element of the chain and the project gripper's parts, in the order of `display_poses`:
+    what the arm stage checks, drawn (primitives tessellated by trimesh)."""
+    import trimesh
+
+    out = []
+    for g in arm.geom.geometryObjects:
+        geo, kind = g.geometry, type(g.geometry).__name__
+        if kind == "Box":
+            m = trimesh.creation.box(extents=2 * np.asarray(geo.halfSide))
+        elif kind == "Cylinder":
+            m = trimesh.creation.cylinder(radius=geo.radius, height=2 * geo.halfLength)
+        elif kind == "Capsule":
+            m = trimesh.creation.capsule(height=2 * geo.halfLength, radius=geo.radius)
+        elif kind == "Sphere":
+            m = trimesh.creation.icosphere(subdivisions=2, radius=geo.radius)
+        else:
+            v, f = _mesh(g.meshPath, tuple(float(s) for s in g.meshScale))
+            out.append((g.name, v, f))
+            continue
+        out.append((g.name, np.asarray(m.vertices), np.asarray(m.faces)))
+    gr = arm.gripper
+    if gr is not None:
+        body = trimesh.creation.box(extents=(*gr.body_size, gr.length - gr.finger_length))
+        fing = trimesh.creation.capsule(
+            height=gr.finger_length - 2 * gr.finger_radius, radius=gr.finger_radius
+        )
+        out += [("gripper", np.asarray(body.vertices), np.asarray(body.faces))]
+        out += [("fingers", np.asarray(fing.vertices), np.asarray(fing.faces))]
+    return out
+
+
+def display_poses(arm: UrdfArm, q: np.ndarray) -> np.ndarray:
+    """(N, G, 4, 4): the base-frame pose of each of `display_meshes` at each configuration."""
+    q = np.asarray(q, dtype=np.float64).reshape(-1, arm.n)
+    return np.array([arm.geometry_poses(qk) + arm.gripper_poses(qk) for qk in q])
+
+
 def _radius(g) -> float:
     """The bounding radius of a pinocchio geometry object around its own origin."""
     geo = g.geometry

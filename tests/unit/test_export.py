@@ -219,3 +219,23 @@ def test_rapid_refuses_an_arm_whose_axes_are_not_the_irb120s():
     q[:, 1] = math.radians(-30)
     with pytest.raises(export.ExportError, match="axis 2"):
         export.to_rapid(export.Joints(t, q, tuple(f"j{i}" for i in range(6))))
+
+
+def test_a_typed_trajectory_of_a_seven_joint_arm_exports_with_its_joint_names(tmp_path):
+    from core.interfaces import ArmTrajectory
+
+    names = tuple(f"panda_joint{i}" for i in range(1, 8))
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.outer(np.sin(np.pi * t), np.linspace(0.1, 0.7, 7))
+    traj = ArmTrajectory(t, q, names)
+    msg = json.loads(export.render(traj, ".json"))
+    assert msg["joint_names"] == list(names)
+    assert np.allclose([p["positions"] for p in msg["points"]], q)
+    header = export.to_csv(traj).splitlines()[0]
+    assert header == "t_s," + ",".join(f"{n}_rad" for n in names)
+    with pytest.raises(export.ExportError, match="6-axis"):
+        export.to_rapid(traj)
+    # and from a plan's JSON, where a URDF arm's plan gives the names beside the trajectory
+    run = {"success": True, "seed": 1, "arm": "panda", "joint_names": list(names)}
+    run["joint_trajectory"] = {"t_s": t.tolist(), "q_deg": np.degrees(q).tolist()}
+    assert export.from_run(run).joint_names == names
