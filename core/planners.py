@@ -111,6 +111,15 @@ class PlanResult:
         return d
 
 
+def within_1pct(convergence: np.ndarray) -> int:
+    """The 1-based iteration at which the best length so far first comes within 1% of the final
+    best (0 when no path was found): the convergence the paper's section 4.2 counts."""
+    conv = np.asarray(convergence, dtype=np.float64)
+    if conv.size == 0 or not np.isfinite(conv[-1]):
+        return 0
+    return int(np.argmax(conv <= 1.01 * conv[-1])) + 1
+
+
 class Cancelled(Exception):
     """Raised inside a planner when its cancel flag is set."""
 
@@ -248,7 +257,7 @@ class AntColonyPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
-        from core import colony, smoothing
+        from core import colony, smoothing, taut
 
         n = grid.n_cells
         goal_xyz = grid.coords[problem.goal_cell]
@@ -300,6 +309,13 @@ class AntColonyPlanner:
         # The compiled loop runs BLOCK iterations at a time, then progress and cancel are served
         # (progress once per iteration, as before, from the convergence the block filled in).
         done = 0
+        # ESACO's taut final path picks among distinct corridors the ants found (core.taut); it
+        # needs the boxes' edges, so scenes with mesh obstacles keep the paper's smoothing.
+        corridors = None
+        if self.smooth and cfg.final == "taut" and isinstance(problem.checker, BoxChecker):
+            corridors = taut.Corridors(
+                grid.neighbors, grid.coords, problem.start_cell, problem.checker.boxes
+            )
         with colony_threads(chunks):
             while done < cfg.iterations:
                 if cancel is not None and cancel():
@@ -349,6 +365,8 @@ class AntColonyPlanner:
                     recent_moves,
                     recent_len,
                 )
+                if corridors is not None:  # the ants of the block's last iteration
+                    corridors.offer(ant_len, ant_moves, ant_dirs)
                 if progress is not None:
                     for it in range(done, upto):
                         progress(it + 1, cfg.iterations, conv_u[it] * unit)
@@ -371,8 +389,22 @@ class AntColonyPlanner:
             )
         cells = colony.cells_of(grid.neighbors, problem.start_cell, best_dirs, int(state[3]))
         waypoints = problem.attach_ends(cells)
-        if self.smooth:
+        extra = {"ants_arrived": int(state[4]), "iterations_to_1pct": within_1pct(convergence)}
+        if corridors is not None:
+            # The colony's best first, then the distinct walks of the last iterations and the
+            # shortest paths of the other corridors the ants went through.
+            candidates = [waypoints] + [problem.attach_ends(c) for _, c in self.alternatives]
+            candidates += [
+                problem.attach_ends(colony.cells_of(grid.neighbors, problem.start_cell, d, len(d)))
+                for d in corridors.best(smoothing.CORRIDORS)
+            ]
+            path, info = smoothing.taut_final(
+                candidates, problem.checker, grid.resolution, cfg.clearance_weight
+            )
+            extra.update(final="taut", **info)
+        elif self.smooth:
             path = smoothing.smooth_path(waypoints, problem.checker, grid.resolution)
+            extra["final"] = "paper"
         else:
             path = smoothing.densify(waypoints, grid.resolution / 4)
         runtime = time.perf_counter() - t0
@@ -385,7 +417,7 @@ class AntColonyPlanner:
             runtime,
             it_best,
             convergence,
-            {"ants_arrived": int(state[4])},
+            extra,
         )
 
 

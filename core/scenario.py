@@ -32,6 +32,7 @@ PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
 ALGORITHMS = planner_names()
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
+FINALS = ("taut", "paper")  # ESACO's final path (docs/algorithm.md, "The final path")
 # Significant digits tried first when converting SI back to file units on save: a value a person
 # typed comes back as they typed it, and `_to_units` makes load(save(s)) == s exact.
 _SAVE_DIGITS = 12
@@ -89,6 +90,11 @@ class PlannerConfig:
     heuristic: str = "goal"
     seed: int = 1
     dead_end: str = "backtrack"
+    # ESACO's final path: "taut" (the corridor's shortest path, corners rounded) or "paper"
+    # (shortcuts and the segmented B-spline, as the paper describes; Tables 4 and 5 as published).
+    final: str = "taut"
+    # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
+    clearance_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -493,6 +499,10 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
             heuristic=c.choice(pt, "heuristic", "planner", d.heuristic, HEURISTICS),
             seed=c.integer(pt, "seed", "planner", d.seed, lo=0),
             dead_end=c.choice(pt, "dead_end", "planner", d.dead_end, DEAD_ENDS),
+            final=c.choice(pt, "final", "planner", d.final, FINALS),
+            clearance_weight=c.number(
+                pt, "clearance_weight", "planner", d.clearance_weight, lo=0.0
+            ),
         )
         if all(v is not None for v in values.values()):
             planner = PlannerConfig(**values)  # type: ignore[arg-type]

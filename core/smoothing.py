@@ -240,3 +240,61 @@ def smooth_path(
     if checker.path_free(rounded):
         return rounded
     return densify(taut, resolution / 4)
+
+
+# The taut final path (docs/algorithm.md, "The final path"): the corridor's shortest path around
+# the boxes grown by a small margin, then rounded within that margin.
+TAUT_MARGIN = 0.01  # times the grid spacing: the room the rounded corners use (0.1 mm at 1 cm)
+CORRIDORS = 3  # distinct candidate corridors pulled taut, the colony's best first (~1 ms each)
+# The clearances the Eq. 2 objective chooses among, in grid spacings (beyond TAUT_MARGIN).
+CLEARANCE_STEPS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
+
+
+def taut_final(
+    candidates: list[np.ndarray],
+    checker: BoxChecker,
+    resolution: float,
+    clearance_weight: float = 0.0,
+    degree: int = 3,
+) -> tuple[np.ndarray, dict]:
+    """ESACO's final path with `final = "taut"`: each candidate (clear polylines, the colony's
+    best first) is pulled taut (core.taut), the shortest corridor is kept, widened by the margin
+    the Eq. 2 objective chooses (minimise length - clearance_weight * margin; with weight 0 the
+    smallest margin, TAUT_MARGIN), and its corners are rounded within that margin.
+
+    Returns (dense path, info) with info's keys for the run's JSON. Never returns a path that
+    touches `checker`'s boxes when the first candidate is clear."""
+    from core import taut
+
+    # One candidate per side signature (which side of each box it passes), in the given order.
+    distinct: list[np.ndarray] = []
+    seen: set[bytes] = set()
+    for c in candidates:
+        sig = taut.side_signature(c, checker.boxes)
+        if sig not in seen and len(distinct) < CORRIDORS:
+            seen.add(sig)
+            distinct.append(c)
+    pulled = [taut.pull_taut(c, checker, resolution) for c in distinct]
+    best = min(range(len(pulled)), key=lambda i: pulled[i].length)
+    chosen = pulled[best]
+    options = [TAUT_MARGIN * resolution]
+    if clearance_weight > 0:
+        options += [s * resolution for s in CLEARANCE_STEPS]
+    scored = []
+    for m in options:
+        w = taut.widen(chosen, checker, m)
+        if w is None:
+            break
+        scored.append((w.length - clearance_weight * m, m, w))
+    info = {"corridors": len(pulled), "corridor": best}
+    if not scored:  # no room at all beside the taut path: keep its corners sharp
+        info["clearance_margin_cm"] = 0.0
+        return densify(chosen.points, resolution / 4), info
+    _, margin, wide = min(scored, key=lambda s: s[0])
+    info["clearance_margin_cm"] = round(margin * 100, 6)
+    rounded = round_corners(
+        wide.points, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4
+    )
+    if checker.path_free(rounded):
+        return rounded, info
+    return densify(wide.points, resolution / 4), info

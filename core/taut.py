@@ -1,0 +1,526 @@
+"""The shortest path in a corridor, in continuous space (docs/algorithm.md, "The taut final path").
+
+Among axis-aligned boxes, a locally shortest path is a polyline whose bends lie on box *edges* (a
+geodesic crosses a face straight, and a box vertex is an end of its edges). So once the sequence
+of edges a corridor wraps around is known, the shortest path through it is the convex problem
+
+    minimise  sum_i |Q_{i+1} - Q_i|,   Q_i = A_i + t_i (B_i - A_i),   0 <= t_i <= 1
+
+(a sum of norms of affine functions of t), solved here by a projected Newton iteration (`_bends_newton`).
+`pull_taut` finds the edge sequence from a clear path of the corridor (slid taut first by
+`core.smoothing.tighten`, whose bends then sit next to the edges they wrap), solves the problem,
+lets a bend that stops at a box vertex move onto the neighbouring edges, drops bends the path
+does not need, and keeps the result only if the exact checker finds it clear. Bends are placed a
+hair (`LIFT`, 1 µm) outside the edge, so the path never touches a box under the touch convention
+of core.geometry; the result is the corridor's shortest path to within a few LIFT per bend plus
+the optimiser's tolerance (1e-9 m), which `tests/property/test_shortest_path.py` measures against
+an independent visibility-graph optimum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from core.collision import BoxChecker
+from core.geometry import path_length, segment_hits_box
+
+LIFT = 1e-6  # metres: bends sit this far outside the edge they wrap, in both of its normals
+# The rough slide that finds the edges a corridor wraps: at most this many rounds, segments split
+# to this many grid spacings, stopping when a round gains less than this many grid spacings.
+TIGHTEN_ROUNDS = 12
+TIGHTEN_SEG = 1.0
+TIGHTEN_GAIN = 1e-3
+
+
+def box_edges(boxes: np.ndarray, lift: float = LIFT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 12 edges of each box, moved `lift` outward along both faces that meet at the edge.
+
+    Returns (A, B, ids): A, B (E, 3) the ends of each edge, ids (E, 3) = (box, axis, corner code)
+    where the corner code's bits say which of the two other axes sit at the box's max."""
+    a_list, b_list, ids = [], [], []
+    for bi, box in enumerate(np.asarray(boxes, dtype=np.float64)):
+        lo, hi = box[:3], box[3:]
+        for axis in range(3):
+            o1, o2 = (axis + 1) % 3, (axis + 2) % 3
+            for code in range(4):
+                p = np.empty(3)
+                p[o1] = hi[o1] + lift if code & 1 else lo[o1] - lift
+                p[o2] = hi[o2] + lift if code & 2 else lo[o2] - lift
+                a, b = p.copy(), p.copy()
+                a[axis], b[axis] = lo[axis], hi[axis]
+                a_list.append(a)
+                b_list.append(b)
+                ids.append((bi, axis, code))
+    if not a_list:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    return np.array(a_list), np.array(b_list), np.array(ids, dtype=np.int64)
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from point p to each segment a[e] -> b[e]."""
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * d - p, axis=1)
+
+
+@njit(cache=True)
+def _bends_newton(start, goal, a, d, t, iters):
+    """Projected Newton on the convex sum of segment lengths over t in [0, 1]^n (in place).
+
+    Hand-written rather than scipy's L-BFGS-B: this is called tens of times per plan on 2-8
+    variables, where scipy's per-call and per-evaluation overhead (about 5 ms a solve, measured)
+    would exceed the whole colony's budget; here a solve takes microseconds. The Hessian of
+    |x| is (I - u u^T) / |x|, so the Hessian in t is tridiagonal; it is factored densely (n <= a
+    few dozen). Returns the number of iterations used."""
+    n = t.shape[0]
+    q = np.empty((n + 2, 3))
+    u = np.empty((n + 1, 3))
+    ln = np.empty(n + 1)
+    g = np.empty(n)
+    h = np.empty((n, n))
+    for it in range(iters):
+        q[0] = start
+        q[n + 1] = goal
+        for i in range(n):
+            q[i + 1] = a[i] + t[i] * d[i]
+        f = 0.0
+        for j in range(n + 1):
+            s = q[j + 1] - q[j]
+            ln[j] = np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+            f += ln[j]
+            u[j] = s / max(ln[j], 1e-15)
+        for i in range(n):
+            g[i] = np.dot(d[i], u[i] - u[i + 1])
+        h[:, :] = 0.0
+        for j in range(n + 1):
+            inv = 1.0 / max(ln[j], 1e-12)
+            # segment j joins bend j (index j-1) and bend j+1 (index j)
+            for i in (j - 1, j):
+                if i < 0 or i >= n:
+                    continue
+                for k in (j - 1, j):
+                    if k < 0 or k >= n:
+                        continue
+                    di = d[i]
+                    dk = d[k]
+                    val = (np.dot(di, dk) - np.dot(di, u[j]) * np.dot(dk, u[j])) * inv
+                    sign = 1.0 if i == k else -1.0
+                    h[i, k] += sign * val
+        # Free variables: not held at a bound by the gradient.
+        free = np.ones(n, np.bool_)
+        pg = 0.0
+        for i in range(n):
+            if (t[i] <= 0.0 and g[i] > 0.0) or (t[i] >= 1.0 and g[i] < 0.0):
+                free[i] = False
+            else:
+                pg = max(pg, abs(g[i]))
+        if pg < 1e-14:
+            return it
+        idx = np.where(free)[0]
+        m = idx.shape[0]
+        hf = np.empty((m, m))
+        gf = np.empty(m)
+        for r in range(m):
+            gf[r] = g[idx[r]]
+            for c in range(m):
+                hf[r, c] = h[idx[r], idx[c]]
+            hf[r, r] += 1e-12 + 1e-9 * abs(hf[r, r])
+        step = np.linalg.solve(hf, -gf)
+        # Backtracking on the projected step (Armijo).
+        alpha = 1.0
+        best_t = t.copy()
+        moved = False
+        for _ls in range(40):
+            cand = t.copy()
+            for r in range(m):
+                cand[idx[r]] = min(1.0, max(0.0, t[idx[r]] + alpha * step[r]))
+            fc = 0.0
+            prev = start
+            for i in range(n):
+                cur = a[i] + cand[i] * d[i]
+                s = cur - prev
+                fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+                prev = cur
+            s = goal - prev
+            fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+            dec = 0.0
+            for i in range(n):
+                dec += g[i] * (cand[i] - t[i])
+            if fc <= f + 1e-4 * dec:
+                best_t = cand
+                moved = fc < f
+                break
+            alpha *= 0.5
+        if not moved:
+            return it
+        t[:] = best_t
+    return iters
+
+
+def optimise_bends(
+    start: np.ndarray, goal: np.ndarray, a: np.ndarray, b: np.ndarray, t0: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The shortest polyline start -> Q_1 .. Q_n -> goal with Q_i on segment a[i] -> b[i].
+
+    Convex (module docstring), so the Newton iteration's answer is the global optimum for this
+    edge sequence. Returns (t, points) with points (n + 2, 3) including the ends."""
+    n = a.shape[0]
+    if n == 0:
+        return np.zeros(0), np.vstack([start, goal])
+    d = np.ascontiguousarray(b - a)
+    t = np.full(n, 0.5) if t0 is None else np.clip(np.asarray(t0, np.float64), 0.0, 1.0)
+    _bends_newton(
+        np.ascontiguousarray(start, np.float64),
+        np.ascontiguousarray(goal, np.float64),
+        np.ascontiguousarray(a, np.float64),
+        d,
+        t,
+        100,
+    )
+    return t, np.vstack([start, a + t[:, None] * d, goal])
+
+
+_EDGES: dict[tuple[bytes, float], _Edges] = {}
+
+
+def _edges_of(boxes: np.ndarray, lift: float) -> _Edges:
+    """`_Edges` of these boxes, built once per process for the few most recent sets of boxes."""
+    key = (np.ascontiguousarray(boxes, np.float64).tobytes(), lift)
+    e = _EDGES.get(key)
+    if e is None:
+        if len(_EDGES) >= 32:
+            _EDGES.pop(next(iter(_EDGES)))
+        e = _EDGES[key] = _Edges(boxes, lift)
+    return e
+
+
+class _Edges:
+    """The lifted edges of a checker's boxes, cut where they run inside another box (a path cannot
+    bend there; where boxes overlap, the free pieces are the union's convex edges), and, for a
+    box vertex, the pieces that meet there.
+
+    Per piece: ends `a`, `b`; `ids` (box, axis, corner code); `span` the piece's parameter interval
+    on its whole edge (0 and 1 are box vertices)."""
+
+    def __init__(self, boxes: np.ndarray, lift: float):
+        boxes = np.asarray(boxes, dtype=np.float64)
+        ea, eb, eids = box_edges(boxes, lift)
+        a_list, b_list, ids, spans = [], [], [], []
+        for e in range(ea.shape[0]):
+            p, d = ea[e], eb[e] - ea[e]
+            cuts = []
+            for o in range(boxes.shape[0]):
+                if o == eids[e, 0]:
+                    continue
+                # Cut `lift` short of the other box too, so a bend there stays clear of it.
+                t0, t1 = _interval_inside(p, d, boxes[o], lift)
+                if t0 <= t1:
+                    cuts.append((t0, t1))
+            lo = 0.0
+            for t0, t1 in sorted(cuts) + [(1.0, 1.0)]:
+                if t0 > lo and (t0 - lo) * np.linalg.norm(d) > 1e-9:
+                    a_list.append(p + lo * d)
+                    b_list.append(p + min(t0, 1.0) * d)
+                    ids.append(eids[e])
+                    spans.append((lo, min(t0, 1.0)))
+                lo = max(lo, t1)
+                if lo >= 1.0:
+                    break
+        self.a = np.array(a_list).reshape(-1, 3)
+        self.b = np.array(b_list).reshape(-1, 3)
+        self.ids = np.array(ids, dtype=np.int64).reshape(-1, 3)
+        self.span = np.array(spans).reshape(-1, 2)
+        self.index = {}
+        for k in range(self.ids.shape[0]):
+            box, axis, code = self.ids[k].tolist()
+            if self.span[k, 0] == 0.0:
+                self.index[(box, axis, code, 0)] = k
+            if self.span[k, 1] == 1.0:
+                self.index[(box, axis, code, 1)] = k
+
+    def at_vertex(self, e: int, end: int) -> list[int]:
+        """The pieces of the two other edges of the same box meeting at end `end` (0: a, 1: b)
+        of piece e, when that end is a free box vertex."""
+        if self.span[e, end] != float(end):
+            return []
+        box, axis, code = self.ids[e].tolist()
+        o1, o2 = (axis + 1) % 3, (axis + 2) % 3
+        bits = {o1: code & 1, o2: (code >> 1) & 1, axis: end}
+        out = []
+        for ax in (o1, o2):
+            p1, p2 = (ax + 1) % 3, (ax + 2) % 3
+            k = self.index.get((box, ax, bits[p1] | (bits[p2] << 1), bits[ax]))
+            if k is not None:
+                out.append(k)
+        return out
+
+    def like(self, other: _Edges, e: int, point: np.ndarray) -> int | None:
+        """The piece of this set that is piece `e` of `other` (the same edge, nearest `point`)."""
+        same = np.nonzero(np.all(self.ids == other.ids[e], axis=1))[0]
+        if same.size == 0:
+            return None
+        return int(same[np.argmin(_point_segment_distance(point, self.a[same], self.b[same]))])
+
+
+def _interval_inside(p: np.ndarray, d: np.ndarray, box: np.ndarray, tol: float):
+    """The parameter interval of segment p + t d, t in [0, 1], inside the closed box grown by
+    tol (t0 > t1 when it misses)."""
+    t0, t1 = 0.0, 1.0
+    for ax in range(3):
+        lo, hi = box[ax] - tol, box[3 + ax] + tol
+        if abs(d[ax]) < 1e-300:
+            if p[ax] < lo or p[ax] > hi:
+                return 1.0, 0.0
+            continue
+        ta, tb = sorted(((lo - p[ax]) / d[ax], (hi - p[ax]) / d[ax]))
+        t0, t1 = max(t0, ta), min(t1, tb)
+    return t0, t1
+
+
+def _solve(start, goal, edges: _Edges, seq: list[int], t0=None):
+    if not seq:
+        pts = np.vstack([start, goal])
+        return np.zeros(0), pts, path_length(pts)
+    idx = np.array(seq)
+    t, pts = optimise_bends(start, goal, edges.a[idx], edges.b[idx], t0)
+    return t, pts, path_length(pts)
+
+
+@njit(cache=True)
+def _first_hit_nb(pts, boxes, tol):
+    for i in range(pts.shape[0] - 1):
+        for b in range(boxes.shape[0]):
+            if segment_hits_box(pts[i], pts[i + 1], boxes[b], tol):
+                return i, b
+    return -1, -1
+
+
+def _first_hit(pts: np.ndarray, checker: BoxChecker) -> tuple[int, int] | None:
+    """(segment, box) of the first segment of the polyline that touches a box, or None."""
+    i, b = _first_hit_nb(np.ascontiguousarray(pts, np.float64), checker.boxes, checker.tol)
+    return None if i < 0 else (int(i), int(b))
+
+
+def _nearest_edge(p, q, edges: _Edges, checker: BoxChecker, box: int, skip) -> int | None:
+    """The edge of `box` nearest to the middle of the part of segment p -> q inside it (the
+    edge the segment should wrap instead of cutting through), other than those in `skip`."""
+    ids = np.nonzero(edges.ids[:, 0] == box)[0]
+    ids = ids[~np.isin(ids, list(skip))]
+    samples = p + np.linspace(0.0, 1.0, 65)[:, None] * (q - p)
+    lo, hi = checker.boxes[box, :3] - checker.tol, checker.boxes[box, 3:] + checker.tol
+    inside = np.all((samples >= lo) & (samples <= hi), axis=1)
+    if ids.size == 0:
+        return None
+    x = samples[inside].mean(axis=0) if inside.any() else 0.5 * (p + q)
+    return int(ids[np.argmin(_point_segment_distance(x, edges.a[ids], edges.b[ids]))])
+
+
+def _repair(start, goal, edges: _Edges, seq: list[int], checker: BoxChecker):
+    """Solve the edge sequence; while a segment of the solution touches a box, add a bend on
+    that box's edge nearest to the segment, between the segment's two bends, and solve again."""
+    t, pts, length = _solve(start, goal, edges, seq)
+    for _ in range(2 * len(seq) + 8):
+        hit = _first_hit(pts, checker)
+        if hit is None:
+            return seq, t, pts, length, True
+        i, box = hit
+        e = _nearest_edge(pts[i], pts[i + 1], edges, checker, box, seq[max(0, i - 1) : i + 1])
+        if e is None:
+            break
+        seq = seq[:i] + [e] + seq[i:]
+        t, pts, length = _solve(start, goal, edges, seq)
+    return seq, t, pts, length, False
+
+
+def _refine(start, goal, edges: _Edges, seq: list[int], checker: BoxChecker, rounds: int = 12):
+    """Make an edge sequence clear (`_repair`), then improve it locally: bends whose neighbours
+    see each other are dropped, and a bend stopped at a box vertex tries the edges meeting there.
+    Returns (sequence, points, length, clear)."""
+    seq, t, pts, length, ok = _repair(start, goal, edges, list(seq), checker)
+    if not ok:
+        return seq, pts, length, False
+    for _ in range(rounds):
+        improved = False
+        # Drop a bend the path does not need (the straight line past it is clear).
+        for i in range(len(seq)):
+            cand = seq[:i] + seq[i + 1 :]
+            ct, cp, cl = _solve(start, goal, edges, cand)
+            if cl <= length + 1e-12 and checker.path_free(cp):
+                seq, t, pts, length, improved = cand, ct, cp, cl, True
+                break
+        if improved:
+            continue
+        # A bend at the end of its edge may belong on one of the edges meeting at that vertex.
+        for i, ti in enumerate(t):
+            if 1e-6 < ti < 1.0 - 1e-6:
+                continue
+            for e2 in edges.at_vertex(seq[i], 1 if ti > 0.5 else 0):
+                for cand in (
+                    seq[:i] + [e2] + seq[i + 1 :],
+                    seq[: i + 1] + [e2] + seq[i + 1 :],
+                    seq[:i] + [e2] + seq[i:],
+                ):
+                    ct, cp, cl = _solve(start, goal, edges, cand)
+                    if cl < length - 1e-10 and checker.path_free(cp):
+                        seq, t, pts, length, improved = cand, ct, cp, cl, True
+                        break
+                if improved:
+                    break
+            if improved:
+                break
+        if not improved:
+            break
+    return seq, pts, length, True
+
+
+@dataclass(frozen=True, eq=False)
+class Taut:
+    """A corridor pulled taut: its polyline (clear of the checker it was pulled against), the
+    edges its bends wrap (indices into `box_edges` of those boxes) and its length (metres)."""
+
+    points: np.ndarray
+    edges: tuple[int, ...]
+    length: float
+    exact: bool  # False when the edge solution failed and `points` is only slid taut
+
+
+def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float) -> Taut:
+    """The shortest path in the corridor of `points` (a clear polyline) against `checker`'s boxes.
+
+    The result is clear of `checker` and has the ends of `points`; when the edge solution is not
+    clear (it should not happen), `points` slid taut by `core.smoothing.tighten` is returned."""
+    from core.smoothing import _tighten
+
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    start, goal = pts[0], pts[-1]
+    if checker.segment_free(start, goal):
+        line = np.vstack([start, goal])
+        return Taut(line, (), path_length(line), True)
+    # A rough slide is enough to read off the edges (the exact solve does the rest).
+    slid = (
+        _tighten(
+            pts,
+            checker.boxes,
+            checker.tol,
+            TIGHTEN_SEG * resolution,
+            TIGHTEN_ROUNDS,
+            TIGHTEN_GAIN * resolution,
+        )
+        if pts.shape[0] >= 3
+        else pts
+    )
+    if not checker.path_free(slid):
+        slid = pts
+    edges = _edges_of(checker.boxes, LIFT)
+    if edges.a.shape[0] == 0:
+        return Taut(slid, (), path_length(slid), False)
+    # Each interior bend of the slid path wraps its nearest edge; runs on one edge are one bend.
+    seq: list[int] = []
+    for v in slid[1:-1]:
+        e = int(np.argmin(_point_segment_distance(v, edges.a, edges.b)))
+        if not seq or seq[-1] != e:
+            seq.append(e)
+    seq, taut, length, ok = _refine(start, goal, edges, seq, checker)
+    if not (ok and length <= path_length(slid) + 1e-12):
+        return Taut(slid, (), path_length(slid), False)
+    return Taut(taut, tuple(seq), length, True)
+
+
+def widen(taut: Taut, checker: BoxChecker, margin: float) -> Taut | None:
+    """The same corridor around `checker`'s boxes grown by `margin` (metres): the room rounded
+    corners may use, or the clearance the Eq. 2 objective asks for. None when the grown boxes
+    close the corridor or swallow an end."""
+    if margin <= 0.0 or not taut.exact:
+        return taut
+    start, goal = taut.points[0], taut.points[-1]
+    roomy = checker.grown(margin)
+    if not roomy.points_free(np.vstack([start, goal])).all():
+        return None
+    wide = _edges_of(roomy.boxes, LIFT)
+    exact = _edges_of(checker.boxes, LIFT)
+    seq = [wide.like(exact, e, q) for e, q in zip(taut.edges, taut.points[1:-1])]
+    seq, pts, length, ok = _refine(start, goal, wide, [e for e in seq if e is not None], roomy)
+    if not ok:
+        return None
+    return Taut(pts, tuple(seq), length, True)
+
+
+def side_signature(points: np.ndarray, boxes: np.ndarray) -> bytes:
+    """Which side of each box a polyline passes, as `ant_signatures` reads it for ant paths: for
+    every box, the region (below, across or above it on each axis) of the polyline's vertex
+    nearest to the box's centre."""
+    pts = np.asarray(points, dtype=np.float64)
+    lo, hi = boxes[:, :3], boxes[:, 3:]
+    centre = 0.5 * (lo + hi)
+    near = np.argmin(np.linalg.norm(pts[None, :, :] - centre[:, None, :], axis=2), axis=1)
+    p = pts[near]
+    return ((p > hi).astype(np.int8) - (p < lo).astype(np.int8)).tobytes()
+
+
+@njit(cache=True)
+def ant_signatures(nbr, coords, start, boxes, ant_dirs, ant_moves):
+    """`side_signature` of every ant's path of an iteration, as one integer each (0: no path):
+    for every box, the region (below, across or above it on each axis) of the path's cell
+    nearest to the box's centre, in base 3. Paths through different corridors almost always
+    differ in it; the ants of one corridor mostly share it."""
+    ants = ant_moves.shape[0]
+    nb = boxes.shape[0]
+    out = np.zeros(ants, np.int64)
+    best = np.empty(nb)
+    cell_of = np.empty(nb, np.int64)
+    for k in range(ants):
+        m = ant_moves[k]
+        if m == 0:
+            continue
+        for b in range(nb):
+            best[b] = np.inf
+        cur = start
+        for i in range(m + 1):
+            if i > 0:
+                cur = nbr[cur, ant_dirs[k, i - 1]]
+            for b in range(nb):
+                d = 0.0
+                for ax in range(3):
+                    c = 0.5 * (boxes[b, ax] + boxes[b, 3 + ax]) - coords[cur, ax]
+                    d += c * c
+                if d < best[b]:
+                    best[b] = d
+                    cell_of[b] = cur
+        code = 1
+        for b in range(nb):
+            for ax in range(3):
+                x = coords[cell_of[b], ax]
+                r = 0 if x < boxes[b, ax] else (2 if x > boxes[b, 3 + ax] else 1)
+                code = code * 3 + r
+        out[k] = code
+    return out
+
+
+class Corridors:
+    """The candidate corridors of a colony run: for every distinct `ant_signatures` value (which
+    side of each box the path passes), the shortest ant path seen with it.
+
+    `offer` is called once per iteration with the colony's per-ant arrays (after the pheromone
+    update, which does not change them)."""
+
+    def __init__(self, nbr: np.ndarray, coords: np.ndarray, start: int, boxes: np.ndarray):
+        self.args = (nbr, coords, start, np.ascontiguousarray(boxes, np.float64))
+        self.paths: dict[int, tuple[float, bytes]] = {}
+
+    def offer(self, ant_len: np.ndarray, ant_moves: np.ndarray, ant_dirs: np.ndarray) -> None:
+        sig = ant_signatures(*self.args, ant_dirs, ant_moves)
+        for code in np.unique(sig[sig != 0]):
+            ks = np.flatnonzero(sig == code)
+            k = int(ks[np.argmin(ant_len[ks])])
+            length = float(ant_len[k])
+            old = self.paths.get(int(code))
+            if old is None or length < old[0]:
+                self.paths[int(code)] = (length, ant_dirs[k, : ant_moves[k]].tobytes())
+
+    def best(self, k: int) -> list[np.ndarray]:
+        """The moves (int8 arrays) of the k shortest corridors' paths, shortest first."""
+        kept = sorted(self.paths.values())[:k]
+        return [np.frombuffer(dirs, dtype=np.int8) for _, dirs in kept]
