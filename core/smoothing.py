@@ -128,7 +128,26 @@ def prune(points: np.ndarray, checker: BoxChecker) -> np.ndarray:
     pts = np.ascontiguousarray(points, dtype=np.float64)
     if pts.shape[0] < 3:
         return pts.copy()
+    if getattr(checker, "meshes", ()):  # a MeshChecker (core.mesh): its exact segment test
+        return _prune_checked(pts, checker)
     return _prune(pts, checker.boxes, checker.tol)
+
+
+def _prune_checked(pts: np.ndarray, checker) -> np.ndarray:
+    """`_prune` through the checker's own `segments_free` (for obstacles that are not boxes):
+    from each kept vertex, the farthest vertex in sight, all candidates asked at once."""
+    keep = [0]
+    a, n = 0, len(pts)
+    while a < n - 1:
+        cand = np.arange(a + 2, n)
+        j = a + 1
+        if len(cand):
+            free = checker.segments_free(np.repeat(pts[a : a + 1], len(cand), axis=0), pts[cand])
+            if free.any():
+                j = int(cand[np.nonzero(free)[0][-1]])
+        keep.append(j)
+        a = j
+    return pts[keep].copy()
 
 
 def tighten(

@@ -25,6 +25,7 @@ SCENES = {
     "ur5": ROOT / "scenarios" / "ur5-pick-place.toml",
     "panda": ROOT / "scenarios" / "panda-shelf.toml",
     "so100": ROOT / "scenarios" / "so100-desk.toml",
+    "ur5-mesh": ROOT / "scenarios" / "ur5-mesh-cell.toml",  # an STL fixture in the cell
 }
 
 
@@ -110,7 +111,8 @@ def test_urdf_arm_plans_succeed_with_the_whole_arm_clear(planned):
     assert run["min_clearance_cm"] > 0
     assert run["duration_s"] > 0 and run["energy_j"] > 0
     # The executed samples, checked again with coal (pinocchio's own collision library, not the
-    # python-fcl code the stage used) against the real boxes: every URDF collision element.
+    # python-fcl code the stage used) against the real boxes and meshes: every URDF collision
+    # element.
     import coal
     import pinocchio as pin
 
@@ -122,6 +124,15 @@ def test_urdf_arm_plans_succeed_with_the_whole_arm_clear(planned):
     for b in scene.obstacles:
         lo, hi = np.asarray(b.min) + origin, np.asarray(b.max) + origin
         boxes.append((coal.Box(*(hi - lo)), coal.Transform3s(np.eye(3), (lo + hi) / 2)))
+    for mo in scene.meshes:
+        m = mo.mesh()
+        bvh = coal.BVHModelOBBRSS()
+        bvh.beginModel(len(m.faces), len(m.vertices))
+        bvh.addVertices(np.asarray(m.vertices, dtype=np.float64) + origin)
+        bvh.addTriangles(np.asarray(m.faces, dtype=np.int64))
+        bvh.endModel()
+        boxes.append((bvh, coal.Transform3s()))
+    assert len(boxes) == len(scene.obstacles) + len(scene.meshes) > 0
     for qk in q[:: max(1, len(q) // 200)]:
         pin.updateGeometryPlacements(arm.model, arm.data, arm.geom, gd, qk)
         for g, M in zip(arm.geom.geometryObjects, gd.oMg):
@@ -137,7 +148,7 @@ def test_urdf_arm_plans_keep_every_sample_within_the_urdfs_joint_limits(planned)
     limits = urdf_limits(scene)
     names = run["joint_names"]
     q = np.radians(np.asarray(run["joint_trajectory"]["q_deg"]))
-    assert q.shape[1] == len(names) == {"ur5": 6, "panda": 7, "so100": 5}[name]
+    assert q.shape[1] == len(names) == {"ur5": 6, "panda": 7, "so100": 5, "ur5-mesh": 6}[name]
     lo = np.array([limits[n][0] for n in names])
     hi = np.array([limits[n][1] for n in names])
     # q_deg is rounded to 1e-6 degrees in the JSON
