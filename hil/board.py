@@ -8,13 +8,15 @@ motion command is refused on the host until `arm` succeeds again.
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from hil import protocol as p
-from hil.link import BoardRestarted, Link, LinkError, NoCredit, Rejected
+from hil.link import BoardRestarted, Cancelled, Link, LinkError, LinkStalled, Rejected
 
 LIMITS = p.load_limits()
 JOINT_NAMES = tuple(j.name for j in LIMITS)
@@ -25,6 +27,7 @@ __all__ = [
     "BoardRestarted",
     "LinkError",
     "Rejected",
+    "StreamProgress",
     "StreamReport",
     "LIMITS",
     "ramp_trajectory",
@@ -51,6 +54,23 @@ class StreamReport:
     naks: int
     longest_ack_wait_s: float
     silence_holds: int  # times the board held for host silence (a stalled link) and was resumed
+    timeouts: int = 0  # retransmit timeouts
+    link_quality: float = 1.0  # share of frame writes that were not resends
+    cancelled: bool = False  # the cancel event ended it: STOP was sent
+
+
+@dataclass(frozen=True)
+class StreamProgress:
+    """What `Board.stream` passes to its progress callback, a few times a second."""
+
+    total: int  # segments in this stream
+    sent: int  # queued for the board
+    acknowledged: int  # accepted by the board
+    executed: int  # run to their end (from the latest STATUS)
+    resends: int
+    naks: int
+    link_quality: float  # share of frame writes that were not resends
+    state: str  # the board's state, as last reported
 
 
 def to_ddeg(q_deg) -> tuple[int, ...]:
@@ -169,8 +189,16 @@ def ramp_trajectory(duration_s: float = 3.0, dt_s: float = 0.04) -> tuple[np.nda
     return t, q
 
 
+ProgressFn = Callable[[StreamProgress], None]
+IDLE, MOVING, HOLD = p.STATE["IDLE"], p.STATE["MOVING"], p.STATE["HOLD"]
+
+
 class Board:
-    """One board on one port. Use `Board.connect(port)`."""
+    """One board on one port. Use `Board.connect(port)`.
+
+    Stop means stop: an exception of any kind (Ctrl-C included) escaping `stream`, `arm` or
+    `wait_idle` while the arm may be moving sends the real-time STOP byte before it propagates,
+    and so does `close()` (a closed app) when the board was last seen moving."""
 
     def __init__(self, link: Link, hello: p.Hello) -> None:
         self.link = link
@@ -180,6 +208,7 @@ class Board:
         self._next_id = 1
         self._last_target: np.ndarray | None = None
         self._held = False  # the user asked for HOLD
+        self._may_move = False  # segments (or an ARM ramp) accepted and not seen to end
         self.silence_holds = 0
         self.link.window = max(1, min(self.link.window, hello.rx_window))
 
@@ -207,10 +236,13 @@ class Board:
 
     # -- commands -------------------------------------------------------------------------------
 
-    def _command(self, message: p.Message, timeout_s: float = 3.0) -> None:
+    def _command(
+        self, message: p.Message, timeout_s: float = 3.0, cancel: threading.Event | None = None
+    ) -> None:
+        """Send one frame and wait for its answer; its refusal (and only its) is raised."""
         try:
-            self.link.send(message, timeout_s)
-            self.link.flush(timeout_s)
+            n = self.link.send(message, timeout_s, cancel=cancel)
+            self.link.wait(n, timeout_s, cancel=cancel)
         except BoardRestarted:
             self._on_restart()
             raise
@@ -218,33 +250,64 @@ class Board:
     def _on_restart(self) -> None:
         self.armed = False
         self.restarted = True
+        self._may_move = False
+
+    def _check_restart(self) -> None:
+        err = self.link.restart_pending()
+        if err is not None:
+            self._on_restart()
+            raise err
 
     def _require_armed(self) -> None:
-        err = self.link.pending_error()
-        if isinstance(err, BoardRestarted):
-            self._on_restart()
+        self._check_restart()
         if self.restarted:
             raise BoardError("the board restarted since it was armed: re-arm before moving")
         if self.link.board_state in (p.STATE["STOPPED"], p.STATE["DISARMED"]):
             self.armed = False  # a STOP (byte or button) or a DISARM since we armed
         if not self.armed:
             raise BoardError("the board is not armed: arm it with initial positions first")
-        if err is not None:
-            raise err
 
-    def arm(self, q_deg, gripper_deg: float | None = None) -> None:
-        """Arm with initial positions (6 joints + gripper, degrees); pulses start at them."""
+    def _stop_if_moving(self) -> None:
+        """STOP first, whatever went wrong: the arm may be moving on queued segments."""
+        if self._may_move:
+            try:
+                self.stop()
+            except LinkError:
+                pass  # the port is gone: nothing more can be sent
+
+    def arm(
+        self,
+        q_deg,
+        gripper_deg: float | None = None,
+        *,
+        wait: bool = True,
+        cancel: threading.Event | None = None,
+        timeout_s: float = 30.0,
+    ) -> None:
+        """Arm with initial positions (6 joints + gripper, degrees). Where the board knows its
+        pose (armed before, or stopped) it ramps there within every joint's speed limit
+        (PROTOCOL.md section 6); with `wait`, return once it stands at the pose."""
         q = _joints7(q_deg, gripper_deg)[0]
         ddeg = np.array(to_ddeg(q))
-        pending = self.link.pending_error()
-        if isinstance(pending, BoardRestarted):
+        if self.link.restart_pending() is not None or self.restarted:
             self._on_restart()
-        self._command(p.Arm(tuple(ddeg)))
+            self.link.sync()  # the sequence numbers agree again, whatever was lost
+        self.link.expect_armed = False
+        self._command(p.Arm(tuple(ddeg)), cancel=cancel)
+        self.link.expect_armed = True
         self.armed = True
         self.restarted = False
         self._held = False
         self._last_target = ddeg
         self._next_id = 1
+        if self.link.board_state == MOVING:
+            self._may_move = True  # the ramp to the pose
+            if wait:
+                try:
+                    self.wait_idle(timeout_s, cancel=cancel)
+                except BaseException:
+                    self._stop_if_moving()
+                    raise
 
     def stream(
         self,
@@ -255,10 +318,19 @@ class Board:
         check: bool = True,
         wait: bool = True,
         timeout_s: float | None = None,
+        stall_s: float = 5.0,
+        cancel: threading.Event | None = None,
+        progress: ProgressFn | None = None,
     ) -> StreamReport:
         """Send a trajectory as segments: sample i is reached at t_s[i] - t_s[0]. The first sample
         is where the arm starts (normally the armed position). With `wait`, return once the
-        board has run every segment (keeping the link alive meanwhile)."""
+        board has run every segment (keeping the link alive meanwhile).
+
+        The link may be slow (losses, resends): the stream fails only when nothing at all gets
+        through for `stall_s`, with the cause in one line. `cancel` (a threading.Event) set
+        while streaming sends STOP and returns a report with `cancelled`; `progress` is called
+        with a `StreamProgress` a few times a second. Any exception while the arm may move
+        sends STOP before it propagates."""
         self._require_armed()
         t = np.asarray(t_s, dtype=float)
         q = _joints7(q_deg, gripper_deg)
@@ -272,74 +344,130 @@ class Board:
         if check:
             check_limits(targets, dur, self._last_target)
         first_id = self._next_id
+        s = self.link.stats
+        stats0 = (s.resends, s.naks_received, self.silence_holds, s.timeouts, s.frames_sent)
+        s.longest_ack_wait_s = 0.0
+        executed0 = self.status().segments_executed
         start = time.monotonic()
-        stats0 = (self.link.stats.resends, self.link.stats.naks_received, self.silence_holds)
-        self.link.stats.longest_ack_wait_s = 0.0
+        track = _Progress(self, len(dur), executed0, progress)
+        first_n = last_n = 0
+        cancelled = False
         try:
             for k in range(len(dur)):
                 seg_id = (self._next_id - 1) % 65535 + 1
-                self._send_segment(
-                    p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k]))
+                n = self._send_segment(
+                    p.Segment(seg_id, int(dur[k]), tuple(int(v) for v in targets[k])),
+                    stall_s,
+                    cancel,
                 )
+                first_n = first_n or n
+                last_n = n
+                self._may_move = True
                 self._next_id = seg_id + 1
                 self._last_target = targets[k]
-            self.link.flush(timeout_s=5.0)
+                self._raise_refusal(first_n, last_n)
+                track.update(k + 1)
+            self.link.wait_answered(last_n, stall_s, cancel=cancel)
+            self._raise_refusal(first_n, last_n)
+            track.update(len(dur), force=True)
+            wall = time.monotonic() - start
+            if wait:
+                self.wait_idle(timeout_s or float(ms[-1]) / 1000 + 10, cancel=cancel, track=track)
+        except Cancelled:
+            self.stop()
+            cancelled = True
+            wall = time.monotonic() - start
         except BoardRestarted:
             self._on_restart()
             raise
-        wall = time.monotonic() - start
-        if wait:
-            self.wait_idle(timeout_s or float(ms[-1]) / 1000 + 10)
+        except Rejected:
+            # refused: STOP if the segments accepted before it are running
+            if self.link.board_state not in (MOVING, HOLD):
+                self._may_move = False
+            self._stop_if_moving()
+            raise
+        except BaseException:
+            self._stop_if_moving()
+            raise
         return StreamReport(
             segments=len(dur),
             first_id=first_id,
             last_id=self._next_id - 1,
             duration_s=float(ms[-1]) / 1000,
             wall_s=wall,
-            resends=self.link.stats.resends - stats0[0],
-            naks=self.link.stats.naks_received - stats0[1],
-            longest_ack_wait_s=self.link.stats.longest_ack_wait_s,
+            resends=s.resends - stats0[0],
+            naks=s.naks_received - stats0[1],
+            longest_ack_wait_s=s.longest_ack_wait_s,
             silence_holds=self.silence_holds - stats0[2],
+            timeouts=s.timeouts - stats0[3],
+            link_quality=_quality(s.frames_sent - stats0[4], s.resends - stats0[0]),
+            cancelled=cancelled,
         )
 
-    def _send_segment(self, segment: p.Segment, timeout_s: float = 5.0) -> None:
-        """Send one SEGMENT when the queue has room. A board that held for host silence (the
-        link stalled for 250 ms) while we stream is resumed, and counted in `silence_holds`."""
-        deadline = time.monotonic() + timeout_s
+    def _raise_refusal(self, lo: int, hi: int) -> None:
+        err = self.link.refusal(lo, hi)
+        if err is not None:
+            raise err
+
+    def _send_segment(
+        self, segment: p.Segment, stall_s: float, cancel: threading.Event | None
+    ) -> int:
+        """Queue one SEGMENT when the queue has room, waiting as long as the link makes progress
+        (and `stall_s` without any). A board that held for host silence (the link stalled for
+        250 ms) while we stream is resumed, and counted in `silence_holds`."""
         while True:
             try:
-                self.link.send(segment, timeout_s=0.3)
-                return
-            except NoCredit:
-                if not self._resume_after_silence_hold() and time.monotonic() > deadline:
+                return self.link.send(segment, timeout_s=min(0.25, stall_s), cancel=cancel)
+            except LinkStalled as e:
+                if e.cause == "port gone":
                     raise
+                if self._resume_after_silence_hold():
+                    continue
+                if self.link.since_progress() > stall_s:
+                    raise self.link.stall_error("the stream is stuck") from None
 
     def _resume_after_silence_hold(self) -> bool:
-        if self._held or self.link.board_state != p.STATE["HOLD"]:
+        if self._held or self.link.board_state != HOLD:
+            return False
+        st = self.link.last_status
+        if st is not None and st.state == HOLD and st.error_name != "TIMEOUT_HOLD":
             return False
         self._command(p.Resume())
         self.silence_holds += 1
         return True
 
-    def wait_idle(self, timeout_s: float = 30.0, poll_s: float = 0.05) -> p.Status:
+    def wait_idle(
+        self,
+        timeout_s: float = 30.0,
+        poll_s: float = 0.05,
+        *,
+        cancel: threading.Event | None = None,
+        track: _Progress | None = None,
+    ) -> p.Status:
         """Poll STATUS (a keep-alive too) until the queue has run dry; raise if motion stops
-        for another reason (HOLD, STOP, restart)."""
+        for another reason (HOLD, STOP, restart). A set `cancel` raises `Cancelled`."""
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                st = self.link.request_status()
+                st = self.link.request_status(cancel=cancel)
             except BoardRestarted:
                 self._on_restart()
                 raise
-            if st.state == p.STATE["IDLE"] and st.queue_fill == 0:
+            if track is not None:
+                track.update(None, st)
+            if st.state == IDLE and st.queue_fill == 0:
+                self._may_move = False
                 return st
             if st.error_name == "TIMEOUT_HOLD" and self._resume_after_silence_hold():
                 continue
-            if st.state not in (p.STATE["MOVING"], p.STATE["IDLE"]):
+            if st.state not in (MOVING, IDLE):
                 raise BoardError(f"motion ended in state {st.state_name} ({st.error_name})")
             if time.monotonic() > deadline:
                 raise BoardError(f"the board was still {st.state_name} after {timeout_s:.0f} s")
-            time.sleep(poll_s)
+            if cancel is not None and cancel.wait(poll_s):
+                raise Cancelled()
+            elif cancel is None:
+                time.sleep(poll_s)
 
     def keep_alive(self, seconds: float, poll_s: float = 0.05) -> p.Status:
         """Poll STATUS for `seconds` (host time): the board sees a frame well inside its 250 ms
@@ -353,10 +481,13 @@ class Board:
 
     def status(self) -> p.Status:
         try:
-            return self.link.request_status()
+            st = self.link.request_status()
         except BoardRestarted:
             self._on_restart()
             raise
+        if st.state == IDLE and st.queue_fill == 0:
+            self._may_move = False
+        return st
 
     def hold(self) -> None:
         self._require_armed()
@@ -369,15 +500,25 @@ class Board:
         self._held = False
 
     def disarm(self) -> None:
+        self.link.expect_armed = False
         self._command(p.Disarm())
         self.armed = False
 
     def stop(self) -> None:
-        """The real-time STOP byte (three times); the board latches until re-armed."""
-        self.link.send_stop()
+        """The real-time STOP byte (three times), written at once past anything queued; the
+        board latches until re-armed."""
+        self.link.expect_armed = False
         self.armed = False
+        self._may_move = False
+        self.link.send_stop()
 
     def close(self) -> None:
+        """Close the port; STOP first if the arm was last seen moving (a closed app)."""
+        if self._may_move or self.link.board_state == MOVING:
+            try:
+                self.link.send_stop()
+            except LinkError:
+                pass
         self.link.close()
 
     def __enter__(self) -> Board:
@@ -385,3 +526,46 @@ class Board:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _quality(frames: int, resends: int) -> float:
+    return frames / (frames + resends) if frames + resends else 1.0
+
+
+class _Progress:
+    """Calls the stream's progress callback at most every 0.1 s (and at the end)."""
+
+    def __init__(self, board: Board, total: int, executed0: int, fn: ProgressFn | None):
+        self.board, self.total, self.executed0, self.fn = board, total, executed0, fn
+        s = board.link.stats
+        self.stats0 = (s.frames_sent, s.resends, s.naks_received)
+        self.sent = 0
+        self.last = 0.0
+
+    def update(self, sent: int | None, st: p.Status | None = None, force: bool = False) -> None:
+        if self.fn is None:
+            return
+        if sent is not None:
+            self.sent = sent
+        now = time.monotonic()
+        if not force and now - self.last < 0.1:
+            return
+        self.last = now
+        link = self.board.link
+        st = st or link.last_status
+        s = link.stats
+        executed = (st.segments_executed - self.executed0) % 65536 if st else 0
+        state = p.CODES.name("state", link.board_state) if link.board_state is not None else "?"
+        frames, resends = s.frames_sent - self.stats0[0], s.resends - self.stats0[1]
+        self.fn(
+            StreamProgress(
+                total=self.total,
+                sent=self.sent,
+                acknowledged=self.sent - link.unanswered_segments(),
+                executed=min(executed, self.total),
+                resends=resends,
+                naks=s.naks_received - self.stats0[2],
+                link_quality=_quality(frames, resends),
+                state=state,
+            )
+        )

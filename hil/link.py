@@ -2,13 +2,31 @@
 
 Every frame but SYNC gets a sequence number; at most `window` frames (HELLO `rx_window`) are
 unacknowledged and at most `credit` of them are SEGMENTs (free queue slots from the latest ACK,
-NAK or REJECT). On NAK(e), or when the oldest frame has waited `rto_s`, every unacknowledged
-frame from e on is resent in order. A reader thread decodes what the board sends; any failure of
-the port becomes one `LinkError` with a one-line message.
+NAK or REJECT). On NAK(e), on a duplicate ACK that says the board still expects e, or when the
+oldest frame has waited the retransmit timeout, every unacknowledged frame from e on is resent
+in order. The timeout adapts to the measured round trip and backs off on repeated losses.
+
+Three threads touch the port, and none of them while holding the condition lock:
+
+- the caller's thread queues frames (`send`) and waits for their answers (`wait`, `flush`);
+- a writer thread writes queued frames, paced to the wire: it keeps at most `backlog_bytes`
+  (64, 2.6 ms at 250000 baud) written but not yet on the wire, so the real-time STOP byte,
+  which `send_stop` writes directly from any thread without queueing, reaches the chip within
+  a few milliseconds whatever is waiting to be sent;
+- a reader thread decodes what the board sends and runs the retransmit timer.
+
+A refusal (REJECT) belongs to the frame it answers and is raised once, by the call that waits
+for that frame. A stall longer than the caller's deadline is one `LinkStalled` line naming its
+cause: the board silent, the board refusing (its queue stays full, or it answers only NAKs),
+the board restarted, or the port gone. A restart is recognised whichever frames were lost: a
+HELLO with reason 0, the uptime in STATUS going backwards, an answer that says DISARMED while
+the host holds the board armed, or sequence numbers that no longer agree (then the link SYNCs
+and asks for STATUS to tell).
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import deque
@@ -20,25 +38,42 @@ from hil import protocol as p
 
 BAUD = 250000
 NAK_QUEUE_FULL = p.ERROR["QUEUE_FULL"]
+NAK_SEQ_GAP = p.ERROR["SEQ_GAP"]
+ACK_DUP_SEQ = 0x01
+DISARMED = p.STATE["DISARMED"]
+
+RTO_MIN_S = 0.02  # never resend sooner: the board answers within ~1 ms, a loaded host later
+RTO_MAX_S = 0.2  # never wait longer: the board holds after 250 ms without a good frame
+THREAD_NICE = -5  # the link's threads, where the OS allows it (root or CAP_SYS_NICE)
 
 
 class LinkError(RuntimeError):
     """The link failed: port gone, board silent, protocol broken. One-line message."""
 
 
-class BoardRestarted(LinkError):
-    """A HELLO with reason 0 arrived mid-session: the board reset and is disarmed."""
+class LinkStalled(LinkError):
+    """Nothing got through within the caller's deadline. `cause` is one of "board silent",
+    "board refusing", "board restarted", "port gone"."""
 
-    def __init__(self, hello: p.Hello):
-        cause = describe_reset(hello.reset_cause)
+    def __init__(self, message: str, cause: str):
+        super().__init__(message)
+        self.cause = cause
+
+
+NoCredit = LinkStalled  # the old name: the board's queue stayed full
+
+
+class BoardRestarted(LinkError):
+    """The board reset in mid-session and is disarmed."""
+
+    def __init__(self, hello: p.Hello | None, how: str = "HELLO reason 0"):
+        cause = describe_reset(hello.reset_cause) if hello is not None else "unknown"
         super().__init__(
-            f"the board restarted (reset cause {cause}); it is disarmed until re-armed"
+            f"the board restarted (seen by {how}; reset cause {cause}); it is disarmed "
+            "until re-armed"
         )
         self.hello = hello
-
-
-class NoCredit(LinkError):
-    """The board's queue stayed full: no credit for a SEGMENT within the timeout."""
+        self.cause = "board restarted"
 
 
 class Rejected(LinkError):
@@ -53,141 +88,188 @@ class Rejected(LinkError):
         self.code = code
 
 
+class Cancelled(Exception):
+    """The caller's cancel event was set while the link waited."""
+
+
 def describe_reset(cause: int) -> str:
     names = [n for n, bit in p.CODES.reset.items() if cause & bit]
     return "+".join(names) if names else "none reported"
 
 
+def raise_thread_priority(nice: int = THREAD_NICE) -> bool:
+    """Give the calling thread a higher scheduling priority (a lower nice value), as a real-time
+    link needs on a busy machine. Quietly does nothing where the OS does not allow it."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+        return True
+    except (OSError, AttributeError):
+        return False
+
+
 @dataclass
 class LinkStats:
-    frames_sent: int = 0
-    resends: int = 0
+    frames_sent: int = 0  # frames queued (each counted once, however often it was written)
+    resends: int = 0  # frames written again
     naks_received: int = 0
     timeouts: int = 0
     bad_frames: int = 0
     frames_received: int = 0
+    resyncs: int = 0
     longest_ack_wait_s: float = 0.0  # longest time the oldest unacknowledged frame waited
+    rtt_s: float = 0.0  # smoothed round trip (frames acknowledged at their first writing)
+
+    @property
+    def quality(self) -> float:
+        """Share of frame writes that were not resends (1.0: a clean link)."""
+        total = self.frames_sent + self.resends
+        return self.frames_sent / total if total else 1.0
 
 
 @dataclass
 class _Pending:
+    n: int  # the link's own frame number: never wraps, survives SYNC
     seq: int
     message: p.Message
     wire: bytes
-    first_sent: float
-    sent_at: float
+    first_sent: float = 0.0
+    sent_at: float = 0.0
+    writes: int = 0
     is_segment: bool = field(default=False)
 
 
 class Link:
-    """One open link. `send` queues a frame (blocking while the window or credit is full)."""
+    """One open link. `send` queues a frame (blocking while the window or credit is full) and
+    returns its frame number; `wait(n)` returns once that frame is answered."""
 
     def __init__(
         self,
         port: str,
         *,
         baud: int = BAUD,
-        rto_s: float = 0.08,
+        rto_s: float = 0.05,
         window: int = 8,
+        backlog_bytes: int = 64,
     ) -> None:
         self.port = port
-        self.rto_s = rto_s
         self.window = window
+        self.backlog_bytes = backlog_bytes
         self.stats = LinkStats()
+        self._bytes_per_s = baud / 10  # 8N1
+        self._rto = rto_s
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+        self._backoff = 1.0
         self._cv = threading.Condition()
         self._write_lock = threading.Lock()
         self._unacked: deque[_Pending] = deque()
+        self._send_from = 0  # index into _unacked of the first frame to (re)write
+        self._flag_next = True  # start the next write with a flag (after garbage or a go-back)
+        self._raw: deque[bytes] = deque()  # control bytes for the writer (SYNC), ahead of frames
         self._next_seq = 0
+        self._next_n = 1
+        self._done_n = 0  # every frame numbered <= this is acknowledged or refused
+        self._refused: dict[int, LinkError] = {}  # frame number -> its refusal (or restart)
         self._credit = 1
         self._error: LinkError | None = None  # fatal: port gone
-        self._pending_error: LinkError | None = None  # reported once: restart, reject
+        self._restart: BoardRestarted | None = None  # reported once
         self._hellos: list[tuple[float, p.Hello]] = []
         self._status: p.Status | None = None
         self._status_count = 0
-        self._last_resend: dict[int, float] = {}
+        self._uptime_ms: int | None = None
+        self._wire_clear_at = 0.0  # when the last byte written will have left the wire
+        self._last_rx = time.monotonic()  # last good frame from the board
+        self._last_bytes = time.monotonic()  # last byte of any kind
+        self._last_progress = time.monotonic()  # last frame acknowledged
+        self._last_nak: tuple[float, int] | None = None
+        self._last_refusal: tuple[float, Rejected] | None = None
+        self._last_resync = 0.0
+        self._resync_pending = False
         self.session_open = False
+        self.expect_armed = False  # the host holds the board armed: DISARMED means a restart
         self.board_state: int | None = None  # the state the board last reported
         try:
             self._serial = serial.Serial(port, baud, timeout=0.005, write_timeout=2)
         except (serial.SerialException, OSError, ValueError) as e:
             raise LinkError(f"cannot open {port}: {_one_line(e)}") from None
         self._running = True
-        self._reader = threading.Thread(target=self._read_loop, name=f"link-{port}", daemon=True)
+        self._reader = threading.Thread(target=self._read_loop, name=f"link-rx-{port}", daemon=True)
+        self._writer = threading.Thread(
+            target=self._write_loop, name=f"link-tx-{port}", daemon=True
+        )
         self._reader.start()
+        self._writer.start()
 
-    # -- writing --------------------------------------------------------------------------------
+    # -- the port (never called with the condition lock held) -----------------------------------
 
-    def _write(self, data: bytes) -> None:
+    def _wire(self, data: bytes, *, paced: bool = True) -> None:
+        """Write `data`; paced: first wait until at most `backlog_bytes` are still ahead of it,
+        counting the bytes written at the wire's own rate (the OS and the USB-serial chip keep
+        whatever the wire has not sent yet, and no port reports that reliably: a pty never)."""
+        if paced:
+            ahead = (self._wire_clear_at - time.monotonic()) * self._bytes_per_s
+            excess = ahead + len(data) - self.backlog_bytes
+            if ahead > 0 and excess > 0:
+                time.sleep(excess / self._bytes_per_s)
         try:
-            with self._write_lock:
-                self._serial.write(data)
-        except (serial.SerialException, OSError) as e:
+            self._serial.write(data)
+        except (serial.SerialException, OSError, TypeError) as e:
             self._fail(LinkError(f"the board on {self.port} went away: {_one_line(e)}"))
             raise self._error from None
+        now = time.monotonic()
+        self._wire_clear_at = max(now, self._wire_clear_at) + len(data) / self._bytes_per_s
 
-    def _check(self) -> None:
-        if self._error:
-            raise self._error
-        if self._pending_error:
-            err, self._pending_error = self._pending_error, None
-            raise err
-
-    def _available_credit(self) -> int:
-        return self._credit - sum(1 for f in self._unacked if f.is_segment)
-
-    def send(self, message: p.Message, timeout_s: float = 5.0) -> int:
-        """Queue one frame; returns its sequence number."""
-        is_segment = isinstance(message, p.Segment)
-        deadline = time.monotonic() + timeout_s
-        last_probe = time.monotonic()
-        with self._cv:
-            while True:
-                self._check()
-                room = len(self._unacked) < self.window
-                if room and (not is_segment or self._available_credit() > 0):
-                    break
+    def _write_loop(self) -> None:
+        raise_thread_priority()
+        while self._running:
+            with self._cv:
+                while (
+                    self._running
+                    and not self._error
+                    and not self._raw
+                    and (self._send_from >= len(self._unacked))
+                ):
+                    self._cv.wait(0.05)
+                if not self._running or self._error:
+                    return
+                if self._raw:
+                    data, frame = self._raw.popleft(), None
+                    self._flag_next = False
+                else:
+                    frame = self._unacked[self._send_from]
+                    self._send_from += 1
+                    data = (bytes([p.FLAG]) if self._flag_next else b"") + frame.wire
+                    self._flag_next = False
+                    if frame.writes:
+                        self.stats.resends += 1
+                    frame.writes += 1
+            try:
+                with self._write_lock:
+                    self._wire(data)
+            except LinkError:
+                return
+            if frame is not None:
                 now = time.monotonic()
-                if now > deadline:
-                    state = p.CODES.name("state", self.board_state or 0)
-                    why = (NoCredit, "queue credit") if room else (LinkError, "window")
-                    raise why[0](
-                        f"no {why[1]} from the board on {self.port} for {timeout_s:.1f} s "
-                        f"(board last said {state}, credit {self._credit}, "
-                        f"{len(self._unacked)} frames unacknowledged)"
-                    )
-                if room and not self._unacked and now - last_probe > 0.03:
-                    # waiting for queue credit with nothing in flight: ask, which also keeps the
-                    # board from its 250 ms silence hold
-                    self._queue(p.StatusReq(), now)
-                    last_probe = now
-                self._cv.wait(0.01)
-            return self._queue(message, time.monotonic())
-
-    def _queue(self, message: p.Message, now: float) -> int:
-        seq = self._next_seq
-        self._next_seq = (seq + 1) % 256
-        wire = p.encode(seq, message)
-        self._unacked.append(_Pending(seq, message, wire, now, now, isinstance(message, p.Segment)))
-        self.stats.frames_sent += 1
-        self._write(wire)
-        return seq
-
-    def flush(self, timeout_s: float = 5.0) -> None:
-        """Wait until every frame sent has been acknowledged."""
-        deadline = time.monotonic() + timeout_s
-        with self._cv:
-            while self._unacked:
-                self._check()
-                if time.monotonic() > deadline:
-                    raise LinkError(
-                        f"the board on {self.port} acknowledged nothing for {timeout_s:.1f} s"
-                    )
-                self._cv.wait(0.01)
-            self._check()
+                with self._cv:
+                    frame.sent_at = now
+                    if frame.writes == 1:
+                        frame.first_sent = now
 
     def write_raw(self, data: bytes) -> None:
-        """Bytes straight onto the wire, outside the window (diagnostics and fault tests)."""
-        self._write(data)
+        """Bytes straight onto the wire, outside the window and unpaced (diagnostics, fault
+        tests). The next frame starts with a flag."""
+        with self._write_lock:
+            for i in range(0, len(data), 4096):
+                self._wire(data[i : i + 4096], paced=False)
+        with self._cv:
+            self._flag_next = True
+
+    def send_stop(self, times: int = 3) -> None:
+        """The real-time STOP byte, outside any frame, three times (PROTOCOL.md section 3).
+        Written at once from the calling thread: it never waits for the writer or its queue
+        (the board takes STOP out of the byte stream before framing, so it may land anywhere,
+        even inside a frame being written)."""
+        self._wire(bytes([p.STOP_BYTE]) * times, paced=False)
 
     def pulse_dtr(self) -> None:
         """Drop and raise DTR: on a real Uno this resets the board."""
@@ -198,27 +280,183 @@ class Link:
         except (serial.SerialException, OSError) as e:
             raise LinkError(f"cannot pulse DTR on {self.port}: {_one_line(e)}") from None
 
-    def send_stop(self, times: int = 3) -> None:
-        """The real-time STOP byte, outside any frame, three times (PROTOCOL.md section 3)."""
-        self._write(bytes([p.STOP_BYTE]) * times)
+    # -- sending --------------------------------------------------------------------------------
+
+    def _check(self) -> None:
+        if self._error:
+            raise self._error
+        if self._restart is not None:
+            err, self._restart = self._restart, None
+            raise err
+
+    def _available_credit(self) -> int:
+        return self._credit - sum(1 for f in self._unacked if f.is_segment)
+
+    def _stall(self, what: str, waited_s: float) -> LinkStalled:
+        """Why nothing got through for `waited_s` (called with the lock held): one line."""
+        now = time.monotonic()
+        state = p.CODES.name("state", self.board_state) if self.board_state is not None else "?"
+        silent = now - self._last_rx
+        head = f"{what} on {self.port}: nothing got through for {waited_s:.1f} s"
+        if self._error:
+            return LinkStalled(f"{head}: the port is gone ({self._error})", "port gone")
+        if silent >= min(waited_s, 1.0):
+            if now - self._last_bytes < silent:
+                why = f"only damaged frames from it for {silent:.1f} s"
+            else:
+                why = f"not a byte from it for {silent:.1f} s"
+            return LinkStalled(f"{head}: the board is silent ({why})", "board silent")
+        if self._last_refusal and now - self._last_refusal[0] < waited_s:
+            return LinkStalled(
+                f"{head}: the board is refusing ({self._last_refusal[1]})", "board refusing"
+            )
+        if self._available_credit() <= 0:
+            why = f"its queue stays full in state {state}"
+        else:
+            why = f"it answers but acknowledges nothing (state {state})"
+            if self._last_nak and now - self._last_nak[0] < waited_s:
+                why += f", last NAK {p.CODES.name('error', self._last_nak[1])}"
+        return LinkStalled(f"{head}: the board is refusing ({why})", "board refusing")
+
+    def send(
+        self,
+        message: p.Message,
+        timeout_s: float = 5.0,
+        cancel: threading.Event | None = None,
+    ) -> int:
+        """Queue one frame for the writer; returns its frame number (for `wait`). Blocks while
+        the window or the credit is full, for at most `timeout_s` without any frame getting
+        through (a slow but moving link never times out)."""
+        is_segment = isinstance(message, p.Segment)
+        start = time.monotonic()
+        last_probe = start
+        with self._cv:
+            while True:
+                self._check()
+                room = len(self._unacked) < self.window
+                if room and (not is_segment or self._available_credit() > 0):
+                    return self._queue(message)
+                if cancel is not None and cancel.is_set():
+                    raise Cancelled()
+                now = time.monotonic()
+                waited = now - max(start, self._last_progress)
+                if waited > timeout_s:
+                    raise self._stall("no room to send", waited)
+                if room and not self._unacked and now - last_probe > 0.03:
+                    # waiting for queue credit with nothing in flight: ask, which also keeps the
+                    # board from its 250 ms silence hold
+                    self._queue(p.StatusReq())
+                    last_probe = now
+                self._cv.wait(0.01)
+
+    def _queue(self, message: p.Message) -> int:
+        seq = self._next_seq
+        self._next_seq = (seq + 1) % 256
+        n = self._next_n
+        self._next_n += 1
+        wire = p.encode(seq, message)
+        seg = isinstance(message, p.Segment)
+        self._unacked.append(_Pending(n, seq, message, wire, is_segment=seg))
+        self.stats.frames_sent += 1
+        self._cv.notify_all()
+        return n
+
+    def _take_refusal(self, n: int) -> None:
+        err = self._refused.pop(n, None)
+        if err is not None:
+            raise err
+
+    def wait(self, n: int, timeout_s: float = 5.0, cancel: threading.Event | None = None) -> None:
+        """Wait until frame `n` is answered; raises its refusal (once), a restart, or a stall."""
+        start = time.monotonic()
+        with self._cv:
+            while self._done_n < n:
+                self._check()
+                if cancel is not None and cancel.is_set():
+                    raise Cancelled()
+                waited = time.monotonic() - max(start, self._last_progress)
+                if waited > timeout_s:
+                    raise self._stall("no answer", waited)
+                self._cv.wait(0.01)
+            self._take_refusal(n)
+            if self._error:
+                raise self._error
+
+    def flush(self, timeout_s: float = 5.0, cancel: threading.Event | None = None) -> None:
+        """Wait until every frame sent so far has been answered (refusals stay with their
+        frames: see `refusal`)."""
+        with self._cv:
+            last = self._next_n - 1
+        self.wait_answered(last, timeout_s, cancel)
+
+    def wait_answered(
+        self, n: int, timeout_s: float = 5.0, cancel: threading.Event | None = None
+    ) -> None:
+        """Like `wait`, but leaves a refusal of frame `n` in place."""
+        start = time.monotonic()
+        with self._cv:
+            while self._done_n < n:
+                self._check()
+                if cancel is not None and cancel.is_set():
+                    raise Cancelled()
+                waited = time.monotonic() - max(start, self._last_progress)
+                if waited > timeout_s:
+                    raise self._stall("no answer", waited)
+                self._cv.wait(0.01)
+
+    def refusal(self, lo: int, hi: int) -> LinkError | None:
+        """The first refusal of a frame numbered lo..hi, taken (reported once)."""
+        with self._cv:
+            for n in sorted(k for k in self._refused if lo <= k <= hi):
+                return self._refused.pop(n)
+        return None
+
+    def since_progress(self) -> float:
+        """Seconds since a frame was last acknowledged (or the link (re)started)."""
+        return time.monotonic() - self._last_progress
+
+    def stall_error(self, what: str) -> LinkStalled:
+        """The stall, with its cause, as `send` would raise it now."""
+        with self._cv:
+            return self._stall(what, self.since_progress())
+
+    def unanswered_segments(self) -> int:
+        with self._cv:
+            return sum(1 for f in self._unacked if f.is_segment)
+
+    def answered(self) -> int:
+        """The highest frame number up to which every frame is answered."""
+        with self._cv:
+            return self._done_n
 
     def sync(self, timeout_s: float = 2.0) -> p.Hello:
-        """Resynchronise sequence numbers; returns the board's HELLO (reason 1)."""
+        """Resynchronise sequence numbers; returns the board's HELLO (reason 1). Frames not yet
+        acknowledged are dropped (answered as nothing)."""
         deadline = time.monotonic() + timeout_s
         with self._cv:
-            self._unacked.clear()
-            self._pending_error = None
-            while True:
-                sent = time.monotonic()
+            self._drop_unacked()
+            self._restart = None
+        while True:
+            sent = time.monotonic()
+            with self._cv:
                 seq = self._next_seq
-                self._write(bytes([p.FLAG]) + p.encode(seq, p.Sync()))
+                self._raw.append(bytes([p.FLAG]) + p.encode(seq, p.Sync()))
+                self._cv.notify_all()
                 hello = self._wait_hello_locked(min(0.25, timeout_s), since=sent, reason=1)
                 if hello is not None:
                     self._next_seq = (seq + 1) % 256
                     self.session_open = True
+                    self._last_progress = time.monotonic()
                     return hello
-                if time.monotonic() > deadline:
-                    raise LinkError(f"no answer to SYNC from {self.port} in {timeout_s:.1f} s")
+            if time.monotonic() > deadline:
+                raise LinkError(f"no answer to SYNC from {self.port} in {timeout_s:.1f} s")
+
+    def _drop_unacked(self) -> None:
+        if self._unacked:
+            self._done_n = max(self._done_n, self._unacked[-1].n)
+        self._unacked.clear()
+        self._send_from = 0
+        self._flag_next = True
 
     # -- waiting for things the board sends ----------------------------------------------------
 
@@ -241,40 +479,53 @@ class Link:
             hello = self._wait_hello_locked(timeout_s, since, reason)
             if hello is not None and hello.reason == 0:
                 self._next_seq = 0  # a board fresh from reset expects SEQ 0
-                self._unacked.clear()
-                self._pending_error = None
+                self._drop_unacked()
+                self._restart = None
+                self._uptime_ms = None
                 self.session_open = True
             return hello
 
-    def request_status(self, timeout_s: float = 2.0) -> p.Status:
-        """Ask for STATUS and return the first one that arrives after asking."""
-        deadline = time.monotonic() + timeout_s
+    def request_status(
+        self, timeout_s: float = 2.0, cancel: threading.Event | None = None
+    ) -> p.Status:
+        """Ask for STATUS and return the first one that arrives after asking (asking again when
+        an answer is lost). Raises a stall with its cause after `timeout_s` without one."""
+        start = time.monotonic()
         while True:
             with self._cv:
                 count = self._status_count
-            self.send(p.StatusReq(), timeout_s=max(0.1, deadline - time.monotonic()))
-            ask_deadline = min(deadline, time.monotonic() + 0.2)
+            self.send(p.StatusReq(), timeout_s=timeout_s, cancel=cancel)
+            ask_until = time.monotonic() + max(0.1, 3 * self._rto)
             with self._cv:
                 while self._status_count == count:
                     self._check()
-                    if time.monotonic() > ask_deadline:
+                    now = time.monotonic()
+                    if now > ask_until:
                         break
+                    if now - start > timeout_s:
+                        raise self._stall("no STATUS", now - start)
                     self._cv.wait(0.01)
                 if self._status_count != count:
                     return self._status
-            if time.monotonic() > deadline:
-                raise LinkError(f"no STATUS from the board on {self.port} in {timeout_s:.1f} s")
+                if time.monotonic() - start > timeout_s:
+                    raise self._stall("no STATUS", time.monotonic() - start)
 
-    def pending_error(self) -> LinkError | None:
-        """A restart or refusal not yet reported, taken (the next send would raise it)."""
+    def restart_pending(self) -> BoardRestarted | None:
+        """A restart not yet reported, taken."""
         with self._cv:
-            err, self._pending_error = self._pending_error, None
+            err, self._restart = self._restart, None
             return err
+
+    pending_error = restart_pending  # the old name
 
     @property
     def next_seq(self) -> int:
         """The sequence number the next frame will carry."""
         return self._next_seq
+
+    @property
+    def last_status(self) -> p.Status | None:
+        return self._status
 
     # -- reading --------------------------------------------------------------------------------
 
@@ -285,6 +536,7 @@ class Link:
             self._cv.notify_all()
 
     def _read_loop(self) -> None:
+        raise_thread_priority()
         decoder = p.FrameDecoder()
         while self._running:
             try:
@@ -295,6 +547,7 @@ class Link:
                 return
             now = time.monotonic()
             if data:
+                self._last_bytes = now
                 for item in decoder.feed(data):
                     if isinstance(item, p.BadFrame):
                         self.stats.bad_frames += 1
@@ -302,88 +555,183 @@ class Link:
                         self._on_frame(item, now)
             self._check_timeout(now)
 
+    def _rto_s(self) -> float:
+        return min(RTO_MAX_S, self._rto * self._backoff)
+
     def _check_timeout(self, now: float) -> None:
         with self._cv:
-            if not self._unacked:
+            if self._resync_pending and now - self._last_resync > 0.1:
+                self._resync(now)
+            if not self._unacked or self._send_from == 0:
                 return
             oldest = self._unacked[0]
+            if oldest.writes == 0:
+                return
             self.stats.longest_ack_wait_s = max(
                 self.stats.longest_ack_wait_s, now - oldest.first_sent
             )
-            if now - oldest.sent_at > self.rto_s:
+            if now - oldest.sent_at > self._rto_s():
                 self.stats.timeouts += 1
-                self._resend_all(now)
+                self._backoff = min(self._backoff * 2, 8.0)
+                self._go_back(0, now)
 
-    def _resend_all(self, now: float) -> None:
-        """Go-back-N: every unacknowledged frame again, in order, after a flag."""
-        frames = list(self._unacked)
-        if not frames:
-            return
-        for f in frames:
-            f.sent_at = now
-        self.stats.resends += len(frames)
-        try:
-            self._write(bytes([p.FLAG]) + b"".join(f.wire for f in frames))
-        except LinkError:
-            pass
+    def _go_back(self, index: int, now: float) -> None:
+        """Go-back-N: the writer writes every unacknowledged frame from `index` on again, in
+        order, after a flag."""
+        if index < self._send_from:
+            self._send_from = index
+            self._flag_next = True
+            for f in list(self._unacked)[index:]:
+                f.sent_at = now  # not again before this round is out
+            self._cv.notify_all()
 
-    def _ack_through(self, seq: int, now: float) -> None:
+    def _index_of(self, seq: int) -> int | None:
+        for i, f in enumerate(self._unacked):
+            if f.seq == seq:
+                return i
+        return None
+
+    def _ack_through(self, seq: int, now: float) -> bool:
         """Cumulative: frames up to and including `seq` are done."""
-        seqs = [f.seq for f in self._unacked]
-        if seq not in seqs:
-            return
-        for _ in range(seqs.index(seq) + 1):
+        idx = self._index_of(seq)
+        if idx is None:
+            return False
+        for _ in range(idx + 1):
             done = self._unacked.popleft()
+            self._done_n = done.n
             self.stats.longest_ack_wait_s = max(
                 self.stats.longest_ack_wait_s, now - done.first_sent
             )
+            if done.writes == 1 and done.first_sent:
+                self._sample_rtt(now - done.first_sent)
+        self._send_from = max(0, self._send_from - (idx + 1))
+        self._last_progress = now
+        self._backoff = 1.0
+        return True
+
+    def _sample_rtt(self, rtt: float) -> None:
+        # RFC 6298 smoothing; the timeout is srtt + 4 rttvar, kept in [RTO_MIN_S, RTO_MAX_S]
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+        self._rto = min(RTO_MAX_S, max(RTO_MIN_S, self._srtt + 4 * self._rttvar))
+        self.stats.rtt_s = self._srtt
+
+    def _expects(self, e: int, now: float) -> None:
+        """The board says it expects seq `e` next (every frame before it is done): resend from
+        there, unless that frame went out too recently for the board to have seen it yet."""
+        idx = self._index_of(e)
+        if idx is None:
+            if e == self._next_seq:
+                if self._unacked:
+                    self._ack_through(self._unacked[-1].seq, now)
+            else:
+                self._desync(now)
+            return
+        if idx:
+            self._ack_through(self._unacked[idx - 1].seq, now)
+            idx = 0
+        if idx >= self._send_from:
+            return  # not written yet (or being rewritten now)
+        f = self._unacked[idx]
+        if now - f.sent_at > max(0.01, (self._srtt or 0.01) * 1.5):
+            self._go_back(idx, now)
+
+    def _desync(self, now: float) -> None:
+        """The board expects a seq the host never sent or long since had acknowledged: it
+        restarted (its HELLO lost) or the counters slipped. SYNC back to the host's count."""
+        self._resync_pending = True
+        if now - self._last_resync > 0.1:
+            self._resync(now)
+
+    def _resync(self, now: float) -> None:
+        # SYNC(s) makes the board expect s + 1: the oldest frame not yet acknowledged (or the
+        # next one), so go-back-N carries on from there
+        first = self._unacked[0].seq if self._unacked else self._next_seq
+        self._raw.append(bytes([p.FLAG]) + p.encode((first - 1) % 256, p.Sync()))
+        self._go_back(0, now)
+        self._resync_pending = False
+        self._last_resync = now
+        self.stats.resyncs += 1
+        if len(self._unacked) < self.window:
+            self._queue(p.StatusReq())  # its uptime tells a restart from a slip
+        self._cv.notify_all()
+
+    def _restarted(self, hello: p.Hello | None, how: str) -> None:
+        if self._restart is None:
+            self._restart = BoardRestarted(hello, how)
+        self.expect_armed = False
+        self._uptime_ms = None
+        for f in self._unacked:
+            self._refused[f.n] = self._restart  # the calls waiting for these hear of it
+        self._drop_unacked()
+        self._credit = 1
 
     def _on_frame(self, frame: p.Frame, now: float) -> None:
         msg = frame.message
         self.stats.frames_received += 1
         with self._cv:
+            self._last_rx = now
             state = getattr(msg, "state", None)
             if state is not None:
                 self.board_state = state
+                if state == DISARMED and self.expect_armed:
+                    self._restarted(None, f"a {type(msg).__name__.upper()} saying DISARMED")
+                    self._desync(now)
+                    self._cv.notify_all()
+                    return
             if isinstance(msg, p.Ack):
-                self._ack_through(msg.seq, now)
                 self._credit = msg.credit
+                self._ack_through(msg.seq, now)
+                if msg.flags & ACK_DUP_SEQ:
+                    self._expects((msg.seq + 1) % 256, now)
             elif isinstance(msg, p.Reject):
-                self._ack_through(msg.seq, now)
+                idx = self._index_of(msg.seq)
+                if idx is not None:
+                    err = Rejected(msg)
+                    self._refused[self._unacked[idx].n] = err
+                    self._last_refusal = (now, err)
+                    for k in sorted(self._refused)[:-64]:
+                        del self._refused[k]
+                    self._ack_through(msg.seq, now)
                 self._credit = msg.credit
-                self._pending_error = self._pending_error or Rejected(msg)
             elif isinstance(msg, p.Nak):
                 self.stats.naks_received += 1
+                self._last_nak = (now, msg.code)
                 self._credit = msg.credit
-                seqs = [f.seq for f in self._unacked]
-                if msg.expected in seqs:
-                    idx = seqs.index(msg.expected)
-                    if idx:
-                        self._ack_through(seqs[idx - 1], now)
-                    if msg.code == NAK_QUEUE_FULL:
-                        # let the queue drain one servo frame or two, then the timeout resends
-                        for f in self._unacked:
-                            f.sent_at = now - self.rto_s + 0.04
-                    elif now - self._last_resend.get(msg.expected, 0.0) > 0.015:
-                        self._last_resend[msg.expected] = now
-                        self._resend_all(now)
-                elif msg.expected == self._next_seq:
-                    self._unacked.clear()
+                idx = self._index_of(msg.expected)
+                if idx:
+                    self._ack_through(self._unacked[idx - 1].seq, now)
+                if msg.code == NAK_QUEUE_FULL and idx is not None:
+                    # let the queue drain a servo frame or two, then the timeout resends
+                    for f in self._unacked:
+                        f.sent_at = now - self._rto_s() + 0.04
+                elif msg.expected == self._next_seq and not self._unacked:
+                    pass  # a stale NAK: everything it asks for is already answered
+                else:
+                    self._expects(msg.expected, now)
             elif isinstance(msg, p.Hello):
                 self._hellos.append((now, msg))
                 del self._hellos[:-8]
                 if msg.reason == 0 and self.session_open:
-                    self._unacked.clear()
+                    self._restarted(msg, "its boot HELLO")
                     self._next_seq = 0
-                    self._pending_error = BoardRestarted(msg)
             elif isinstance(msg, p.Status):
+                if self._uptime_ms is not None and msg.uptime_ms < self._uptime_ms:
+                    self._restarted(None, "its uptime going back in STATUS")
+                self._uptime_ms = msg.uptime_ms
                 self._status_count += 1
                 self._status = msg
             self._cv.notify_all()
 
     def close(self) -> None:
         self._running = False
+        with self._cv:
+            self._cv.notify_all()
         self._reader.join(timeout=1)
+        self._writer.join(timeout=1)
         try:
             self._serial.close()
         except (serial.SerialException, OSError):
