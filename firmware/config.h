@@ -26,6 +26,8 @@
 #define SERVO_FRAME_MS 20       /* 50 Hz */
 #define HOST_TIMEOUT_MS 250     /* no good frame this long while MOVING -> HOLD */
 #define NAK_HOLDOFF_MS 40       /* no second NAK for the same expected seq within this */
+#define CLAMP_MARGIN_TICKS 2    /* pulses stay 1 us inside [min_us, max_us]: above the 0.5 us
+                                 * edge jitter, so no pulse ever reaches a limit */
 
 /* Joint limits (paper Table 3), speed limits and pulse calibration.
  * Angles in deci-degrees, speeds in deci-degrees per second, pulses in microseconds;

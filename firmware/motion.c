@@ -42,6 +42,21 @@ uint8_t motion_check_limits(const int16_t q[N_JOINTS], uint8_t *joint)
     return ERR_NONE;
 }
 
+uint16_t motion_ramp_ms(const int16_t from[N_JOINTS], const int16_t to[N_JOINTS])
+{
+    uint32_t longest = 0;
+    for (uint8_t j = 0; j < N_JOINTS; j++) {
+        int32_t d = (int32_t)to[j] - from[j];
+        uint32_t ad = (uint32_t)(d < 0 ? -d : d);
+        uint32_t v = joint_cfg[j].max_speed_ddeg_s;
+        /* ceil(|d| * 1000 / v): the shortest whole-ms duration within the speed limit */
+        uint32_t ms = (ad * 1000UL + v - 1) / v;
+        if (ms > longest)
+            longest = ms;
+    }
+    return longest > 65535UL ? 0xFFFFu : (uint16_t)longest;
+}
+
 uint8_t motion_check_speed(const int16_t from[N_JOINTS], const int16_t to[N_JOINTS],
                            uint16_t dur_ms, uint8_t *joint)
 {
@@ -76,10 +91,11 @@ uint16_t motion_ticks(uint8_t j, int32_t p64)
     int32_t num = p64 * (int32_t)c->us_per_100deg;
     int32_t off = (num >= 0 ? num + 16000 : num - 16000) / 32000;
     int32_t t = 2 * (int32_t)c->centre_us + off;
-    if (t < 2 * (int32_t)c->min_us)
-        t = 2 * (int32_t)c->min_us;
-    if (t > 2 * (int32_t)c->max_us)
-        t = 2 * (int32_t)c->max_us;
+    /* strictly inside the limits, by more than the interrupt jitter of an edge */
+    if (t < 2 * (int32_t)c->min_us + CLAMP_MARGIN_TICKS)
+        t = 2 * (int32_t)c->min_us + CLAMP_MARGIN_TICKS;
+    if (t > 2 * (int32_t)c->max_us - CLAMP_MARGIN_TICKS)
+        t = 2 * (int32_t)c->max_us - CLAMP_MARGIN_TICKS;
     return (uint16_t)t;
 }
 

@@ -29,11 +29,16 @@ uint8_t motion_check_limits(const int16_t q[N_JOINTS], uint8_t *joint);
 uint8_t motion_check_speed(const int16_t from[N_JOINTS], const int16_t to[N_JOINTS],
                            uint16_t dur_ms, uint8_t *joint);
 
+/* the shortest duration (ms) of a straight move from -> to within every joint's speed limit
+ * (0: no move; 0xFFFF: longer than a segment can be) */
+uint16_t motion_ramp_ms(const int16_t from[N_JOINTS], const int16_t to[N_JOINTS]);
+
 /* position at time t of dur (0 <= t <= dur) on the line a -> b, in 1/64 deci-degree */
 int32_t motion_lerp64(int16_t a, int16_t b, uint16_t t, uint16_t dur);
 /* 1/64 deci-degree -> deci-degree, rounded half away from zero */
 int16_t motion_round64(int32_t p64);
-/* pulse width in Timer1 ticks (0.5 us) for joint j at p64, clamped to [min_us, max_us] */
+/* pulse width in Timer1 ticks (0.5 us) for joint j at p64, clamped to
+ * [min_us, max_us] and CLAMP_MARGIN_TICKS inside */
 uint16_t motion_ticks(uint8_t j, int32_t p64);
 
 /* CRC-16/XMODEM of the 98-byte limits record (PROTOCOL.md section 7) */

@@ -57,6 +57,7 @@ static void clear_motion(void)
 {
     queue_init(&board.queue);
     board.cur_valid = 0;
+    board.ramping = 0;
     board.elapsed_ms = 0;
 }
 
@@ -134,7 +135,7 @@ static void send_status(void)
     w = put16(w, board.c.segments_executed);
     w = put16(w, board.c.rejected);
     w = put16(w, board.c.rx_overruns);
-    put32(w, board.now_ms);
+    put32(w, board.now_ms + hal_ms_since_tick()); /* to the ms, not to the servo frame */
     send(T_STATUS, p, LEN_STATUS);
 }
 
@@ -155,18 +156,43 @@ void proto_init(uint8_t reset_cause, uint32_t build_id)
     send_hello(0);
 }
 
+/* ARM: where the commanded pose is known (armed before, stopped, held), the arm is not sent
+ * there in one frame but ramped, in a straight line at the slowest joint's speed limit, as an
+ * internal segment that is not counted. Otherwise (after boot or DISARM: the servos were
+ * unpowered) the pulses start at the given pose. */
 static uint8_t do_arm(const int16_t q[N_JOINTS])
 {
+    int16_t now[N_JOINTS];
+    uint16_t ramp = 0;
     if (!hal_stop_clearable())
         return ERR_STOPPED_LATCHED;
+    if (board.have_position) {
+        for (uint8_t j = 0; j < N_JOINTS; j++)
+            now[j] = proto_pos(j);
+        ramp = motion_ramp_ms(now, q);
+        if (ramp == 0xFFFFu)
+            return ERR_OVER_SPEED;       /* farther than one 65.5 s move: refused */
+    }
     clear_motion();
-    set_pos(q);
+    if (ramp) {
+        set_pos(now);
+        for (uint8_t j = 0; j < N_JOINTS; j++) {
+            board.cur.q[j] = q[j];
+            board.tail[j] = q[j];
+        }
+        board.cur.id = board.segment_id;
+        board.cur.dur_ms = ramp;
+        board.cur_valid = 1;
+        board.ramping = 1;
+    } else {
+        set_pos(q);
+    }
     board.have_position = 1;
     board.pulses_on = 1;
     board.stop_latched = 0;
     board.have_last_id = 0;
     board.last_error = ERR_NONE;
-    board.state = ST_IDLE;
+    board.state = ramp ? ST_MOVING : ST_IDLE;
     publish();                           /* first the new widths, then let the servo ISR load them */
     hal_clear_stop();
     return ERR_NONE;
@@ -309,6 +335,10 @@ void proto_rx_frame(const uint8_t *body)
     board.last_rx_ms = board.now_ms + hal_ms_since_tick(); /* to the ms, not to the frame */
 
     if (type == T_SYNC) {
+        if (len != 0) {                  /* SYNC has no payload: refused, nothing changes */
+            send_reject(seq, ERR_BAD_LENGTH, 0xFF, 0);
+            return;
+        }
         board.expected_seq = (uint8_t)(seq + 1);
         board.nak_valid = 0;
         send_hello(1);
@@ -414,7 +444,10 @@ static void advance(uint16_t dt)
         el -= board.cur.dur_ms;
         for (uint8_t j = 0; j < N_JOINTS; j++)
             board.start[j] = board.cur.q[j];
-        board.c.segments_executed++;
+        if (board.ramping)
+            board.ramping = 0;           /* the ARM ramp is not a host segment */
+        else
+            board.c.segments_executed++;
         board.segment_id = board.cur.id;
         if (!queue_pop(&board.queue, &board.cur)) {
             board.cur_valid = 0;

@@ -27,6 +27,7 @@ typedef struct {
     int32_t pos64[N_JOINTS];             /* commanded now, 1/64 deci-degree */
     segment_t cur;                       /* executing segment, if cur_valid */
     uint8_t cur_valid;
+    uint8_t ramping;                     /* cur is the ARM ramp (not a host segment) */
     uint16_t elapsed_ms;                 /* into cur */
     seg_queue_t queue;
     counters_t c;

@@ -319,6 +319,28 @@ class Status(Message):
         return tuple(v / 10 for v in self.q_ddeg)
 
 
+@dataclass(frozen=True)
+class Malformed:
+    """A frame with a good CRC and a known type whose payload does not have that type's length
+    (a SYNC with a payload, say). The board refuses one with REJECT BAD_LENGTH and changes
+    nothing; the codec keeps it as it came, and can encode one (for tests)."""
+
+    type_code: int
+    raw: bytes
+    reason: str = ""
+
+    @property
+    def TYPE(self) -> int:  # noqa: N802 (the Message interface)
+        return self.type_code
+
+    @property
+    def type_name(self) -> str:
+        return CODES.name("frame", self.type_code)
+
+    def payload(self) -> bytes:
+        return self.raw
+
+
 MESSAGE_TYPES: dict[int, type[Message]] = {
     cls.TYPE: cls
     for cls in (
@@ -344,7 +366,7 @@ MESSAGE_TYPES: dict[int, type[Message]] = {
 @dataclass(frozen=True)
 class Frame:
     seq: int
-    message: Message
+    message: Message | Malformed
 
 
 def stuff(data: bytes) -> bytes:
@@ -383,7 +405,10 @@ def decode_body(body: bytes) -> Frame:
     cls = MESSAGE_TYPES.get(typ)
     if cls is None:
         raise ProtocolError(f"unknown frame type 0x{typ:02x}")
-    return Frame(seq, cls.from_payload(body[3:-2]))
+    try:
+        return Frame(seq, cls.from_payload(body[3:-2]))
+    except ProtocolError as e:
+        return Frame(seq, Malformed(typ, bytes(body[3:-2]), str(e)))
 
 
 def unstuff(data: bytes) -> bytes:

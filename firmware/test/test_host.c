@@ -584,10 +584,11 @@ static void test_pulse_mapping_follows_the_calibration(void)
 {
     CHECK_EQ(motion_ticks(0, 0), 3000);                      /* q1 at 0: 1500 us */
     CHECK_EQ(motion_ticks(0, 900 * 64), 2 * 1500 + 2 * 495); /* 90 deg * 5.5 us/deg */
-    CHECK_EQ(motion_ticks(6, 0), 2000);                      /* gripper at 0: 1000 us */
+    CHECK_EQ(motion_ticks(6, 0), 2002);                      /* gripper at 0: 1000 us, kept
+                                                               1 us inside its min_us */
     CHECK_EQ(motion_ticks(6, 450 * 64), 3000);               /* 45 deg * 11.11 = 500 us */
-    CHECK_EQ(motion_ticks(5, -3600 * 64), 1020);             /* q6 at -360: 510 us */
-    CHECK_EQ(motion_ticks(0, 30000 * 64), 2 * 2435);         /* clamped */
+    CHECK_EQ(motion_ticks(5, -3600 * 64), 1022);             /* q6 at -360: 510 us + 1 */
+    CHECK_EQ(motion_ticks(0, 30000 * 64), 2 * 2435 - 2);     /* clamped 1 us inside */
     for (int j = 0; j < N_JOINTS; j++) {
         uint16_t prev = 0;
         for (int32_t a = joint_cfg[j].min_ddeg; a <= joint_cfg[j].max_ddeg; a += 7) {
@@ -1069,7 +1070,12 @@ static void test_arm_sent_before_a_pending_stop_cannot_undo_it(void)
     CHECK_EQ(expect(T_REJECT).p[1], ERR_STOPPED_LATCHED);
     host_button_held = 0;
     send_arm(3, HOME);
-    CHECK_EQ(expect(T_ACK).p[2], ST_IDLE);
+    /* accepted; no servo frame had loaded the gripper's 45 deg before the STOP froze the
+     * pulses, so the ARM ramps it there from the frozen 0 deg */
+    CHECK_EQ(expect(T_ACK).p[2], ST_MOVING);
+    frames(20);
+    CHECK_EQ(board.state, ST_IDLE);
+    CHECK_EQ(proto_pos(6), 450);
 }
 
 static void test_stop_byte_inside_a_frame_stops_and_the_frame_still_counts(void)
@@ -1157,7 +1163,104 @@ static void test_status_reports_state_angles_and_counters(void)
     CHECK_EQ(le16(r.p + 28), 1);
     CHECK_EQ(le16(r.p + 30), 1);
     CHECK_EQ(le16(r.p + 32), 1);
-    CHECK_EQ(le32(r.p + 38), 120);
+    CHECK_EQ(le32(r.p + 38), 120 + SERVO_FRAME_MS); /* 6 frames, and the ms since the last */
+}
+
+static void test_sync_with_a_payload_is_refused_bad_length_and_changes_nothing(void)
+{
+    armed();
+    uint8_t junk[5] = {1, 2, 3, 4, 5};
+    uint8_t e = board.expected_seq;
+    send_frame(77, T_SYNC, junk, sizeof junk);
+    reply_t r = expect(T_REJECT);
+    CHECK_EQ(r.p[0], 77);
+    CHECK_EQ(r.p[1], ERR_BAD_LENGTH);
+    expect_none();                           /* no HELLO */
+    CHECK_EQ(board.expected_seq, e);
+    CHECK_EQ(board.state, ST_IDLE);
+}
+
+static void test_pulses_stay_strictly_inside_min_us_and_max_us(void)
+{
+    for (uint8_t j = 0; j < N_JOINTS; j++)
+        for (int32_t a = -8000; a <= 8000; a += 7) {   /* beyond every joint range */
+            uint16_t t = motion_ticks(j, a * 64);
+            CHECK(t > 2 * joint_cfg[j].min_us);
+            CHECK(t < 2 * joint_cfg[j].max_us);
+        }
+}
+
+/* max |change| of a published angle over one servo frame, deci-degrees */
+static uint8_t ramp_seq;
+
+static void check_ramp_speed(const int16_t from[N_JOINTS], unsigned frames_max, int *done)
+{
+    int16_t prev[N_JOINTS];
+    memcpy(prev, from, sizeof prev);
+    *done = 0;
+    for (unsigned f = 0; f < frames_max && !*done; f++) {
+        send_frame(ramp_seq++, T_STATUS_REQ, NULL, 0);   /* keep-alive */
+        drain_replies();
+        frames(1);
+        for (int j = 0; j < N_JOINTS; j++) {
+            int d = host_published.ddeg[j] - prev[j];
+            /* the speed limit over 20 ms, plus one deci-degree of rounding */
+            CHECK(abs(d) <= joint_cfg[j].max_speed_ddeg_s * SERVO_FRAME_MS / 1000 + 1);
+            prev[j] = host_published.ddeg[j];
+        }
+        *done = board.state == ST_IDLE;
+    }
+}
+
+static void test_arm_from_a_known_pose_ramps_within_every_speed_limit(void)
+{
+    armed();
+    frames(1);
+    int16_t a[N_JOINTS] = {1600, 1100, -1000, 1700, -1100, 3500, 900};
+    int16_t b[N_JOINTS] = {-1600, -600, 600, -1700, 1100, -3500, 0};
+    uint16_t ms = motion_ramp_ms(HOME, a);   /* q6: 3500 ddeg at 2400 ddeg/s */
+    CHECK_EQ(ms, 1459);
+    send_arm(1, a);                          /* IDLE at HOME: ramps, the pose is known */
+    CHECK_EQ(expect(T_ACK).p[2], ST_MOVING);
+    ramp_seq = 2;
+    int done;
+    check_ramp_speed(HOME, 200, &done);
+    CHECK(done);
+    for (int j = 0; j < N_JOINTS; j++)
+        CHECK_EQ(proto_pos((uint8_t)j), a[j]);
+    send_arm(ramp_seq++, b);                 /* and back, across every joint's range */
+    CHECK_EQ(expect(T_ACK).p[2], ST_MOVING);
+    send_arm(ramp_seq++, a);                 /* ARM while ramping: refused */
+    CHECK_EQ(expect(T_REJECT).p[1], ERR_BAD_STATE);
+    check_ramp_speed(a, 400, &done);
+    CHECK(done);
+    CHECK_EQ(proto_pos(0), -1600);
+    CHECK_EQ(board.c.segments_executed, 0);  /* a ramp is not a host segment */
+    /* segments queue behind the ramp and start from its end */
+    send_arm(ramp_seq++, a);
+    expect(T_ACK);
+    int16_t c[N_JOINTS] = {1500, 1100, -1000, 1700, -1100, 3500, 900};
+    send_segment(ramp_seq++, 1, 100, c);
+    CHECK_EQ(expect(T_ACK).p[2], ST_MOVING);
+    check_ramp_speed(b, 400, &done);
+    CHECK(done);
+    CHECK_EQ(proto_pos(0), 1500);
+    CHECK_EQ(board.c.segments_executed, 1);
+}
+
+static void test_arm_after_boot_or_disarm_starts_the_pulses_at_the_pose(void)
+{
+    boot();
+    drain_replies();
+    int16_t a[N_JOINTS] = {900, 0, 0, 0, 0, 0, 450};
+    send_arm(0, a);                          /* the pose is not known: no ramp from anywhere */
+    CHECK_EQ(expect(T_ACK).p[2], ST_IDLE);
+    CHECK_EQ(proto_pos(0), 900);
+    send_frame(1, T_DISARM, NULL, 0);
+    expect(T_ACK);
+    send_arm(2, HOME);
+    CHECK_EQ(expect(T_ACK).p[2], ST_IDLE);
+    CHECK_EQ(proto_pos(0), 0);
 }
 
 static void test_disarm_stops_pulses_and_is_refused_while_moving(void)
@@ -1290,6 +1393,10 @@ int main(int argc, char **argv)
     RUN(test_disarm_stops_pulses_and_is_refused_while_moving);
     RUN(test_disarm_while_stopped_turns_the_pulses_off_and_stays_latched);
     RUN(test_lcd_text_layout);
+    RUN(test_sync_with_a_payload_is_refused_bad_length_and_changes_nothing);
+    RUN(test_pulses_stay_strictly_inside_min_us_and_max_us);
+    RUN(test_arm_from_a_known_pose_ramps_within_every_speed_limit);
+    RUN(test_arm_after_boot_or_disarm_starts_the_pulses_at_the_pose);
 
     printf("%d tests, %d passed, %d failed; %d checks, %d failed\n", n_tests, n_passed,
            n_tests - n_passed, n_checks, n_fail);

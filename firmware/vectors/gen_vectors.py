@@ -189,6 +189,20 @@ def build() -> list[Vec]:
     home = [0, 0, 0, 0, 0, 0, 450]
     one("sync_seq0", "h2b", 0, "SYNC", "resynchronise")
     one("arm_home", "h2b", 0, "ARM", "arm_at_home_gripper_45deg", q=home)
+    # a good frame (CRC right) whose payload does not fit its type: the board answers REJECT
+    # BAD_LENGTH and changes nothing (PROTOCOL.md section 4)
+    bad_sync = (3, T["SYNC"], bytes((1, 2, 3, 4, 5)))
+    v.append(
+        Vec(
+            "sync_with_payload",
+            "h2b",
+            frame(*bad_sync),
+            [bad_sync],
+            0,
+            0,
+            "good_frame_but_sync_has_no_payload_reject_bad_length",
+        )
+    )
     one(
         "segment_basic",
         "h2b",

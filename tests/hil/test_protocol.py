@@ -63,7 +63,11 @@ def test_vector_decodes_to_its_listed_frames(name):
     assert (len(good), len(bad), dec.stops) == (int(rec["ok"]), int(rec["bad"]), int(rec["stops"]))
     for frame, want in zip(good, rec["frames"], strict=True):
         assert frame.seq == int(want["seq"])
-        assert type(frame.message).__name__.upper().replace("REQ", "_REQ") == want["type"]
+        if isinstance(frame.message, p.Malformed):  # a good frame, a payload its type lacks
+            assert frame.message.type_name == want["type"]
+            assert not int(rec["bad"])
+        else:
+            assert type(frame.message).__name__.upper().replace("REQ", "_REQ") == want["type"]
         payload = "" if want["payload"] == "-" else want["payload"]
         assert frame.message.payload().hex().upper() == payload.upper()
         for key, value in want.items():
