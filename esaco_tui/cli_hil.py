@@ -2,17 +2,21 @@
 
 esaco hil selftest [--port sim|PORT]   the core conformance checks, a pass/fail summary
 esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO and STATUS
-esaco hil ports                        list serial ports (pyserial list_ports)
-esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N]
-                                       arm at home and stream a synthetic trajectory
+esaco hil ports                        list the ports: `sim` and the serial ports found
+esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N] [--amplitude DEG]
+                                       arm at the first pose, stream a synthetic trajectory
 esaco hil stream   --plan RUN.json|-   stream the joint trajectory of an `esaco plan --json`
                                        run (slowed to the board's speed limits if needed)
 esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
+
+While `stream` runs it prints its progress (segments sent and executed, link quality) on
+stderr; Ctrl-C or SIGTERM sends the real-time STOP byte first, then reports and exits.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 
@@ -25,27 +29,51 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     def port_arg(sp):
         sp.add_argument(
-            "--port", default="sim", help="'sim' (the simulated Uno, default) or a serial port"
+            "--port",
+            default="sim",
+            help="'sim' (the simulated Uno, default) or a serial port such as /dev/ttyACM0 "
+            "(`esaco hil ports` lists them)",
         )
 
     sp = hsub.add_parser("selftest", help="run the core conformance checks and print a summary")
     port_arg(sp)
     sp = hsub.add_parser("hello", help="connect and print the board's HELLO and STATUS")
     port_arg(sp)
-    hsub.add_parser("ports", help="list serial ports")
-    sp = hsub.add_parser("stream", help="arm at home and stream a synthetic trajectory")
+    hsub.add_parser("ports", help="list the ports to pass as --port: sim and the serial ports")
+    sp = hsub.add_parser(
+        "stream",
+        help="arm at the trajectory's first pose and stream it: a synthetic one, or --plan's",
+        description="Arm the board at the trajectory's first pose (it ramps there within the "
+        "speed limits if it knows its pose) and stream the trajectory as segments, printing "
+        "progress on stderr. Ctrl-C sends STOP first.",
+    )
     port_arg(sp)
-    sp.add_argument("--duration", type=float, default=4.0, help="seconds (default 4)")
-    sp.add_argument("--dt", type=float, default=0.04, help="segment length in s (default 0.04)")
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--amplitude", type=float, default=30.0, help="degrees (default 30)")
+    sp.add_argument(
+        "--duration", type=float, default=4.0, help="synthetic trajectory: seconds (default 4)"
+    )
+    sp.add_argument(
+        "--dt", type=float, default=0.04, help="synthetic trajectory: segment length, s (0.04)"
+    )
+    sp.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="synthetic trajectory: seed of its random phases and frequencies (default 0)",
+    )
+    sp.add_argument(
+        "--amplitude",
+        type=float,
+        default=30.0,
+        help="synthetic trajectory: largest joint excursion from home, degrees (default 30)",
+    )
     sp.add_argument(
         "--record", metavar="FILE.rrd", help="record the board's telemetry into a Rerun file"
     )
     sp.add_argument(
         "--plan",
         metavar="RUN.json",
-        help="a line of `esaco plan --json` output ('-' for stdin): stream its joint_trajectory",
+        help="a line of `esaco plan --json` output ('-' for stdin): stream its joint_trajectory "
+        "instead of a synthetic one",
     )
     sp = hsub.add_parser("sim", help="run a simulated Uno; print its pty; Ctrl-C to end")
     sp.add_argument("--firmware", help="ELF to run (default: firmware/, built if needed)")
@@ -104,7 +132,8 @@ def cmd_hello(args) -> int:
         print(f"queue       {h.queue_depth} segments, window {h.rx_window} frames")
         print(f"limits crc  {h.limits_crc:04x}")
         print(f"state       {st.state_name}, last error {st.error_name}")
-        print(f"uptime      {st.uptime_ms} ms")
+        since = " (since the reset that opening the port causes)" if h.reason == 0 else ""
+        print(f"uptime      {st.uptime_ms} ms{since}")
         if rig.is_sim:
             print("lcd         |" + "|\n            |".join(rig.uno.lcd()) + "|")
         return 0
@@ -115,12 +144,52 @@ def cmd_hello(args) -> int:
 def cmd_ports(args) -> int:
     from serial.tools import list_ports
 
-    ports = sorted(list_ports.comports(), key=lambda p: p.device)
-    if not ports:
-        print("no serial ports found (use --port sim for the simulated Uno)")
-    for p in ports:
+    print(f"{'sim':<16} the simulated Uno: the firmware in simavr (the default --port)")
+    found = sorted(list_ports.comports(), key=lambda p: p.device)
+    # built-in UARTs with no device behind them (/dev/ttyS*, description "n/a") are no board
+    real = [p for p in found if not (p.description == "n/a" and p.hwid == "n/a")]
+    for p in real:
         print(f"{p.device:<16} {p.description}" + (f"  [{p.hwid}]" if p.hwid != "n/a" else ""))
+    if not real:
+        print(
+            "no board found: plug in an Uno by USB; it appears as /dev/ttyACM0 (or /dev/ttyUSB0 "
+            "with a CH340 clone). On Linux your user needs the dialout group "
+            "(sudo usermod -aG dialout $USER, then log in again). Flash it with "
+            "`make -C firmware upload PORT=/dev/ttyACM0`, then pass --port /dev/ttyACM0."
+        )
+    if len(found) > len(real):
+        print(f"({len(found) - len(real)} built-in serial ports without a device not listed)")
     return 0
+
+
+class _ProgressLine:
+    """The stream's progress on stderr: one line rewritten in place on a terminal, a line a
+    second otherwise."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, pr) -> None:
+        now = time.monotonic()
+        done = pr.executed >= pr.total
+        if not self.tty and now - self.last < 1.0 and not done:
+            return
+        self.last = now
+        text = (
+            f"sent {pr.sent}/{pr.total}, executed {pr.executed}, {pr.state}; "
+            f"link {pr.link_quality:.0%} ({pr.resends} resends, {pr.naks} NAKs)"
+        )
+        self.stream.write(("\r" + text + "\x1b[K") if self.tty else text + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.tty and self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def cmd_stream(args) -> int:
@@ -153,16 +222,25 @@ def cmd_stream(args) -> int:
             print(f"esaco hil: --record {e}", file=sys.stderr)
             return 2
 
+    line = _ProgressLine()
+
     def go(rig, b):
-        b.arm(q[0], 45.0)
-        if recorder is None:
-            rep = b.stream(t, q, 45.0)
-        else:
-            rep = _stream_recorded(rig, b, t, q, recorder, args.seed)
-        st = b.status()
+        with _stop_on_signals(b):
+            try:
+                b.arm(q[0], 45.0)
+                if recorder is None:
+                    rep = b.stream(t, q, 45.0, progress=line)
+                else:
+                    rep = _stream_recorded(rig, b, t, q, recorder, args.seed, line)
+            except KeyboardInterrupt as e:
+                line.end()
+                return _report_stop(b, e)
+            line.end()
+            st = b.status()
         print(
             f"streamed {rep.segments} segments ({rep.duration_s:.2f} s of motion), all sent in "
-            f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}"
+            f"{rep.wall_s:.2f} s; resends {rep.resends}, NAKs {rep.naks}, "
+            f"link quality {rep.link_quality:.0%}"
         )
         print(
             f"board: {st.state_name}, executed {st.segments_executed}, "
@@ -177,7 +255,53 @@ def cmd_stream(args) -> int:
             recorder.close()
 
 
-def _stream_recorded(rig, b, t, q, rec, seed: int):
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C (exit 143)."""
+
+
+class _stop_on_signals:
+    """While the arm may move: Ctrl-C (SIGINT) and SIGTERM write the STOP byte from the signal
+    handler itself, before anything else runs, then raise KeyboardInterrupt so the command
+    reports and exits."""
+
+    def __init__(self, board):
+        self.board = board
+        self.old = {}
+
+    def _handler(self, signum, frame):
+        try:
+            self.board.link.send_stop()
+        except Exception:  # noqa: BLE001 - the port is gone: nothing more can be sent
+            pass
+        raise _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self.old.items():
+            signal.signal(sig, old)
+
+
+def _report_stop(b, e: BaseException) -> int:
+    """After Ctrl-C/SIGTERM: STOP again (idempotent; the handler sent it already), say what the
+    board reports, exit 130 (143 for SIGTERM)."""
+    from hil.link import LinkError
+
+    b.stop()
+    why = "SIGTERM" if isinstance(e, _Terminated) else "Ctrl-C"
+    try:
+        st = b.status()
+        said = f"board {st.state_name} ({st.error_name}), executed {st.segments_executed}"
+    except LinkError as err:
+        said = f"no STATUS after it: {err}"
+    print(f"esaco hil: {why}: STOP sent; {said}", file=sys.stderr)
+    return 143 if isinstance(e, _Terminated) else 130
+
+
+def _stream_recorded(rig, b, t, q, rec, seed: int, progress=None):
     """Stream, recording the telemetry (core.recording): every STATUS as it arrives (queue fill,
     link counters), the commanded angles, events, and on the simulated Uno the angles recovered
     from the measured servo pulses. Time: seconds since ARM, in emulated time on the sim, host
@@ -199,7 +323,7 @@ def _stream_recorded(rig, b, t, q, rec, seed: int):
     rec.event(run, 0.0, f"ARMED on {rig.name}")
     t_start = now()
     try:
-        report = b.stream(t, q, 45.0, wait=False)
+        report = b.stream(t, q, 45.0, wait=False, progress=progress)
         deadline = time.monotonic() + float(t[-1] - t[0]) + 10
         while True:
             st = b.status()
