@@ -222,6 +222,9 @@ def cmd_stream(args) -> int:
             print(f"esaco hil: --record {e}", file=sys.stderr)
             return 2
 
+    from hil.link import raise_thread_priority
+
+    raise_thread_priority()  # this thread runs the Ctrl-C/SIGTERM handler that sends STOP
     line = _ProgressLine()
 
     def go(rig, b):

@@ -432,7 +432,9 @@ class Board:
         st = self.link.last_status
         if st is not None and st.state == HOLD and st.error_name != "TIMEOUT_HOLD":
             return False
-        self._command(p.Resume())
+        # ahead of any SEGMENT the held board's full queue refuses (NAK QUEUE_FULL)
+        n = self.link.send_first(p.Resume())
+        self.link.wait(n, 3.0)
         self.silence_holds += 1
         return True
 

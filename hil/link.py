@@ -42,8 +42,9 @@ NAK_SEQ_GAP = p.ERROR["SEQ_GAP"]
 ACK_DUP_SEQ = 0x01
 DISARMED = p.STATE["DISARMED"]
 
-RTO_MIN_S = 0.02  # never resend sooner: the board answers within ~1 ms, a loaded host later
-RTO_MAX_S = 0.2  # never wait longer: the board holds after 250 ms without a good frame
+RTO_MIN_S = 0.03  # never resend sooner: the board answers within ~1 ms, a loaded host later
+RTO_MAX_S = 0.08  # never wait longer: the board holds after 250 ms without a good frame, so
+# even two lost resends in a row leave it time
 THREAD_NICE = -5  # the link's threads, where the OS allows it (root or CAP_SYS_NICE)
 
 
@@ -176,6 +177,8 @@ class Link:
         self._hellos: list[tuple[float, p.Hello]] = []
         self._status: p.Status | None = None
         self._status_count = 0
+        self._seq_of: dict[int, int] = {}  # STATUS_REQ frame number -> its seq
+        self._statuses: dict[int, tuple[int, p.Status]] = {}  # expected_seq -> (frame n, STATUS)
         self._uptime_ms: int | None = None
         self._wire_clear_at = 0.0  # when the last byte written will have left the wire
         self._last_rx = time.monotonic()  # last good frame from the board
@@ -185,6 +188,7 @@ class Link:
         self._last_refusal: tuple[float, Rejected] | None = None
         self._last_resync = 0.0
         self._resync_pending = False
+        self.trace: deque[tuple[float, str]] = deque(maxlen=64)  # the last frames in and out
         self.session_open = False
         self.expect_armed = False  # the host holds the board armed: DISARMED means a restart
         self.board_state: int | None = None  # the state the board last reported
@@ -240,20 +244,27 @@ class Link:
                     self._send_from += 1
                     data = (bytes([p.FLAG]) if self._flag_next else b"") + frame.wire
                     self._flag_next = False
+                    now = time.monotonic()
                     if frame.writes:
                         self.stats.resends += 1
+                    else:
+                        frame.first_sent = now
+                    frame.sent_at = now
                     frame.writes += 1
+            self.trace.append(
+                (
+                    time.monotonic(),
+                    f"out {frame.seq} {frame.message}" if frame else f"out raw {data.hex()}",
+                )
+            )
             try:
                 with self._write_lock:
                     self._wire(data)
             except LinkError:
                 return
             if frame is not None:
-                now = time.monotonic()
                 with self._cv:
-                    frame.sent_at = now
-                    if frame.writes == 1:
-                        frame.first_sent = now
+                    frame.sent_at = time.monotonic()  # the timeout counts from the writing
 
     def write_raw(self, data: bytes) -> None:
         """Bytes straight onto the wire, outside the window and unpaced (diagnostics, fault
@@ -355,11 +366,45 @@ class Link:
         n = self._next_n
         self._next_n += 1
         wire = p.encode(seq, message)
+        if isinstance(message, p.StatusReq):
+            self._seq_of[n] = seq
+            if len(self._seq_of) > 64:
+                del self._seq_of[min(self._seq_of)]
         seg = isinstance(message, p.Segment)
         self._unacked.append(_Pending(n, seq, message, wire, is_segment=seg))
         self.stats.frames_sent += 1
         self._cv.notify_all()
         return n
+
+    def send_first(self, message: p.Message, timeout_s: float = 3.0) -> int:
+        """Queue `message` ahead of every frame not yet acknowledged: it takes the oldest one's
+        seq and the others move up by one (re-encoded, then resent go-back-N). For a RESUME that
+        must reach a board holding for host silence while a SEGMENT that found its queue full
+        (NAK QUEUE_FULL, seq not consumed) blocks everything behind it. Safe because the board
+        has processed none of those frames, or, if an ACK was lost, it sees the renumbered ones
+        as duplicates (seq, and segment id for SEGMENTs) and answers without acting again."""
+        with self._cv:
+            self._check()
+            if not self._unacked:
+                return self._queue(message)
+            frames = list(self._unacked)
+            seq = frames[0].seq
+            n = self._next_n
+            self._next_n += 1
+            first = _Pending(n, seq, message, p.encode(seq, message))
+            for f in frames:
+                f.seq = (f.seq + 1) % 256
+                f.wire = p.encode(f.seq, f.message)
+                f.writes = 0  # as new frames: no round-trip sample from them
+                if f.n in self._seq_of:
+                    self._seq_of[f.n] = f.seq
+            self._next_seq = (self._next_seq + 1) % 256
+            self._unacked.appendleft(first)
+            self._send_from = 0
+            self._flag_next = True
+            self.stats.frames_sent += 1
+            self._cv.notify_all()
+            return n
 
     def _take_refusal(self, n: int) -> None:
         err = self._refused.pop(n, None)
@@ -488,25 +533,27 @@ class Link:
     def request_status(
         self, timeout_s: float = 2.0, cancel: threading.Event | None = None
     ) -> p.Status:
-        """Ask for STATUS and return the first one that arrives after asking (asking again when
-        an answer is lost). Raises a stall with its cause after `timeout_s` without one."""
+        """Ask for STATUS and return the answer to this very request (its `expected_seq` is the
+        request's seq + 1: an answer to an earlier probe still in flight is not taken for it),
+        asking again when an answer is lost. Raises a stall with its cause after `timeout_s`
+        without one."""
         start = time.monotonic()
         while True:
-            with self._cv:
-                count = self._status_count
-            self.send(p.StatusReq(), timeout_s=timeout_s, cancel=cancel)
+            n = self.send(p.StatusReq(), timeout_s=timeout_s, cancel=cancel)
             ask_until = time.monotonic() + max(0.1, 3 * self._rto)
             with self._cv:
-                while self._status_count == count:
+                want = (self._seq_of.get(n, -2) + 1) % 256
+                while True:
                     self._check()
+                    st = self._statuses.get(want)
+                    if st is not None and st[0] >= n:
+                        return st[1]
                     now = time.monotonic()
                     if now > ask_until:
                         break
                     if now - start > timeout_s:
                         raise self._stall("no STATUS", now - start)
                     self._cv.wait(0.01)
-                if self._status_count != count:
-                    return self._status
                 if time.monotonic() - start > timeout_s:
                     raise self._stall("no STATUS", time.monotonic() - start)
 
@@ -551,7 +598,9 @@ class Link:
                 for item in decoder.feed(data):
                     if isinstance(item, p.BadFrame):
                         self.stats.bad_frames += 1
+                        self.trace.append((now, f"in  bad {item.reason} {item.raw[:12].hex()}"))
                     else:
+                        self.trace.append((now, f"in  {item.seq} {item.message}"))
                         self._on_frame(item, now)
             self._check_timeout(now)
 
@@ -724,6 +773,9 @@ class Link:
                 self._uptime_ms = msg.uptime_ms
                 self._status_count += 1
                 self._status = msg
+                # the STATUS_REQ it answers is the newest one with seq expected_seq - 1
+                asked = [k for k, v in self._seq_of.items() if (v + 1) % 256 == msg.expected_seq]
+                self._statuses[msg.expected_seq] = (max(asked) if asked else 0, msg)
             self._cv.notify_all()
 
     def close(self) -> None:

@@ -1,5 +1,6 @@
 """A seeded fault-injecting proxy between the host and a board: drops, bit flips, duplicates and
-delays, in both directions.
+delays, in both directions; per byte, or per frame (whole frames lost, as a USB link loses
+packets; frames of chosen types dropped, e.g. the board's boot HELLO).
 
 The proxy makes a pty of its own for the host (`proxy.port`) and opens the board's port only when
 the host opens that pty, so the board's DTR reset on open (real or emulated) happens just as it
@@ -31,10 +32,18 @@ class Faults:
     duplicate: float = 0.0
     delay: float = 0.0
     delay_max_s: float = 0.0
+    frame_drop: float = 0.0  # probability that a whole frame (flag to flag) is lost
+    drop_types: frozenset[int] = frozenset()  # frame TYPE bytes always dropped
+
+    @property
+    def per_frame(self) -> bool:
+        return bool(self.frame_drop or self.drop_types)
 
 
 @dataclass
 class DirectionStats:
+    frames_in: int = 0
+    frames_dropped: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
     dropped: int = 0
@@ -56,9 +65,35 @@ class _Direction:
         self.stats = stats
         self.queue: deque[tuple[float, bytes]] = deque()
         self.release_at = 0.0
+        self.pending = bytearray()  # per-frame mode: the frame being received
+
+    def _frames(self, data: bytes) -> bytes:
+        """Per-frame faults: the bytes of each frame are held until its closing flag, then
+        passed or dropped whole (the flag stays, so the next frame is not merged into it).
+        STOP bytes, which are never inside a frame, pass at once."""
+        f, rng, st = self.faults, self.rng, self.stats
+        out = bytearray()
+        for b in data:
+            if b == STOP:
+                out.append(b)
+            elif b == FLAG:
+                body, self.pending = self.pending, bytearray()
+                if body:
+                    st.frames_in += 1
+                    typ = _frame_type(body)
+                    if typ in f.drop_types or (f.frame_drop and rng.random() < f.frame_drop):
+                        st.frames_dropped += 1
+                        body = bytearray()
+                out += body
+                out.append(b)
+            else:
+                self.pending.append(b)
+        return bytes(out)
 
     def push(self, data: bytes, now: float) -> None:
         f, rng, st = self.faults, self.rng, self.stats
+        if f.per_frame:
+            data = self._frames(data)
         out = bytearray()
         for b in data:
             st.bytes_in += 1
@@ -91,6 +126,20 @@ class _Direction:
         return self.queue[0][0] if self.queue else None
 
 
+FLAG, ESC, ESC_MASK, STOP = 0x7E, 0x7D, 0x23, 0x18  # firmware/PROTOCOL.md section 2
+
+
+def _frame_type(body: bytes) -> int | None:
+    """The TYPE byte (the third unstuffed byte) of a frame's stuffed body, if it has one."""
+    out = bytearray()
+    it = iter(body)
+    for b in it:
+        out.append((next(it, 0) ^ ESC_MASK) if b == ESC else b)
+        if len(out) == 3:
+            return out[2]
+    return None
+
+
 class FaultProxy:
     """Use as a context manager; open `proxy.port` where the board's port would be opened."""
 
@@ -120,6 +169,13 @@ class FaultProxy:
         self._thread = threading.Thread(target=self._run, name="fault-proxy", daemon=True)
         self._thread.start()
 
+    def set_faults(self, *, to_board: Faults | None = None, to_host: Faults | None = None) -> None:
+        """Change the faults in mid-session (e.g. start dropping the boot HELLO now)."""
+        if to_board is not None:
+            self._down.faults = to_board
+        if to_host is not None:
+            self._up.faults = to_host
+
     def _open_board(self) -> None:
         self._board = serial.Serial(self.board_port, self.baud, timeout=0)
         self._down.queue.clear()
@@ -131,6 +187,9 @@ class FaultProxy:
             self._board = None
 
     def _run(self) -> None:
+        from hil.link import raise_thread_priority
+
+        raise_thread_priority()  # the proxy stands for the wire: it must not lag on a busy host
         poller = select.poll()
         poller.register(self._master, select.POLLIN)
         host_open = False

@@ -26,6 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 SIM_DIR = Path(__file__).resolve().parent
 LAUNCHER = SIM_DIR / "build" / "uno_sim"
 FIRMWARE_DIR = REPO / "firmware"
+EMULATOR_NICE = -10  # where allowed: the launcher paces a real-time chip
 
 
 class SimError(RuntimeError):
@@ -169,6 +170,11 @@ class SimulatedUno:
             text=True,
             bufsize=1,
         )
+        try:
+            # like a real board, the emulated one must not fall behind on a busy host
+            os.setpriority(os.PRIO_PROCESS, self._proc.pid, EMULATOR_NICE)
+        except OSError:
+            pass  # not allowed (no root or CAP_SYS_NICE): it runs at the normal priority
         self._lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=self._read_stdout, daemon=True).start()
         try:

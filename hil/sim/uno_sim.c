@@ -50,7 +50,10 @@
 #define MAX_SERVOS 8
 #define MAX_BUTTONS 4
 #define SLICE_CYCLES 4000u               /* 250 us of simulated time between host polls */
-#define MAX_LAG_US 50000                 /* behind by more than this: slip, do not burst */
+#define MAX_LAG_US 2000                  /* behind by more than this: slip, do not burst. A real
+                                          * board never runs fast to catch up; so the emulated
+                                          * clock never gains more than 2 ms on the wall clock
+                                          * after the launcher was kept off the CPU (a busy host) */
 #define RXQ_SIZE 65536
 
 /* ATmega328P data-space addresses */
