@@ -116,7 +116,7 @@ def test_a_missing_firmware_image_is_a_clear_error(tmp_path):
 def test_bytes_can_be_injected_into_the_uart_at_an_exact_cycle(uno):
     with serial.Serial(uno.port, 250000, timeout=2) as s:
         s.read_until(b"\n")
-        at = uno.cycle() + 16000
+        at = uno.cycle() + 1_600_000  # 0.1 s ahead: the control round trip may take ms
         uno.inject(at, b"xyz")
         assert s.read(3) == b"xyz"  # the echo program answers as for bytes from the pty
     rx = [e for e in uno.sync_events().rx if e[1] in b"xyz"]
