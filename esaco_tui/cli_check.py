@@ -49,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
         f"Q={p.q:g} omega={p.omega:g} theta={p.theta:g} heuristic={p.heuristic} seed={p.seed} dead_end={p.dead_end}"
     )
     if s.arm is not None:
-        arm = s.arm.urdf.urdf if s.arm.urdf is not None else f"preset {s.arm.preset}"
+        u_ = s.arm.urdf
+        arm = f"preset {s.arm.preset}"
+        if u_ is not None:  # a URDF arm (core.arm.urdf)
+            arm = f"urdf {u_.urdf.name}, {u_.base_link} -> {u_.tip_link}"
         print(f"  arm        {arm}")
     if s.part is not None:
         print(f"  part       size {s.part.size * k:g} {u}, mass {s.part.mass_kg:g} kg")

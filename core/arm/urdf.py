@@ -554,8 +554,7 @@ class UrdfArm:
         for _ in range(IK_ITERATIONS):
             if np.max(np.abs(e)) < 1e-12 or (good(e) and lam > 1e-2):
                 break
-            Jw, ew = J * w[:, None], e * w
-            step = np.linalg.solve(Jw.T @ Jw + lam * np.eye(self.n), Jw.T @ ew)
+            step = self._step(J * w[:, None], e * w, q, lam)
             qn = np.clip(q + step, self.lower, self.upper)
             en, Jn = self._error(target, qn)
             errn = float(np.sum((w * en) ** 2))
@@ -567,6 +566,28 @@ class UrdfArm:
                 if lam > 1e6:
                     break
         return q if good(e) else None
+
+    def _step(self, Jw: np.ndarray, ew: np.ndarray, q: np.ndarray, lam: float) -> np.ndarray:
+        """The damped least-squares step, with the joints that sit at a limit and would be
+        pushed past it held still (an active set: clipping them afterwards instead would leave
+        a step that is no longer a descent direction, and the solver would stall at the
+        limit)."""
+        free = np.ones(self.n, dtype=bool)
+        step = np.zeros(self.n)
+        for _ in range(self.n):
+            Jf = Jw[:, free]
+            step[:] = 0.0
+            step[free] = np.linalg.solve(Jf.T @ Jf + lam * np.eye(int(free.sum())), Jf.T @ ew)
+            out = free & (
+                ((q <= self.lower + _LIMIT_TOL) & (step < 0))
+                | ((q >= self.upper - _LIMIT_TOL) & (step > 0))
+            )
+            if not out.any():
+                break
+            free &= ~out
+            if not free.any():
+                return np.zeros(self.n)
+        return step
 
     def ik_nearest(self, T, ref) -> np.ndarray | None:
         """A solution for T: from `ref` first, then from seeded restarts (the nearest to ref)."""

@@ -217,3 +217,36 @@ def test_a_urdf_scenario_saves_and_loads_back_equal(tmp_path):
     out = tmp_path / "so100.toml"
     sc.save(s, out)
     assert sc.load(out) == s
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "so100"])
+def test_urdf_ik_from_a_nearby_seed_returns_the_pose_within_the_limits(name):
+    """FK(IK(FK(q))) = FK(q) for random q in the limits, the IK seeded near q (as along a path):
+    hypothesis draws the configurations. Configurations at a kinematic singularity (the task
+    Jacobian loses rank: an elbow folded flat, aligned wrist axes) are left out: there the
+    pose does not fix the nearby joints' motion and no Newton-type solver converges quickly."""
+    import pinocchio as pin
+    from hypothesis import assume
+
+    arm = urdf.load(sc.load(SCENES[name]).arm.urdf)
+
+    @settings(max_examples=30, deadline=None)
+    @given(
+        st.lists(st.floats(0.0, 1.0), min_size=arm.n, max_size=arm.n),
+        st.lists(st.floats(-0.05, 0.05), min_size=arm.n, max_size=arm.n),
+    )
+    def check(u, dq):
+        q = arm.lower + np.asarray(u) * (arm.upper - arm.lower)
+        T = arm.fk(q)
+        _, J = arm._error(pin.SE3(T[:3, :3], T[:3, 3]), q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        # the rank the task can have: with five joints (position and tool axis) the last joint
+        # turns about the tool axis, which that task leaves free
+        rank = min(J.shape) - (1 if arm.orientation == "axis" else 0)
+        assume(sv[rank - 1] > 1e-3 * sv[0])
+        qi = arm.ik(T, q + np.asarray(dq))
+        assert qi is not None
+        assert np.all(qi >= arm.lower) and np.all(qi <= arm.upper)
+        assert np.linalg.norm(arm.fk(qi)[:3, 3] - T[:3, 3]) < 1e-9
+
+    check()
