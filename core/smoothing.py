@@ -266,7 +266,7 @@ def smooth_path(
 TAUT_MARGIN = 0.01  # times the grid spacing: the room the rounded corners use (0.1 mm at 1 cm)
 CORRIDORS = 3  # distinct candidate corridors pulled taut, the colony's best first (~1 ms each)
 # The clearances the Eq. 2 objective chooses among, in grid spacings (beyond TAUT_MARGIN).
-CLEARANCE_STEPS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
+CLEARANCE_STEPS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0)
 
 
 def taut_final(
@@ -294,22 +294,25 @@ def taut_final(
             seen.add(sig)
             distinct.append(c)
     pulled = [taut.pull_taut(c, checker, resolution) for c in distinct]
-    best = min(range(len(pulled)), key=lambda i: pulled[i].length)
-    chosen = pulled[best]
-    options = [TAUT_MARGIN * resolution]
+    shortest = min(range(len(pulled)), key=lambda i: pulled[i].length)
+    margins = [TAUT_MARGIN * resolution]
     if clearance_weight > 0:
-        options += [s * resolution for s in CLEARANCE_STEPS]
+        margins += [s * resolution for s in CLEARANCE_STEPS]
+    # Eq. 2 as a weighted objective: length - weight * margin over every corridor and margin
+    # (with weight 0, the shortest corridor at the smallest margin).
     scored = []
-    for m in options:
-        w = taut.widen(chosen, checker, m)
-        if w is None:
-            break
-        scored.append((w.length - clearance_weight * m, m, w))
-    info = {"corridors": len(pulled), "corridor": best}
+    for i in range(len(pulled)) if clearance_weight > 0 else [shortest]:
+        for m in margins:
+            w = taut.widen(pulled[i], checker, m)
+            if w is None:
+                break  # the grown boxes close this corridor; larger margins will too
+            scored.append((w.length - clearance_weight * m, i, m, w))
+    info = {"corridors": len(pulled), "corridor": shortest}
     if not scored:  # no room at all beside the taut path: keep its corners sharp
         info["clearance_margin_cm"] = 0.0
-        return densify(chosen.points, resolution / 4), info
-    _, margin, wide = min(scored, key=lambda s: s[0])
+        return densify(pulled[shortest].points, resolution / 4), info
+    _, chosen, margin, wide = min(scored, key=lambda s: s[0])
+    info["corridor"] = chosen
     info["clearance_margin_cm"] = round(margin * 100, 6)
     rounded = round_corners(
         wide.points, checker, radius=2.0 * margin, degree=degree, spacing=resolution / 4

@@ -27,6 +27,7 @@ from numba import njit
 from core.collision import BoxChecker
 from core.geometry import path_length, segment_hits_box
 
+SMOOTH = 1e-9  # metres: see _bends_newton
 LIFT = 1e-6  # metres: bends sit this far outside the edge they wrap, in both of its normals
 # The rough slide that finds the edges a corridor wraps: at most this many rounds, segments split
 # to this many grid spacings, stopping when a round gains less than this many grid spacings.
@@ -74,8 +75,11 @@ def _bends_newton(start, goal, a, d, t, iters):
     variables, where scipy's per-call and per-evaluation overhead (about 5 ms a solve, measured)
     would exceed the whole colony's budget; here a solve takes microseconds. The Hessian of
     |x| is (I - u u^T) / |x|, so the Hessian in t is tridiagonal; it is factored densely (n <= a
-    few dozen). Returns the number of iterations used."""
+    few dozen). Each length |s| is taken as sqrt(|s|^2 + SMOOTH^2), so the objective stays smooth
+    where a segment shrinks to nothing (two bends meeting at a box vertex); that moves the optimum
+    by less than SMOOTH per segment. Returns the number of iterations used."""
     n = t.shape[0]
+    eps2 = SMOOTH * SMOOTH
     q = np.empty((n + 2, 3))
     u = np.empty((n + 1, 3))
     ln = np.empty(n + 1)
@@ -89,14 +93,14 @@ def _bends_newton(start, goal, a, d, t, iters):
         f = 0.0
         for j in range(n + 1):
             s = q[j + 1] - q[j]
-            ln[j] = np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+            ln[j] = np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
             f += ln[j]
-            u[j] = s / max(ln[j], 1e-15)
+            u[j] = s / ln[j]
         for i in range(n):
             g[i] = np.dot(d[i], u[i] - u[i + 1])
         h[:, :] = 0.0
         for j in range(n + 1):
-            inv = 1.0 / max(ln[j], 1e-12)
+            inv = 1.0 / ln[j]
             # segment j joins bend j (index j-1) and bend j+1 (index j)
             for i in (j - 1, j):
                 if i < 0 or i >= n:
@@ -128,32 +132,42 @@ def _bends_newton(start, goal, a, d, t, iters):
             for c in range(m):
                 hf[r, c] = h[idx[r], idx[c]]
             hf[r, r] += 1e-12 + 1e-9 * abs(hf[r, r])
-        step = np.linalg.solve(hf, -gf)
-        # Backtracking on the projected step (Armijo).
-        alpha = 1.0
-        best_t = t.copy()
+        newton = np.linalg.solve(hf, -gf)
         moved = False
-        for _ls in range(40):
-            cand = t.copy()
-            for r in range(m):
-                cand[idx[r]] = min(1.0, max(0.0, t[idx[r]] + alpha * step[r]))
-            fc = 0.0
-            prev = start
-            for i in range(n):
-                cur = a[i] + cand[i] * d[i]
-                s = cur - prev
-                fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
-                prev = cur
-            s = goal - prev
-            fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
-            dec = 0.0
-            for i in range(n):
-                dec += g[i] * (cand[i] - t[i])
-            if fc <= f + 1e-4 * dec:
-                best_t = cand
-                moved = fc < f
+        best_t = t.copy()
+        # The Newton step first; where the Hessian is singular (a segment of zero length, or
+        # an edge along its segment: the length is not smooth there) it can overshoot, so then
+        # a steepest-descent step of at most the whole edge, both with backtracking (Armijo).
+        gnorm = np.sqrt(np.dot(gf, gf))
+        for attempt in range(2):
+            if attempt == 0:
+                step = newton
+            else:
+                step = -gf / gnorm
+            alpha = 1.0
+            for _ls in range(60):
+                cand = t.copy()
+                for r in range(m):
+                    cand[idx[r]] = min(1.0, max(0.0, t[idx[r]] + alpha * step[r]))
+                fc = 0.0
+                prev = start
+                for i in range(n):
+                    cur = a[i] + cand[i] * d[i]
+                    s = cur - prev
+                    fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
+                    prev = cur
+                s = goal - prev
+                fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
+                dec = 0.0
+                for i in range(n):
+                    dec += g[i] * (cand[i] - t[i])
+                if fc <= f + 1e-4 * dec and fc < f:
+                    best_t = cand
+                    moved = True
+                    break
+                alpha *= 0.5
+            if moved:
                 break
-            alpha *= 0.5
         if not moved:
             return it
         t[:] = best_t

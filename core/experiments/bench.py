@@ -48,6 +48,10 @@ SWEEP_FULL = {
     "ants": (5, 10, 20, 30, 50),
 }
 SWEEP_QUICK = {"omega": (0.1, 0.5), "theta": (2.0, 6.0), "rho": (0.3, 0.6), "ants": (10, 30)}
+# Eq. 2, the clearance objective (paper scene, ESACO, heuristic goal): the weights of the curve
+# length against least clearance (planner.clearance_weight; 0 is length alone).
+CLEARANCE_FULL = (0.0, 1.0, 2.0, 2.5, 3.0, 3.5, 4.0, 6.0)
+CLEARANCE_QUICK = (0.0, 3.0, 6.0)
 SWEEP_ALGORITHMS = ("eaco", "esaco")  # EACO: the colony's own response; ESACO: after smoothing
 SWEEP_SYMBOL = {"omega": "ω", "theta": "θ", "rho": "ρ", "ants": "m"}
 
@@ -65,6 +69,8 @@ class BenchConfig:
     peer_scenes: int | None = None  # how many scenes get the all-planner comparison (None: all)
     other_heuristics: tuple[str, ...] = HEURISTICS  # heuristics of the colony on scenes 1 and 2
     algorithms: tuple[str, ...] | None = None  # restrict the planners (tests)
+    clearance_weights: tuple[float, ...] = CLEARANCE_FULL
+    clearance_runs: int = 15
 
     @classmethod
     def make(
@@ -83,9 +89,11 @@ class BenchConfig:
                 1,
                 peer_scenes=1,
                 other_heuristics=("goal",),
+                clearance_weights=CLEARANCE_QUICK,
+                clearance_runs=1,
             )
         r = runs or 15
-        return cls(scenarios, r, seed, False, (0.5, 1.0), r, dict(SWEEP_FULL), r)
+        return cls(scenarios, r, seed, False, (0.5, 1.0), r, dict(SWEEP_FULL), r, clearance_runs=r)
 
     @property
     def paper_scene(self) -> Scenario:
@@ -146,6 +154,24 @@ def build_tasks(cfg: BenchConfig) -> list[Task]:
                         )
                     )
     s = cfg.paper_scene
+    if cfg.wants("esaco"):
+        for w in cfg.clearance_weights:
+            for i in range(cfg.clearance_runs):
+                tasks.append(
+                    Task(
+                        "clearance",
+                        s.name,
+                        s,
+                        "esaco",
+                        "ESACO",
+                        cfg.seed + i,
+                        i + 1,
+                        "goal",
+                        (("heuristic", "goal"), ("clearance_weight", w)),
+                        param="clearance_weight",
+                        value=float(w),
+                    )
+                )
     for alg in SWEEP_ALGORITHMS:
         if not cfg.wants(alg):
             continue
@@ -196,6 +222,34 @@ def _energy(recs: list[dict]):
     return _mean(e) if e else None
 
 
+def _median(xs: list[float]) -> float:
+    return statistics.median(xs) if xs else math.nan
+
+
+def within_1pct(rec: dict) -> int:
+    """The run's iteration at which the best length first came within 1 % of its final best
+    (core.planners.within_1pct on the record's convergence; 0 without one)."""
+    from core.planners import within_1pct as first_within
+
+    conv = [math.inf if v is None else v for v in rec.get("convergence_cm") or []]
+    return first_within(conv) if conv else 0
+
+
+def least_clearance_cm(rec: dict, scenario: Scenario) -> float:
+    """The smallest distance (cm) from the run's final path to the scene's boxes as given (not
+    inflated), on the path resampled every 0.05 mm."""
+    import numpy as np
+
+    from core.geometry import point_box_distance
+    from core.smoothing import densify
+
+    if not rec.get("path_cm"):
+        return math.nan
+    pts = densify(np.asarray(rec["path_cm"], dtype=np.float64) / 100, 5e-5)
+    boxes = np.array([list(b.min) + list(b.max) for b in scenario.obstacles]).reshape(-1, 6)
+    return float(point_box_distance(pts, boxes).min()) * 100
+
+
 def _select(records: list[dict], **kw) -> list[dict]:
     return [r for r in records if all(r.get(k) == v for k, v in kw.items())]
 
@@ -226,9 +280,12 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                         r["length_cm"],
                         r["runtime_s"],
                         0 if r["collision_free"] else 1,
+                        r["iterations_to_best"],
+                        within_1pct(r),
                         pub[0],
                         pub[1],
                         pub[2],
+                        paper.ITERATIONS_TO_BEST.get(lab),
                     ]
                 )
     tables.append(
@@ -243,13 +300,19 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 "length/cm",
                 "time/s",
                 "collision",
+                "iter. to best",
+                "iter. to 1 %",
                 "paper length/cm",
                 "paper time/s",
                 "paper collision",
+                "paper iter. to best",
             ],
             rows,
             "collision: 1 when the final path touches an inflated box (then the run is not a "
-            "success). Paper columns: its Table 4, same run number (its own scene, literal heuristic).",
+            "success). iter. to best: the iteration of the last improvement of the best length; "
+            "iter. to 1 %: the first iteration within 1 % of the final best. Paper columns: its "
+            "Table 4, same run number (its own scene, literal heuristic); its iterations to the "
+            "best fitness are one figure per method, read off its Table 6 curves (section 4.2).",
             ("time/s", "paper time/s"),
         )
     )
@@ -275,7 +338,10 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                     _std(L),
                     _mean(T),
                     _std(T),
+                    _mean([r["iterations_to_best"] for r in ok]),
+                    _mean([within_1pct(r) for r in ok]),
                     *pub,
+                    paper.ITERATIONS_TO_BEST.get(lab),
                 ]
             )
     tables.append(
@@ -291,13 +357,18 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
                 "std length/cm",
                 "mean time/s",
                 "std time/s",
+                "mean iter. to best",
+                "mean iter. to 1 %",
                 "paper min/cm",
                 "paper mean/cm",
                 "paper std/cm",
                 "paper mean time/s",
                 "paper std time/s",
+                "paper iter. to best",
             ],
             rows,
+            "iterations over the successful runs: to the last improvement of the best length, and "
+            "to the first iteration within 1 % of the final best; the paper's: section 4.2.",
             time_columns=("mean time/s", "std time/s", "paper mean time/s", "paper std time/s"),
         )
     )
@@ -441,6 +512,44 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
             "OMPL: exact motion validator, then PathSimplifier.simplifyMax; time includes it. "
             "RRT* and BIT* use their whole budget, so their lengths vary with machine load.",
             ("mean time/s",),
+        )
+    )
+    # Eq. 2: length against least clearance.
+    rows = []
+    for w in cfg.clearance_weights:
+        recs = _select(records, group="clearance", value=float(w))
+        if not recs:
+            continue
+        ok = _ok(recs)
+        clear = [least_clearance_cm(r, cfg.paper_scene) for r in ok]
+        rows.append(
+            [
+                f"{w:g}",
+                f"{len(ok)}/{len(recs)}",
+                _median([r["length_cm"] for r in ok]),
+                _median(clear),
+                _min(clear),
+                _median([r["runtime_s"] for r in recs]),
+            ]
+        )
+    tables.append(
+        Table(
+            "clearance_curve",
+            f"Eq. 2: ESACO's length against least clearance on {ps} (planner.clearance_weight)",
+            [
+                "weight",
+                "successes",
+                "median length/cm",
+                "median least clearance/cm",
+                "min least clearance/cm",
+                "median time/s",
+            ],
+            rows,
+            "The final path minimises length - weight x margin over the corridors the ants "
+            "found and margins beyond the workspace clearance (docs/algorithm.md, Eq. 2); least "
+            f"clearance: from the gripper point's path to the boxes as given (the workspace "
+            f"clearance is {cfg.paper_scene.workspace.clearance * 100:g} cm). Arm stage on.",
+            ("median time/s",),
         )
     )
     # Sensitivity.

@@ -97,5 +97,6 @@ TABLE8 = {
 # Section 5.2 / Fig. 10: time to complete the path (s) and total motor energy (J), paper scene.
 FIG10 = {"ACO": (3.576, 524.998), "EACO": (2.784, 350.803), "ESACO": (2.664, 319.184)}
 
-# Section 4.2: iterations to the best fitness (Table 6 convergence curves).
-ITERATIONS_TO_BEST = {"EACO": 11, "ESACO": 7}
+# Section 4.2: iterations to the best fitness (Table 6 convergence curves): "the best path is
+# obtained at 30 iterations" (ACO), "best fitness in 11 iterations" (EACO), "in 7" (ESACO).
+ITERATIONS_TO_BEST = {"ACO": 30, "EACO": 11, "ESACO": 7}

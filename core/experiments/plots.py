@@ -52,7 +52,13 @@ def _save(fig, path: Path) -> Path:
 
 
 def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Path]], list[str]]:
-    from core.experiments.bench import COLONY, HEURISTICS, LABELS
+    from core.experiments.bench import (
+        COLONY,
+        HEURISTICS,
+        LABELS,
+        least_clearance_cm,
+        within_1pct,
+    )
 
     plt = _plt()
     images: list[tuple[str, Path]] = []
@@ -112,21 +118,49 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
             if b is None:
                 continue
             ys = [math.nan if v is None else v for v in b["convergence_cm"]]
+            w1 = within_1pct(b)
             ax.plot(
                 range(1, len(ys) + 1),
                 ys,
                 color=COLORS[lab],
-                label=f"{lab} (seed {b['seed']}, best at {b['iterations_to_best']})",
+                label=f"{lab} (seed {b['seed']}, best at {b['iterations_to_best']}, "
+                f"1 % at {w1}; paper {paper.ITERATIONS_TO_BEST.get(lab, '?')})",
             )
+            if w1:
+                ax.plot([w1], [ys[w1 - 1]], "o", color=COLORS[lab], ms=5)
+            # The paper's iteration to the best fitness (section 4.2), for comparison.
+            if lab in paper.ITERATIONS_TO_BEST:
+                ax.axvline(paper.ITERATIONS_TO_BEST[lab], color=COLORS[lab], ls=":", lw=1)
         ax.set_title(f"heuristic {h}")
         ax.set_xlabel("iteration")
         ax.set_ylabel("best length so far / cm (search)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(
-        "Table 6: convergence of the best run (lengths scored in the search, before the final smoothing)"
+        "Table 6: convergence of the best run (lengths scored in the search, before the final "
+        "smoothing); dot: within 1 % of the final best; dotted: the paper's iteration to best"
     )
     images.append(("Table 6: convergence curves", _save(fig, out / "table6_convergence.png")))
+
+    # Eq. 2: length against least clearance, one point per run, the median per weight joined.
+    crecs = [r for r in records if r["group"] == "clearance" and r["success"]]
+    if crecs:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        med = []
+        for w in sorted({r["value"] for r in crecs}):
+            rs = [r for r in crecs if r["value"] == w]
+            xs = [least_clearance_cm(r, cfg.paper_scene) for r in rs]
+            ys = [r["length_cm"] for r in rs]
+            ax.plot(xs, ys, ".", color="tab:green", alpha=0.4, ms=5)
+            med.append((float(np.median(xs)), float(np.median(ys)), w))
+        ax.plot([m[0] for m in med], [m[1] for m in med], "o-", color="tab:green")
+        for x, y, w in med:
+            ax.annotate(f"w={w:g}", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=8)
+        ax.set_xlabel("least clearance to the boxes / cm")
+        ax.set_ylabel("path length / cm")
+        ax.grid(alpha=0.3)
+        ax.set_title(f"Eq. 2: ESACO, length against clearance ({cfg.paper_scene.name})")
+        images.append(("Eq. 2: length against clearance", _save(fig, out / "clearance_curve.png")))
 
     # Best path of each planner, per scene, in 3D.
     n = len(cfg.scenarios)

@@ -12,11 +12,20 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-TABLES = ("table4_runs", "table5_summary", "table7_scenes", "table8_em_ef", "peers", "sensitivity")
+TABLES = (
+    "table4_runs",
+    "table5_summary",
+    "table7_scenes",
+    "table8_em_ef",
+    "peers",
+    "clearance_curve",
+    "sensitivity",
+)
 PLOTS = (
     "fig4_length_per_run.png",
     "fig5_time_per_run.png",
     "table6_convergence.png",
+    "clearance_curve.png",
     "best_paths_3d.png",
     "sensitivity.png",
     "fig9_joint_angles.png",

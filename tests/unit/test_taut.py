@@ -1,0 +1,104 @@
+"""core.taut: the edge-sequence solve against scipy, the taut path, the clearance objective."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import minimize
+
+from core import planners, smoothing, taut
+from core.collision import BoxChecker
+from core.geometry import path_length, point_box_distance
+from core.scenario import Box, PlannerConfig, Pose, Scenario, Workspace
+
+CM = 0.01
+coord = st.floats(-0.2, 0.2, allow_nan=False)
+point = st.tuples(coord, coord, coord).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=point, goal=point, ends=st.lists(st.tuples(point, point), min_size=1, max_size=5))
+def test_the_bend_solve_finds_the_optimum_scipy_finds(start, goal, ends):
+    a = np.array([e[0] for e in ends])
+    b = np.array([e[1] for e in ends])
+    t, pts = taut.optimise_bends(start, goal, a, b)
+    ours = path_length(pts)
+
+    def length(x):
+        q = np.vstack([start, a + x[:, None] * (b - a), goal])
+        return np.linalg.norm(np.diff(q, axis=0), axis=1).sum()
+
+    ref = minimize(length, np.full(len(a), 0.5), method="L-BFGS-B", bounds=[(0, 1)] * len(a))
+    assert np.all((t >= 0) & (t <= 1))
+    assert np.allclose(pts[1:-1], a + t[:, None] * (b - a))
+    # Convex: nothing scipy finds is shorter (beyond its own tolerance).
+    assert ours <= ref.fun + 1e-7
+
+
+def test_around_one_box_the_taut_path_bends_on_its_edge_and_is_clear():
+    checker = BoxChecker(np.array([[0.0, -0.05, -0.05, 0.02, 0.05, 0.05]]))
+    start, goal = np.array([-0.05, 0.0, 0.0]), np.array([0.07, 0.0, 0.0])
+    # A clear detour far over the box's top face.
+    detour = np.array([start, [-0.05, 0.0, 0.09], [0.07, 0.0, 0.09], goal])
+    got = taut.pull_taut(detour, checker, 0.01)
+    assert got.exact and checker.path_free(got.points)
+    # The shortest way over: up to the top edge x=0 at z=0.05, along the top, down from x=0.02.
+    best = 2 * np.hypot(0.05, 0.05) + 0.02
+    assert best < got.length < best + 1e-5
+
+
+def test_widening_keeps_the_corridor_and_its_margin():
+    checker = BoxChecker(np.array([[0.0, -0.05, -0.05, 0.02, 0.05, 0.05]]))
+    detour = np.array([[-0.05, 0.0, 0.0], [-0.05, 0.0, 0.09], [0.07, 0.0, 0.09], [0.07, 0.0, 0]])
+    got = taut.pull_taut(detour, checker, 0.01)
+    wide = taut.widen(got, checker, 0.005)
+    assert wide is not None and checker.grown(0.005).path_free(wide.points)
+    assert wide.length > got.length
+    # Too wide: the grown box swallows an end.
+    assert taut.widen(got, checker, 0.06) is None
+
+
+def _scene(weight: float) -> Scenario:
+    return Scenario(
+        name="one-box",
+        workspace=Workspace((0.0, 0.0, 0.0), (0.16, 0.16, 0.16), CM, 0.5 * CM),
+        start=Pose((0.02, 0.08, 0.02)),
+        goal=Pose((0.14, 0.08, 0.10)),
+        obstacles=(Box("b", (0.06, 0.05, 0.0), (0.09, 0.11, 0.09)),),
+        planner=PlannerConfig(clearance_weight=weight),
+    )
+
+
+def test_a_larger_clearance_weight_never_gives_less_clearance_and_never_a_shorter_path():
+    raw = np.array([[0.06, 0.05, 0.0, 0.09, 0.11, 0.09]])
+    seen = []
+    for w in (0.0, 1.0, 3.0, 6.0):
+        s = _scene(w)
+        r = planners.get_planner("esaco").solve(planners.make_problem(s, arm=False), 1, s.planner)
+        assert r.success
+        clear = point_box_distance(smoothing.densify(r.path, 5e-5), raw).min()
+        seen.append((r.path_length, clear))
+    for (l0, c0), (l1, c1) in zip(seen, seen[1:]):
+        assert l1 >= l0 - 1e-9 and c1 >= c0 - 1e-6
+    assert seen[-1][1] > seen[0][1] + 1e-3  # the weight buys clearance at all
+
+
+def test_the_paper_final_path_stays_reachable():
+    s = _scene(0.0)
+    p = planners.make_problem(s, arm=False)
+    paper = planners.get_planner("esaco").solve(p, 1, dataclasses.replace(s.planner, final="paper"))
+    ours = planners.get_planner("esaco").solve(p, 1, s.planner)
+    assert paper.extra["final"] == "paper" and ours.extra["final"] == "taut"
+    assert paper.success and ours.success
+    # Same colony run (same waypoints); the taut final path is the shorter.
+    assert np.array_equal(paper.waypoints, ours.waypoints)
+    assert ours.path_length < paper.path_length
+
+
+def test_within_1pct_is_the_first_iteration_within_one_percent_of_the_final_best():
+    conv = np.array([np.inf, 30.0, 28.0, 27.2, 27.1, 27.0])
+    assert planners.within_1pct(conv) == 4  # 27.2 <= 1.01 * 27.0 = 27.27
+    assert planners.within_1pct(np.full(3, np.inf)) == 0
