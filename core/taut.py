@@ -85,6 +85,8 @@ def _bends_newton(start, goal, a, d, t, iters):
     ln = np.empty(n + 1)
     g = np.empty(n)
     h = np.empty((n, n))
+    cand = np.empty(n)
+    best_t = np.empty(n)
     for it in range(iters):
         q[0] = start
         q[n + 1] = goal
@@ -121,7 +123,7 @@ def _bends_newton(start, goal, a, d, t, iters):
                 free[i] = False
             else:
                 pg = max(pg, abs(g[i]))
-        if pg < 1e-14:
+        if pg < 1e-12:  # metres of length per unit t: converged
             return it
         idx = np.where(free)[0]
         m = idx.shape[0]
@@ -134,19 +136,21 @@ def _bends_newton(start, goal, a, d, t, iters):
             hf[r, r] += 1e-12 + 1e-9 * abs(hf[r, r])
         newton = np.linalg.solve(hf, -gf)
         moved = False
-        best_t = t.copy()
+        gain = 0.0
         # The Newton step first; where the Hessian is singular (a segment of zero length, or
         # an edge along its segment: the length is not smooth there) it can overshoot, so then
         # a steepest-descent step of at most the whole edge, both with backtracking (Armijo).
         gnorm = np.sqrt(np.dot(gf, gf))
         for attempt in range(2):
             if attempt == 0:
-                step = newton
+                # No component beyond its edge's length: a near-singular Hessian (a kink of the
+                # length) gives huge ones there, which must not freeze the other components.
+                step = np.minimum(1.0, np.maximum(-1.0, newton))
             else:
                 step = -gf / gnorm
             alpha = 1.0
-            for _ls in range(60):
-                cand = t.copy()
+            for _ls in range(45):
+                cand[:] = t
                 for r in range(m):
                     cand[idx[r]] = min(1.0, max(0.0, t[idx[r]] + alpha * step[r]))
                 fc = 0.0
@@ -162,8 +166,9 @@ def _bends_newton(start, goal, a, d, t, iters):
                 for i in range(n):
                     dec += g[i] * (cand[i] - t[i])
                 if fc <= f + 1e-4 * dec and fc < f:
-                    best_t = cand
+                    best_t[:] = cand
                     moved = True
+                    gain = f - fc
                     break
                 alpha *= 0.5
             if moved:
@@ -171,6 +176,8 @@ def _bends_newton(start, goal, a, d, t, iters):
         if not moved:
             return it
         t[:] = best_t
+        if gain < 1e-13:  # metres: far below anything the path's length can show
+            return it + 1
     return iters
 
 
