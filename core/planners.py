@@ -21,7 +21,7 @@ import numpy as np
 from core import cache
 from core.collision import BoxChecker
 from core.geometry import path_length
-from core.grid import Grid, NoPathError, build_grid
+from core.grid import Grid, build_grid
 from core.interfaces import ArmTrajectory, Progress, ValidityChecker
 from core.scenario import PlannerConfig, Scenario
 
@@ -249,6 +249,13 @@ class AntColonyPlanner:
     ) -> PlanResult:
         cfg = config or problem.scenario.planner
         grid = problem.grid
+        warm_up()  # the compiled kernels, loaded once per process and not on the planner's clock
+        from core import colony, smoothing, taut
+
+        # What the start can reach: grid work, done once per grid and start (kept by the grid),
+        # with the compiled walk now that the compiler is loaded; `connected` below looks it up.
+        grid.reachable(problem.start_cell, compiled=True)
+
         t0 = time.perf_counter()
         if not grid.connected(problem.start_cell, problem.goal_cell):
             return failure(
@@ -257,8 +264,6 @@ class AntColonyPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
-        from core import colony, smoothing, taut
-
         n = grid.n_cells
         goal_xyz = grid.coords[problem.goal_cell]
         if cfg.heuristic == "goal":
@@ -520,10 +525,6 @@ def _cached_grid(key: str, scenario: Scenario, arm: bool = True):
         checker,
         allowed=allowed,
     )
-    try:  # what the start can reach, with the grid (the "no path" answer of every solve)
-        grid.reachable(grid.attach(np.asarray(scenario.start.position), "start"), compiled=True)
-    except NoPathError:
-        pass  # make_problem reports it
     return _GRIDS.put(key, (grid, checker, time.perf_counter() - t0, mask_s))
 
 
@@ -537,6 +538,15 @@ def warm_up() -> None:
     if _WARM:
         return
     _WARM = True
+    from core import kernels
+
+    if kernels.notify is not None:
+        todo = kernels.missing()
+        if todo:
+            kernels.notify(
+                f"compiling {len(todo)} numba kernels once for this machine (a minute or two; "
+                "`./dev.sh setup` does it ahead)"
+            )
     from core.scenario import Box, Pose, Workspace
 
     tiny = Scenario(
@@ -552,8 +562,11 @@ def warm_up() -> None:
         get_planner(name).solve(p, 0, tiny.planner)
 
 
-def make_problem(scenario: Scenario, warm: bool = True, arm: bool = True) -> Problem:
+def make_problem(scenario: Scenario, warm: bool = False, arm: bool = True) -> Problem:
     """Build (or reuse) the grid of a scenario and attach its start and goal.
+
+    Needs numpy alone (`esaco check` uses it): the colony loads its compiled kernels itself,
+    before its clock starts (`warm_up`); `warm=True` loads them here already.
 
     With `arm` (and unless the scenario says `[arm] preset = "none"`), cells the arm cannot take
     are not free (DESIGN 6.1, `allowed_k`; core.arm.mask). Raises `NoPathError` when the start

@@ -25,9 +25,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say_compiling(line: str) -> None:
+    print(f"esaco: {line}", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from core import kernels  # light: says on stderr when the planner must compile first
+
+    kernels.notify = _say_compiling
     try:
         return int(args.run(args))
     except CliError as e:

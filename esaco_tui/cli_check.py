@@ -58,10 +58,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"  part       size {s.part.size * k:g} {u}, mass {s.part.mass_kg:g} kg")
     checker = BoxChecker.for_scenario(s)
     hit = checker.first_collision(np.array([s.start.position, s.goal.position]))
+    ends = np.array([s.start.position, s.goal.position])
     blocked = [
         n
         for n, box in zip(checker.names, checker.boxes)
-        if not BoxChecker(box[None, :], (n,)).segment_free(s.start.position, s.goal.position)
+        if not BoxChecker(box[None, :], (n,)).segments_free(ends[:1], ends[1:])[0]
     ]
     line = np.linalg.norm(np.subtract(s.goal.position, s.start.position))
     print(
