@@ -12,37 +12,39 @@ import importlib
 import sys
 from collections.abc import Callable
 
-MODULES = ("core.geometry_jit", "core.grid_jit", "core.colony", "core.smoothing")
+# The kernels called from Python (the others are compiled into these): what `warm_up` loads.
+ENTRY = (
+    "core.colony.run_iterations",
+    "core.colony.cells_of",
+    "core.grid_jit.reachable",
+    "core.geometry_jit.segment_free",
+    "core.geometry_jit.polyline_free",
+    "core.smoothing._prune",
+    "core.smoothing._subdivide",
+    "core.smoothing._tighten",
+)
 
 # Called with one line when `core.planners.warm_up` is about to compile kernels (a new machine,
 # or changed sources); the `esaco` command sets it to print on stderr. None: say nothing.
 notify: Callable[[str], None] | None = None
 
 
-def _dispatchers(module):
-    from numba.core.registry import CPUDispatcher
-
-    for name, obj in vars(module).items():
-        if isinstance(obj, CPUDispatcher) and getattr(obj, "__module__", None) == module.__name__:
-            yield name, obj
-
-
 def missing() -> list[str]:
-    """The kernels (module.function) with no compiled code on disk for their current source.
+    """The kernels of ENTRY with no compiled code on disk for their current source.
 
     Reads numba's cache index the way numba does (its `_load_index`, an internal but long-stable
     method: an index written for another version of the source counts as missing). A kernel
     whose index cannot be read counts as missing too."""
     out = []
-    for mod_name in MODULES:
-        module = importlib.import_module(mod_name)
-        for name, disp in _dispatchers(module):
-            try:
-                index = disp._cache._cache_file._load_index()
-            except Exception:  # noqa: BLE001 - any failure to read means "will compile"
-                index = {}
-            if not index:
-                out.append(f"{mod_name}.{name}")
+    for full in ENTRY:
+        mod_name, name = full.rsplit(".", 1)
+        disp = getattr(importlib.import_module(mod_name), name)
+        try:
+            index = disp._cache._cache_file._load_index()
+        except Exception:  # noqa: BLE001 - any failure to read means "will compile"
+            index = {}
+        if not index:
+            out.append(full)
     return out
 
 

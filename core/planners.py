@@ -560,6 +560,7 @@ def warm_up() -> None:
     for name in ("aco", "esaco"):
         p = make_problem(tiny, warm=False, arm=False)
         get_planner(name).solve(p, 0, tiny.planner)
+    p.checker.segment_free(p.start, p.goal)
 
 
 def make_problem(scenario: Scenario, warm: bool = False, arm: bool = True) -> Problem:

@@ -167,8 +167,9 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
     # Whole-arm collision along the executed path: the joint spline through the IK poses,
     # sampled densely; intervals the clearance cannot certify are halved (see docs/arm.md).
     col = ArmCollision(arm, obstacles_in_base(scenario))
-    import toppra as ta
+    from core.lazy import toppra
 
+    ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
     spline = ta.SplineInterpolator(s, q)
     rho = motion_bound(arm)
     grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))

@@ -58,7 +58,9 @@ def finite_differences(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.nda
 
 def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
     """Time the joint path q (M, 6) at TCP arc lengths s (M,) (strictly increasing)."""
-    import toppra as ta
+    from core.lazy import toppra
+
+    ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 

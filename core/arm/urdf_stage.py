@@ -95,8 +95,9 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
     res.details["time_scale"] = round(tm.scale, 6)
 
     col = UrdfCollision(arm, obstacles_in_base(scenario))
-    import toppra as ta
+    from core.lazy import toppra
 
+    ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
     spline = ta.SplineInterpolator(s, q)
     grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))
     hit, clearance = check_path(col, arm, spline, grid)
