@@ -60,6 +60,9 @@ setup_venv() {
 setup() {
     setup_apt
     setup_venv
+    # numba compiles the planner's kernels once per machine (a minute or two); do it here, not in
+    # a person's first plan. Loads numba only to see that nothing is missing when all is cached.
+    "$VENV/bin/python" -m core.kernels --if-missing
 }
 
 cmd=${1:-run}

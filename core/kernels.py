@@ -22,6 +22,9 @@ ENTRY = (
     "core.smoothing._prune",
     "core.smoothing._subdivide",
     "core.smoothing._tighten",
+    "core.taut._bends_newton",
+    "core.taut._first_hit_nb",
+    "core.taut.ant_signatures",
 )
 
 # Called with one line when `core.planners.warm_up` is about to compile kernels (a new machine,
@@ -38,7 +41,9 @@ def missing() -> list[str]:
     out = []
     for full in ENTRY:
         mod_name, name = full.rsplit(".", 1)
-        disp = getattr(importlib.import_module(mod_name), name)
+        disp = getattr(importlib.import_module(mod_name), name, None)
+        if disp is None:
+            continue  # renamed: not this list's business to fail
         try:
             index = disp._cache._cache_file._load_index()
         except Exception:  # noqa: BLE001 - any failure to read means "will compile"
@@ -48,11 +53,15 @@ def missing() -> list[str]:
     return out
 
 
-def main() -> int:
-    """Compile (or load) every kernel now: `python -m core.kernels` (run by `./dev.sh setup`)."""
+def main(argv: list[str] | None = None) -> int:
+    """Compile (or load) every kernel now: `python -m core.kernels` (`./dev.sh setup` runs it
+    with --if-missing, which only loads numba to find that nothing is missing)."""
     import time
 
+    argv = sys.argv[1:] if argv is None else argv
     todo = missing()
+    if not todo and "--if-missing" in argv:
+        return 0
     t0 = time.perf_counter()
     if todo:
         print(f"compiling {len(todo)} numba kernels (once per machine)...", file=sys.stderr)

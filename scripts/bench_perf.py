@@ -1,0 +1,387 @@
+#!/usr/bin/env python3
+"""Speed benchmark: every row of the speed targets (docs/benchmarks.md, "Speed targets"), each the
+median of several runs, beside references measured in the same run, so that figures from two
+machines can be compared through their references.
+
+    .venv/bin/python scripts/bench_perf.py            # --runs 5 (process rows), --seeds 9
+    .venv/bin/python scripts/bench_perf.py --quick    # fewer runs, no app rows
+
+Rows and how each is measured:
+- whole-process `esaco check` / `esaco plan` on the paper scene: wall time of the real command
+  (subprocess), after one unmeasured run that fills the caches (arm mask, numba's disk cache):
+  cold caches are excluded. Beside them, the wall time of `python -c pass` and of
+  `python -c "import numpy"` (what any Python tool pays) and, from a probe process that does what
+  the command does with a clock between stages, the breakdown: interpreter start, imports (the
+  command's modules, numba's kernels loaded from disk, the arm stage's libraries), grid (the
+  scenario's grid with the arm's cells, mask read from disk), planner (ESACO's `runtime_s`) and
+  the arm stage (IK, timing, collision, energy, and the board's motion).
+- planner rows, in one warm process: ESACO's own `runtime_s` (median over seeds), beside A* on
+  the same grid (scipy's Dijkstra, `astar`) and OMPL's RRTConnect with path simplification
+  (`ompl-rrtconnect`, the same exact checker).
+- grid rows: the grid build (free cells, moves, exact tests near the boxes) and the walk from the
+  start that answers "is the goal reachable", median of several builds.
+- the terminal app (skipped with --quick or when the app cannot be driven headless): from the
+  key that starts a run to the result row in Table 4, and the app's ESACO `runtime_s` over the
+  CLI's for the same seed, both in a Textual pilot (the app's own worker).
+Nothing here is asserted (timing tests flake on shared machines); the load average before and
+after is printed with the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
+LARGE = ROOT / "scenarios" / "large-cell.toml"
+PY = sys.executable
+ESACO = [PY, "-m", "esaco_tui.cli"]
+
+
+def load() -> str:
+    a, b, c = os.getloadavg()
+    return f"{a:.2f} {b:.2f} {c:.2f}"
+
+
+def med(xs) -> float:
+    return statistics.median(xs) if xs else float("nan")
+
+
+# ------------------------------------------------------------------ whole processes
+
+
+def process_times(cmd: list[str], runs: int) -> dict:
+    """Wall and CPU (user + system of the child) of `runs` runs after one unmeasured run."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False)
+    walls, cpus = [], []
+    for _ in range(runs):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+        walls.append(time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+        if p.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed: {p.stderr.strip()[-300:]}")
+    return {"wall": med(walls), "cpu": med(cpus), "runs": runs}
+
+
+PROBE = r"""
+import json, os, sys, time
+t_main = time.monotonic()
+what, path, spawned = sys.argv[1], sys.argv[2], float(sys.argv[3])
+t_start = t_main - spawned  # from the parent's spawn to here (CLOCK_MONOTONIC is system-wide)
+t0 = time.perf_counter()
+from esaco_tui import cli  # noqa: F401  (what `esaco` imports before parsing)
+from esaco_tui.cli_common import load_scenario
+from core import pipeline, planners
+from core.arm import kinematics, mask, pipeline as arm_pipeline  # noqa: F401 (check's too)
+if what == "plan":
+    from core import colony, smoothing  # noqa: F401
+    planners.warm_up()  # numba's kernels from disk
+    from core.lazy import toppra
+    toppra()
+    import toppra.algorithm, toppra.constraint, pinocchio, fcl, pymunk  # noqa: F401,E401
+    from core.arm import collision, energy, grasp, motion, timing  # noqa: F401
+t1 = time.perf_counter()
+s = load_scenario(path)
+problem = planners.make_problem(s)
+t2 = time.perf_counter()
+out = {"start": t_start, "imports": t1 - t0, "grid": t2 - t1}
+if what == "plan":
+    pr = pipeline.run(s)
+    t3 = time.perf_counter()
+    out["planner"] = pr.result.runtime_s
+    out["arm"] = (t3 - t2) - pr.result.runtime_s
+    out["ok"] = bool(pr.result.success)
+else:
+    problem.grid.connected(problem.start_cell, problem.goal_cell)
+    t3 = time.perf_counter()
+    out["grid"] = t3 - t1
+out["total"] = time.monotonic() - spawned
+print(json.dumps(out))
+"""
+
+
+def breakdown(what: str, scenario: Path, runs: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+
+    def cmd():
+        return [PY, "-c", PROBE, what, str(scenario), repr(time.monotonic())]
+
+    subprocess.run(cmd(), cwd=ROOT, env=env, capture_output=True, check=False)
+    rows = []
+    for _ in range(runs):
+        p = subprocess.run(cmd(), cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+        if p.returncode != 0:
+            raise SystemExit(f"probe {what} failed: {p.stderr.strip()[-300:]}")
+        rows.append(json.loads(p.stdout.splitlines()[-1]))
+    return {k: med([r[k] for r in rows]) for k in rows[0] if k != "ok"}
+
+
+# ------------------------------------------------------------------ in one process
+
+
+def planner_times(s, algorithm: str, seeds, arm: bool) -> dict:
+    from core import planners
+
+    problem = planners.make_problem(s, arm=arm)
+    planner = planners.get_planner(algorithm)
+    res = [planner.solve(problem, seed, s.planner) for seed in seeds]
+    ok = [r for r in res if r.success]
+    return {
+        "time": med([r.runtime_s for r in res]),
+        "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
+        "ok": f"{len(ok)}/{len(res)}",
+    }
+
+
+def grid_times(s, runs: int, arm: bool = False) -> dict:
+    """Median time of the grid build plus the walk from the start (a fresh grid each run)."""
+    import numpy as np
+
+    from core import planners
+    from core.grid import build_grid
+
+    problem = planners.make_problem(s, arm=arm)  # the checker (and mask) as the planners see them
+    ws = s.workspace
+    allowed = None
+    if arm:
+        from core.arm.mask import grid_mask
+
+        allowed, _ = grid_mask(s, planners.BoxChecker.for_scenario(s))
+    ts = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        g = build_grid(ws.min, ws.max, ws.resolution, problem.checker, allowed=allowed)
+        g.reachable(g.attach(np.asarray(s.start.position), "start"), compiled=True)
+        ts.append(time.perf_counter() - t0)
+    return {"time": med(ts), "cells": problem.grid.n_cells, "free": int(problem.grid.free.sum())}
+
+
+def with_resolution(s, cm: float):
+    import dataclasses
+
+    return dataclasses.replace(s, workspace=dataclasses.replace(s.workspace, resolution=cm * 0.01))
+
+
+# ------------------------------------------------------------------ the terminal app
+
+APP_PROBE = r"""
+import asyncio, json, sys, time, tempfile, shutil
+from pathlib import Path
+src = Path(sys.argv[1]); runs = int(sys.argv[2])
+tmp = Path(tempfile.mkdtemp()); path = tmp / src.name; shutil.copy(src, path)
+t_open = time.perf_counter()
+from textual.widgets import DataTable, Input, SelectionList
+from esaco_tui.app import EsacoApp
+from esaco_tui.data.document import ScenarioDocument
+out = {}
+async def go():
+    app = EsacoApp(ScenarioDocument.open(path), record_dir=str(tmp / "rec"))
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        out["open"] = time.perf_counter() - t_open
+        sl = app.query_one("#planners", SelectionList)
+        sl.deselect_all(); sl.select("esaco")
+        app.query_one("#runs-per-planner", Input).value = str(runs)
+        table = app.query_one("#table4", DataTable)
+        t0 = time.perf_counter()
+        await pilot.press("ctrl+r")
+        while table.row_count < 1:
+            await pilot.pause(0.005)
+        out["first_row"] = time.perf_counter() - t0
+        while table.row_count < runs or app.query_one("#run").disabled:
+            await pilot.pause(0.02)
+        out["runtime_s"] = [r.runtime_s for r in app.results]
+        out["seeds"] = [r.seed for r in app.results]
+asyncio.run(go())
+print(json.dumps(out))
+"""
+
+
+def app_rows(runs: int) -> dict | str:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [PY, "-c", APP_PROBE, str(PAPER), str(runs)]
+    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    if p.returncode != 0:
+        return (p.stderr.strip().splitlines() or ["failed"])[-1][:160]
+    return json.loads(p.stdout.splitlines()[-1])
+
+
+# ------------------------------------------------------------------ main
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5, help="runs per whole-process row (default 5)")
+    ap.add_argument("--seeds", type=int, default=9, help="seeds per planner row (default 9)")
+    ap.add_argument("--quick", action="store_true", help="3 runs, 3 seeds, no app rows")
+    args = ap.parse_args()
+    if args.quick:
+        args.runs, args.seeds = 3, 3
+    sys.path.insert(0, str(ROOT))
+    os.chdir(ROOT)
+
+    import numba
+
+    from core import planners
+    from core import scenario as sc
+
+    start_load = load()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''} {cores} cores, Python "
+        f"{platform.python_version()}, numba {numba.__version__}, "
+        f"ants on {planners.default_threads()} thread(s); {time.strftime('%Y-%m-%d %H:%M')} UTC"
+    )
+    print(f"load average (1, 5, 15 min) at start: {start_load}\n")
+
+    rows: list[tuple[str, str, str, str]] = []  # what, figure, target, references
+
+    # whole processes
+    pass_ = process_times([PY, "-c", "pass"], args.runs)
+    numpy_ = process_times([PY, "-c", "import numpy"], args.runs)
+    ref_proc = f"python -c pass {pass_['wall']:.3f} s; import numpy {numpy_['wall']:.3f} s"
+    check = process_times([*ESACO, "check", str(PAPER)], args.runs)
+    plan = process_times([*ESACO, "plan", str(PAPER)], args.runs)
+    bc = breakdown("check", PAPER, args.runs)
+    bp = breakdown("plan", PAPER, args.runs)
+    rows.append(
+        (
+            "`esaco plan` paper scene, whole process, wall",
+            f"{plan['wall']:.2f} s (cpu {plan['cpu']:.2f} s)",
+            "≤ 1.0 s",
+            ref_proc,
+        )
+    )
+    rows.append(
+        (
+            "`esaco check`, whole process, wall",
+            f"{check['wall']:.2f} s (cpu {check['cpu']:.2f} s)",
+            "≤ 0.4 s",
+            ref_proc,
+        )
+    )
+
+    # the terminal app
+    app = None if args.quick else app_rows(3)
+    paper = sc.load(PAPER)
+    cli_esaco = planner_times(paper, "esaco", range(1, 4), arm=True)
+    if isinstance(app, dict):
+        ratio = med(app["runtime_s"]) / cli_esaco["time"]
+        rows.append(
+            (
+                "first plan after `esaco-tui` opens (key to row in Table 4)",
+                f"{app['first_row']:.2f} s",
+                "≤ 1.0 s",
+                f"app open {app['open']:.2f} s",
+            )
+        )
+        rows.append(
+            (
+                "app's ESACO time / CLI's ESACO time, same seeds 1-3",
+                f"{ratio:.2f} ({med(app['runtime_s']):.4f} / {cli_esaco['time']:.4f} s)",
+                "≤ 1.2",
+                "medians of runtime_s",
+            )
+        )
+    else:
+        why = "skipped (--quick)" if args.quick else f"not measured: {app}"
+        rows.append(
+            ("first plan after `esaco-tui` opens (key to row in Table 4)", why, "≤ 1.0 s", "")
+        )
+        rows.append(("app's ESACO time / CLI's ESACO time, same seed", why, "≤ 1.2", ""))
+
+    # planners on the paper scene
+    seeds = range(1, args.seeds + 1)
+    es_point = planner_times(paper, "esaco", seeds, arm=False)
+    es_arm = planner_times(paper, "esaco", seeds, arm=True)
+    a_point = planner_times(paper, "astar", [1], arm=False)
+    a_arm = planner_times(paper, "astar", [1], arm=True)
+    ompl_point = planner_times(paper, "ompl-rrtconnect", range(1, 4), arm=False)
+    rows.append(
+        (
+            "ESACO `runtime_s`, paper scene, m=30 N=50, point / arm",
+            f"{es_point['time']:.4f} / {es_arm['time']:.4f} s",
+            "≤ 0.010 / 0.015 s",
+            f"A* {a_point['time']:.4f} / {a_arm['time']:.4f} s; RRTConnect+simplify (point) {ompl_point['time']:.4f} s",
+        )
+    )
+
+    # grids
+    fine = with_resolution(paper, 0.25)
+    g_fine = grid_times(fine, args.runs)
+    g_one = grid_times(paper, args.runs)
+    a_fine = planner_times(fine, "astar", [1], arm=False)
+    rows.append(
+        (
+            f"grid build at 0.25 cm ({g_fine['cells'] / 1e6:.2f} M cells)",
+            f"{g_fine['time']:.3f} s",
+            "≤ 0.5 s",
+            f"at 1 cm {g_one['time']:.3f} s; A* on the 0.25 cm grid {a_fine['time']:.3f} s",
+        )
+    )
+    es_fine = planner_times(fine, "esaco", range(1, min(args.seeds, 5) + 1), arm=False)
+    rows.append(
+        (
+            "ESACO at 0.25 cm / at 1 cm (point)",
+            f"{es_fine['time'] / es_point['time']:.1f}x ({es_fine['time']:.3f} / {es_point['time']:.4f} s)",
+            "≤ 8x",
+            f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_point['length']:.2f} cm",
+        )
+    )
+
+    # the large cell
+    large = sc.load(LARGE)
+    g_large = grid_times(large, args.runs)
+    es_large = planner_times(large, "esaco", range(1, min(args.seeds, 5) + 1), arm=False)
+    a_large = planner_times(large, "astar", [1], arm=False)
+    o_large = planner_times(large, "ompl-rrtconnect", range(1, 4), arm=False)
+    rows.append(
+        (
+            f"1 m x 1 m x 0.6 m cell at 1 cm ({g_large['cells']:,} cells), 40 boxes: grid + ESACO",
+            f"{g_large['time'] + es_large['time']:.2f} s ({g_large['time']:.2f} + {es_large['time']:.2f})",
+            "≤ 1.0 s",
+            f"A* {a_large['time']:.2f} s ({a_large['length']:.1f} cm, ESACO {es_large['length']:.1f} cm); "
+            f"RRTConnect+simplify {o_large['time']:.3f} s ({o_large['length']:.1f} cm)",
+        )
+    )
+
+    print("| what | measured (median) | target | references, same run |")
+    print("|---|---:|---:|---|")
+    for what, fig, target, ref in rows:
+        print(f"| {what} | {fig} | {target} | {ref} |")
+    print()
+    print(f"Whole-process breakdown (median of {args.runs} probe runs, s; caches warm):\n")
+    print("| command | interpreter start | imports | grid | planner | arm stage | total |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    print(
+        f"| `esaco check` | {bc['start']:.3f} | {bc['imports']:.3f} | {bc['grid']:.3f} | - | - | {bc['total']:.3f} |"
+    )
+    print(
+        f"| `esaco plan` | {bp['start']:.3f} | {bp['imports']:.3f} | {bp['grid']:.3f} | "
+        f"{bp['planner']:.3f} | {bp['arm']:.3f} | {bp['total']:.3f} |"
+    )
+    print()
+    print(
+        f"Successes: ESACO point {es_point['ok']}, arm {es_arm['ok']}, 0.25 cm {es_fine['ok']}, "
+        f"large cell {es_large['ok']}; RRTConnect paper {ompl_point['ok']}, large {o_large['ok']}."
+    )
+    print(f"load average (1, 5, 15 min) at end: {load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
