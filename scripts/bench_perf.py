@@ -137,10 +137,15 @@ def planner_times(s, algorithm: str, seeds, arm: bool) -> dict:
 
     problem = planners.make_problem(s, arm=arm)
     planner = planners.get_planner(algorithm)
-    res = [planner.solve(problem, seed, s.planner) for seed in seeds]
+    res, cpu = [], []
+    for seed in seeds:
+        c0 = time.process_time()  # all threads of this process: robust to waiting on a busy host
+        res.append(planner.solve(problem, seed, s.planner))
+        cpu.append(time.process_time() - c0)
     ok = [r for r in res if r.success]
     return {
         "time": med([r.runtime_s for r in res]),
+        "cpu": med(cpu),
         "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
         "ok": f"{len(ok)}/{len(res)}",
     }
@@ -160,13 +165,19 @@ def grid_times(s, runs: int, arm: bool = False) -> dict:
         from core.arm.mask import grid_mask
 
         allowed, _ = grid_mask(s, planners.BoxChecker.for_scenario(s))
-    ts = []
+    ts, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         g = build_grid(ws.min, ws.max, ws.resolution, problem.checker, allowed=allowed)
         g.reachable(g.attach(np.asarray(s.start.position), "start"), compiled=True)
         ts.append(time.perf_counter() - t0)
-    return {"time": med(ts), "cells": problem.grid.n_cells, "free": int(problem.grid.free.sum())}
+        cpu.append(time.process_time() - c0)
+    return {
+        "time": med(ts),
+        "cpu": med(cpu),
+        "cells": problem.grid.n_cells,
+        "free": int(problem.grid.free.sum()),
+    }
 
 
 def with_resolution(s, cm: float):
@@ -314,7 +325,8 @@ def main() -> int:
     rows.append(
         (
             "ESACO `runtime_s`, paper scene, m=30 N=50, point / arm",
-            f"{es_point['time']:.4f} / {es_arm['time']:.4f} s",
+            f"{es_point['time']:.4f} / {es_arm['time']:.4f} s "
+            f"(cpu {es_point['cpu']:.4f} / {es_arm['cpu']:.4f} s)",
             "≤ 0.010 / 0.015 s",
             f"A* {a_point['time']:.4f} / {a_arm['time']:.4f} s; RRTConnect+simplify (point) {ompl_point['time']:.4f} s",
         )
@@ -328,7 +340,7 @@ def main() -> int:
     rows.append(
         (
             f"grid build at 0.25 cm ({g_fine['cells'] / 1e6:.2f} M cells)",
-            f"{g_fine['time']:.3f} s",
+            f"{g_fine['time']:.3f} s (cpu {g_fine['cpu']:.3f} s)",
             "≤ 0.5 s",
             f"at 1 cm {g_one['time']:.3f} s; A* on the 0.25 cm grid {a_fine['time']:.3f} s",
         )
@@ -337,7 +349,8 @@ def main() -> int:
     rows.append(
         (
             "ESACO at 0.25 cm / at 1 cm (point)",
-            f"{es_fine['time'] / es_point['time']:.1f}x ({es_fine['time']:.3f} / {es_point['time']:.4f} s)",
+            f"{es_fine['time'] / es_point['time']:.1f}x ({es_fine['time']:.3f} / {es_point['time']:.4f} s;"
+            f" cpu {es_fine['cpu'] / es_point['cpu']:.1f}x)",
             "≤ 8x",
             f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_point['length']:.2f} cm",
         )
@@ -352,13 +365,17 @@ def main() -> int:
     rows.append(
         (
             f"1 m x 1 m x 0.6 m cell at 1 cm ({g_large['cells']:,} cells), 40 boxes: grid + ESACO",
-            f"{g_large['time'] + es_large['time']:.2f} s ({g_large['time']:.2f} + {es_large['time']:.2f})",
+            f"{g_large['time'] + es_large['time']:.2f} s ({g_large['time']:.2f} + {es_large['time']:.2f};"
+            f" cpu {g_large['cpu'] + es_large['cpu']:.2f} s)",
             "≤ 1.0 s",
             f"A* {a_large['time']:.2f} s ({a_large['length']:.1f} cm, ESACO {es_large['length']:.1f} cm); "
             f"RRTConnect+simplify {o_large['time']:.3f} s ({o_large['length']:.1f} cm)",
         )
     )
 
+    print(
+        "cpu: user + system time of the run, all its threads (what it costs when nothing waits).\n"
+    )
     print("| what | measured (median) | target | references, same run |")
     print("|---|---:|---:|---|")
     for what, fig, target, ref in rows:
