@@ -1,7 +1,7 @@
 /* config.h - every tunable of the ESACO firmware in one place (GRBL style).
  *
- * The joint table must match limits.csv row for row: the host tests compare them, and the CRC of
- * the table is reported in HELLO (PROTOCOL.md section 7).
+ * The joint table is generated from limits.csv (joint_table.h); the host tests compare them, and
+ * the CRC of the table is reported in HELLO (PROTOCOL.md section 7).
  */
 #ifndef ESACO_CONFIG_H
 #define ESACO_CONFIG_H
@@ -40,22 +40,15 @@ typedef struct {
     uint16_t min_us, max_us;    /* pulse clamp */
 } joint_cfg_t;
 
-#define JOINT_TABLE {                                            \
-    /* q1 */      {-1700, 1700, 1200, 1500,  550,  565, 2435 },  \
-    /* q2 */      { -700, 1200,  900, 1500,  800,  940, 2460 },  \
-    /* q3 */      {-1100,  700, 1200, 1500,  900,  510, 2130 },  \
-    /* q4 */      {-1800, 1800, 1800, 1500,  550,  510, 2490 },  \
-    /* q5 */      {-1200, 1200, 1800, 1500,  800,  540, 2460 },  \
-    /* q6 */      {-3600, 3600, 2400, 1500,  275,  510, 2490 },  \
-    /* gripper */ {    0,  900, 1800, 1000, 1111, 1000, 2000 },  \
-}
+/* The table itself (JOINT_TABLE) and the servo pins (SERVO_PORTD_MASK, SERVO_PORTB_MASK,
+ * SERVO_SLOT_D, SERVO_SLOT_B) are generated from limits.csv, the actuator profile, by
+ * `python -m core.arm.actuators` (a host test fails when the header is stale). */
+#include "joint_table.h"
 
 extern const joint_cfg_t joint_cfg[N_JOINTS];
 
 /* ---- pins (README.md "Pin map"; do not change, the simulator launcher wires these) -------- */
-/* servos q1..q4 on PD4..PD7, q5, q6, gripper on PB0..PB2 */
-#define SERVO_PORTD_MASK 0xF0
-#define SERVO_PORTB_MASK 0x07
+/* servos: from limits.csv (joint_table.h): q1..q4 on PD4..PD7, q5, q6, gripper on PB0..PB2 */
 #define LED_PORTB_BIT 5         /* PB5, D13: on while pulses are on */
 #define STOP_BUTTON_PIND_BIT 2  /* PD2, INT0 */
 #define ARM_BUTTON_PIND_BIT 3   /* PD3, polled */

@@ -42,8 +42,8 @@ static uint16_t frame_start;
 
 #define PORTD_KEEP (_BV(STOP_BUTTON_PIND_BIT) | _BV(ARM_BUTTON_PIND_BIT)) /* button pull-ups */
 
-static const uint8_t slot_d[8] = {_BV(4), _BV(5), _BV(6), _BV(7), 0, 0, 0, 0};
-static const uint8_t slot_b[8] = {0, 0, 0, 0, _BV(0), _BV(1), _BV(2), 0};
+static const uint8_t slot_d[8] = SERVO_SLOT_D; /* from limits.csv (joint_table.h) */
+static const uint8_t slot_b[8] = SERVO_SLOT_B;
 
 ISR(TIMER1_COMPA_vect)
 {
