@@ -178,6 +178,20 @@ class Motion:
     def return_duration(self) -> float:
         return float(self.trajectory.t[-1] - self.trajectory.t[self.path.stop - 1])
 
+    def parts(self) -> tuple[tuple[str, slice], ...]:
+        """("approach" | "path" | "return", samples), in order, each at rest at both ends;
+        consecutive parts share their boundary sample. A part with no motion is left out."""
+        n = len(self.trajectory)
+        out = []
+        for name, sl in (
+            ("approach", slice(0, self.path.start + 1)),
+            ("path", self.path),
+            ("return", slice(self.path.stop - 1, n)),
+        ):
+            if sl.stop - sl.start >= 2:
+                out.append((name, sl))
+        return tuple(out)
+
     def to_json(self) -> dict:
         """Keys beside DESIGN section 5's (seconds, centimetres)."""
         return {

@@ -5,8 +5,10 @@ esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO an
 esaco hil ports                        list the ports: `sim` and the serial ports found
 esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N] [--amplitude DEG]
                                        arm at the first pose, stream a synthetic trajectory
-esaco hil stream   --plan RUN.json|-   stream the joint trajectory of an `esaco plan --json`
-                                       run (slowed to the board's speed limits if needed)
+esaco hil stream   --plan SCENARIO.toml|RUN.json|-
+                                       plan (or take an `esaco plan --json` run), verify its
+                                       motion (core.pipeline) and stream only that Motion; a failed
+                                       or point-only plan is refused (exit 1), bad input exit 2
 esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
 
 While `stream` runs it prints its progress (segments sent and executed, link quality) on
@@ -57,8 +59,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument(
         "--seed",
         type=int,
-        default=0,
-        help="synthetic trajectory: seed of its random phases and frequencies (default 0)",
+        help="synthetic trajectory: seed of its random phases and frequencies (default 0); "
+        "with --plan SCENARIO: the plan's seed (default the scenario's)",
     )
     sp.add_argument(
         "--amplitude",
@@ -71,10 +73,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     sp.add_argument(
         "--plan",
-        metavar="RUN.json",
-        help="a line of `esaco plan --json` output ('-' for stdin): stream its joint_trajectory "
-        "instead of a synthetic one",
+        metavar="SCENARIO.toml|RUN.json",
+        help="a scenario to plan, or a line of `esaco plan --json` ('-': stdin): stream its "
+        "verified motion (approach, path, return) and check what the board executed",
     )
+    sp.add_argument("--algorithm", "-a", metavar="NAME", help="with --plan SCENARIO: the planner")
     sp = hsub.add_parser("sim", help="run a simulated Uno; print its pty; Ctrl-C to end")
     sp.add_argument("--firmware", help="ELF to run (default: firmware/, built if needed)")
     p.set_defaults(run=run)
@@ -192,24 +195,99 @@ class _ProgressLine:
             self.stream.flush()
 
 
-def cmd_stream(args) -> int:
-    from hil.board import resample, slow_to_limits, synthetic_trajectory, trajectory_from_plan
+class Refused(Exception):
+    """Nothing may be streamed for this plan (exit 1); the message is one line."""
 
+
+class BadPlanInput(Exception):
+    """The --plan input cannot be read as a scenario or an `esaco plan --json` run (exit 2)."""
+
+
+def plan_motion(source: str, algorithm: str | None = None, seed: int | None = None):
+    """(scenario, Motion) for `--plan`: a scenario file is planned by core.pipeline.run; a run of
+    `esaco plan --json` has its joint trajectory verified by the same pipeline stage. Raises
+    `Refused` (a failed or point-only plan, a refused motion) or `BadPlanInput`."""
+    import json
+
+    from core import pipeline
+    from core.interfaces import ArmTrajectory
+    from esaco_tui.cli_common import CliError, load_scenario
+
+    def scenario_at(path: str):
+        try:
+            return load_scenario(path)
+        except CliError as e:
+            raise BadPlanInput(str(e)) from None
+
+    if source != "-" and source.endswith(".toml"):
+        s = scenario_at(source)
+        if algorithm:
+            s = s.with_planner(algorithm=algorithm)
+        pr = pipeline.run(s, seed=seed)
+        motion, why = pipeline.sendable(pr)
+        if motion is None:
+            raise Refused(f"{source}: {why}")
+        return s, motion
+    try:
+        text = sys.stdin.readline() if source == "-" else open(source).readline()
+    except OSError as e:
+        raise BadPlanInput(f"cannot read {source}: {e.strerror}") from None
+    try:
+        run = json.loads(text)
+        if not isinstance(run, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as e:
+        raise BadPlanInput(f"{source}: not a line of esaco plan --json ({e})") from None
+    if run.get("success") is not True:
+        raise Refused(
+            f"{source}: the plan did not succeed ({run.get('message', 'no message')}): "
+            "nothing to send"
+        )
+    if run.get("joint_trajectory") is None:
+        raise Refused(
+            f"{source}: the plan is for the gripper point only (no joint_trajectory: no arm "
+            'stage, or [arm] preset = "none"): nothing to send'
+        )
+    if "scenario_file" not in run:
+        raise BadPlanInput(
+            f"{source}: scenario_file: missing (write the run with esaco plan --json)"
+        )
+    s = scenario_at(run["scenario_file"])
+    try:
+        traj = ArmTrajectory.from_json(run["joint_trajectory"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise BadPlanInput(f"{source}: joint_trajectory: {e}") from None
+    motion, why, _ = pipeline.motion_for(s, traj)
+    if motion is None:
+        raise Refused(f"{source}: {why}")
+    return s, motion
+
+
+def cmd_stream(args) -> int:
+    from hil.board import motion_samples, stream_motion, synthetic_trajectory
+
+    scenario = motion = None
     if args.plan:
         try:
-            text = sys.stdin.readline() if args.plan == "-" else open(args.plan).readline()
-        except OSError as e:
-            return _fail(f"cannot read {args.plan}: {e.strerror}")
-        t, q = trajectory_from_plan(text)
-        t, factor = slow_to_limits(t, q)
-        if factor > 1.0:
-            print(f"slowed by {factor:.3f} to stay within the board's speed limits")
-        t, q = resample(t, q, 0.02)
+            scenario, motion = plan_motion(args.plan, args.algorithm, args.seed)
+        except BadPlanInput as e:
+            if str(e):  # (a scenario's own errors are printed by load_scenario, one per line)
+                print(f"esaco hil: {e}", file=sys.stderr)
+            return 2
+        except Refused as e:
+            return _fail(str(e))
+        t, q = motion_samples(motion)
+        print(
+            f"motion verified: {motion.approach_duration:.3f} s approach, "
+            f"{motion.path_duration:.3f} s path, {motion.return_duration:.3f} s return; "
+            f"least clearance {motion.min_clearance * 100:.3f} cm"
+            + (f"; slowed x{motion.stretch:.3f} for the board" if motion.stretch > 1 else "")
+        )
     else:
         if args.duration <= 0 or args.dt <= 0.001:
             return _fail("--duration must be > 0 and --dt > 0.001")
         t, q = synthetic_trajectory(
-            args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed
+            args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed or 0
         )
 
     recorder = None
@@ -231,10 +309,13 @@ def cmd_stream(args) -> int:
         with _stop_on_signals(b):
             try:
                 b.arm(q[0], 45.0)
-                if recorder is None:
+                c0 = rig.cycle()
+                if motion is not None and recorder is None:
+                    rep = stream_motion(b, motion, progress=line)
+                elif recorder is None:
                     rep = b.stream(t, q, 45.0, progress=line)
                 else:
-                    rep = _stream_recorded(rig, b, t, q, recorder, args.seed, line)
+                    rep = _stream_recorded(rig, b, t, q, recorder, args.seed or 0, line)
             except KeyboardInterrupt as e:
                 line.end()
                 return _report_stop(b, e)
@@ -249,6 +330,11 @@ def cmd_stream(args) -> int:
             f"board: {st.state_name}, executed {st.segments_executed}, "
             f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}"
         )
+        if motion is not None and rig.is_sim:
+            ex = executed_on_sim(rig, scenario, motion, c0, paused=recorder is None)
+            for text in ex.lines():
+                print(text)
+            return 0 if ex.ok else 1
         return 0
 
     try:
@@ -355,6 +441,21 @@ def _stream_recorded(rig, b, t, q, rec, seed: int, progress=None):
             tm["measured_deg"] = frames.angles_deg()
         rec.telemetry(run, BoardTelemetry(**tm))
     return report
+
+
+def executed_on_sim(rig, scenario, motion, since: int, paused: bool = True):
+    """What the simulated board executed (the servo pulses since `since`, turned back into angles
+    with the actuator profile), checked against the scene (core.arm.executed)."""
+    from core.arm import actuators
+    from core.arm.executed import angles_from_pulses, check_executed
+    from hil import measure
+    from hil.sim import F_CPU_HZ
+
+    frames = measure.servo_frames(rig.uno, since=since)
+    profile = actuators.load_profile(motion.profile)
+    q = angles_from_pulses(profile, frames.width_us)
+    t = (frames.start - frames.start[0]) / F_CPU_HZ
+    return check_executed(scenario, motion, t, q, measure.FRAME_CYCLES / F_CPU_HZ, paused=paused)
 
 
 def cmd_sim(args) -> int:

@@ -30,6 +30,8 @@ __all__ = [
     "StreamProgress",
     "StreamReport",
     "LIMITS",
+    "motion_samples",
+    "stream_motion",
     "ramp_trajectory",
     "resample",
     "slow_to_limits",
@@ -174,6 +176,70 @@ def trajectory_from_plan(line: str) -> tuple[np.ndarray, np.ndarray]:
     if t.ndim != 1 or q.shape != (len(t), 6) or len(t) < 2:
         raise BoardError(f"joint_trajectory must be t_s (N,) and q_deg (N, 6), got {q.shape}")
     return t, q
+
+
+def motion_samples(motion) -> tuple[np.ndarray, np.ndarray]:
+    """The segments of a verified `core.interfaces.Motion`: t_s (N,) and q_deg (N, 6), one
+    sample per servo frame, already on the board's deci-degree and millisecond grid. The first
+    sample is where the arm must be armed (`Motion.home`). Nothing but a Motion is streamed from a
+    plan (core.pipeline.run builds it; the board's limits were applied and checked there)."""
+    from core.interfaces import Motion
+
+    if not isinstance(motion, Motion):
+        raise BoardError(f"only a verified Motion is sent from a plan, not {type(motion).__name__}")
+    return np.asarray(motion.trajectory.t, float), np.degrees(motion.trajectory.q)
+
+
+REST_S = 0.2  # the board rests this long between the parts of a motion (approach, path, return)
+
+
+def stream_motion(board, motion, gripper_deg: float = 45.0, *, rest_s: float = REST_S,
+                  telemetry: list | None = None, progress=None) -> StreamReport:  # fmt: skip
+    """Stream a verified Motion part by part (approach, path, return), resting `rest_s` between
+    them: every part starts and ends at rest anyway, and the rests let the executed check time
+    each part (the path's against the plan's duration_s). The board must be armed at the
+    motion's first sample. With `telemetry` (a list), STATUS is polled while the board moves and
+    (host seconds, six angles in degrees) appended: a real board's view of what it executed."""
+    import dataclasses
+
+    t, q = motion_samples(motion)
+    reports = []
+
+    def poll(until_idle: bool, seconds: float = 0.0) -> None:
+        end = time.monotonic() + seconds
+        deadline = time.monotonic() + 30.0
+        while True:
+            st = board.status()
+            telemetry.append((time.monotonic(), st.q_deg[:6]))
+            if until_idle:
+                if st.state == p.STATE["IDLE"] and st.queue_fill == 0:
+                    return
+                if st.state not in (p.STATE["MOVING"], p.STATE["IDLE"]):
+                    raise BoardError(f"motion ended in state {st.state_name} ({st.error_name})")
+                if time.monotonic() > deadline:
+                    raise BoardError("the board was still moving after 30 s")
+            elif time.monotonic() >= end:
+                return
+
+    if telemetry is not None:
+        poll(False, rest_s)
+    for _, sl in motion.parts():
+        if telemetry is None:
+            reports.append(board.stream(t[sl], q[sl], gripper_deg, progress=progress))
+            board.keep_alive(rest_s)
+        else:
+            reports.append(board.stream(t[sl], q[sl], gripper_deg, wait=False, progress=progress))
+            poll(True)
+            poll(False, rest_s)
+    return dataclasses.replace(
+        reports[-1],
+        segments=sum(r.segments for r in reports),
+        first_id=reports[0].first_id,
+        duration_s=sum(r.duration_s for r in reports),
+        wall_s=sum(r.wall_s for r in reports),
+        resends=sum(r.resends for r in reports),
+        naks=sum(r.naks for r in reports),
+    )
 
 
 def ramp_trajectory(duration_s: float = 3.0, dt_s: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
