@@ -79,6 +79,7 @@ case "$cmd" in
         ;;
     test)
         setup
+        "$VENV/bin/lint-imports" --no-cache  # the import contracts of pyproject.toml
         exec "$VENV/bin/python" -m pytest "$@"
         ;;
     bench)
