@@ -310,8 +310,11 @@ def cmd_stream(args) -> int:
             try:
                 b.arm(q[0], 45.0)
                 c0 = rig.cycle()
+                starts: list[int] = []
                 if motion is not None and recorder is None:
-                    rep = stream_motion(b, motion, progress=line)
+                    rep = stream_motion(
+                        b, motion, progress=line, on_part=lambda _: starts.append(rig.cycle())
+                    )
                 elif recorder is None:
                     rep = b.stream(t, q, 45.0, progress=line)
                 else:
@@ -331,7 +334,7 @@ def cmd_stream(args) -> int:
             f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}"
         )
         if motion is not None and rig.is_sim:
-            ex = executed_on_sim(rig, scenario, motion, c0, paused=recorder is None)
+            ex = executed_on_sim(rig, scenario, motion, c0, paused=recorder is None, starts=starts)
             for text in ex.lines():
                 print(text)
             return 0 if ex.ok else 1
@@ -443,7 +446,7 @@ def _stream_recorded(rig, b, t, q, rec, seed: int, progress=None):
     return report
 
 
-def executed_on_sim(rig, scenario, motion, since: int, paused: bool = True):
+def executed_on_sim(rig, scenario, motion, since: int, paused: bool = True, starts=None):
     """What the simulated board executed (the servo pulses since `since`, turned back into angles
     with the actuator profile), checked against the scene (core.arm.executed)."""
     from core.arm import actuators
@@ -455,7 +458,9 @@ def executed_on_sim(rig, scenario, motion, since: int, paused: bool = True):
     profile = actuators.load_profile(motion.profile)
     q = angles_from_pulses(profile, frames.width_us)
     t = (frames.start - frames.start[0]) / F_CPU_HZ
-    return check_executed(scenario, motion, t, q, measure.FRAME_CYCLES / F_CPU_HZ, paused=paused)
+    at = None if not starts else [(c - frames.start[0]) / F_CPU_HZ for c in starts]
+    period = measure.FRAME_CYCLES / F_CPU_HZ
+    return check_executed(scenario, motion, t, q, period, paused=paused, starts=at)
 
 
 def cmd_sim(args) -> int:

@@ -194,12 +194,14 @@ REST_S = 0.2  # the board rests this long between the parts of a motion (approac
 
 
 def stream_motion(board, motion, gripper_deg: float = 45.0, *, rest_s: float = REST_S,
-                  telemetry: list | None = None, progress=None) -> StreamReport:  # fmt: skip
+                  telemetry: list | None = None, progress=None,
+                  on_part=None) -> StreamReport:  # fmt: skip
     """Stream a verified Motion part by part (approach, path, return), resting `rest_s` between
     them: every part starts and ends at rest anyway, and the rests let the executed check time
     each part (the path's against the plan's duration_s). The board must be armed at the
     motion's first sample. With `telemetry` (a list), STATUS is polled while the board moves and
-    (host seconds, six angles in degrees) appended: a real board's view of what it executed."""
+    (host seconds, six angles in degrees) appended: a real board's view of what it executed.
+    `on_part(name)` is called just before each part is sent."""
     import dataclasses
 
     t, q = motion_samples(motion)
@@ -223,7 +225,9 @@ def stream_motion(board, motion, gripper_deg: float = 45.0, *, rest_s: float = R
 
     if telemetry is not None:
         poll(False, rest_s)
-    for _, sl in motion.parts():
+    for name, sl in motion.parts():
+        if on_part is not None:
+            on_part(name)
         if telemetry is None:
             reports.append(board.stream(t[sl], q[sl], gripper_deg, progress=progress))
             board.keep_alive(rest_s)

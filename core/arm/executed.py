@@ -167,11 +167,19 @@ def part_duration(t_x, q_x, t_c, q_c, span: tuple[int, int]) -> float:
 
 
 def check_executed(
-    scenario, motion, t_s: np.ndarray, q: np.ndarray, period_s: float, paused: bool = True
+    scenario,
+    motion,
+    t_s: np.ndarray,
+    q: np.ndarray,
+    period_s: float,
+    paused: bool = True,
+    starts: list[float] | None = None,
 ) -> Executed:
     """Check executed joint samples q (F, 6) rad at times t_s (F,) against `motion` (a verified
     `core.interfaces.Motion` of `scenario`), streamed part by part with a rest between (`paused`)
-    or in one go. The samples start at rest at the motion's first pose."""
+    or in one go. The samples start at rest at the motion's first pose. `starts` (same clock as
+    t_s) are the times each part was handed to the board, if known: they split the samples into
+    parts; otherwise the rests between the parts do."""
     from core.arm import actuators
     from core.arm.collision import ArmCollision, obstacles_in_base
     from core.arm.pipeline import _check_path, arm_of, motion_bound
@@ -184,8 +192,17 @@ def check_executed(
         raise ValueError(f"executed samples must be t (F,) and q (F, 6), got {q.shape}")
     # a joint has moved when its pulse changed by more than the timer's tick
     tol = np.array([TICK_US / c.us_per_rad for c in profile.joints])
-    seen = moves(q, tol)
     parts = motion.parts() if paused else (("motion", slice(0, len(motion.trajectory))),)
+    if starts is not None and paused and len(starts) == len(parts):
+        seen = []
+        bounds = [*starts, np.inf]
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            idx = np.nonzero((t_s >= lo) & (t_s < hi))[0]
+            found = moves(q[idx], tol) if len(idx) >= 2 else []
+            if found:  # the part's motion: from its first move to its last, in this window
+                seen.append((int(idx[found[0][0]]), int(idx[found[-1][1]])))
+    else:
+        seen = moves(q, tol)
     timed: tuple[tuple[str, float, float], ...] = ()
     if len(seen) == len(parts):
         tt, tq = motion.trajectory.t, motion.trajectory.q

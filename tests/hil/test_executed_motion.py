@@ -13,6 +13,7 @@ runs on the angles its STATUS reports, timed by the host.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,17 +43,27 @@ def execute(rig, board, scenario, motion):
     board.arm(q_deg[0], GRIP)
     if rig.is_sim:
         since = rig.cycle()
-        stream_motion(board, motion, GRIP)
+        starts: list[int] = []  # emulated cycle at which each part was handed to the board
+        stream_motion(board, motion, GRIP, on_part=lambda _: starts.append(rig.cycle()))
         frames = measure.servo_frames(rig.uno, since=since)
         q = angles_from_pulses(actuators.load_profile(motion.profile), frames.width_us)
         t = (frames.start - frames.start[0]) / F_CPU_HZ
-        return check_executed(scenario, motion, t, q, FRAME_S)
+        at = [(c - frames.start[0]) / F_CPU_HZ for c in starts]
+        return check_executed(scenario, motion, t, q, FRAME_S, starts=at)
     telemetry: list = []
-    stream_motion(board, motion, GRIP, telemetry=telemetry)
-    t = np.array([a for a, _ in telemetry]) - telemetry[0][0]
+    starts_h: list[float] = []
+    stream_motion(
+        board,
+        motion,
+        GRIP,
+        telemetry=telemetry,
+        on_part=lambda _: starts_h.append(time.monotonic()),
+    )
+    t0 = telemetry[0][0]
+    t = np.array([a for a, _ in telemetry]) - t0
     q = np.radians(np.array([b for _, b in telemetry]))
     period = float(np.max(np.diff(t)))  # the host's polling is the resolution here
-    return check_executed(scenario, motion, t, q, period)
+    return check_executed(scenario, motion, t, q, period, starts=[h - t0 for h in starts_h])
 
 
 @pytest.mark.parametrize("scene", SCENES)
