@@ -88,10 +88,17 @@ class BoardRecording:
     def _now(self, at: float | None = None) -> float:
         return (time.monotonic() if at is None else at) - self.t0
 
+    def _write(self, fn, *args) -> None:
+        """One write to the file; its failure is a RecordingUnavailable (one line)."""
+        try:
+            fn(*args)
+        except self._mod.RecordingError as e:
+            raise RecordingUnavailable(str(e)) from None
+
     def event(self, text: str, level: str = "INFO") -> None:
         with self._lock:
             if not self._closed:
-                self.rec.event(self.run, self._now(), text, level)
+                self._write(self.rec.event, self.run, self._now(), text, level)
 
     def status(self, tm) -> None:
         """One telemetry reading (esaco_tui.data.board_session.Telemetry)."""
@@ -101,7 +108,8 @@ class BoardRecording:
             t = self._now(tm.at)
             self._t.append(t)
             self._q.append(tuple(tm.q_deg))
-            self.rec.status(
+            self._write(
+                self.rec.status,
                 self.run,
                 t,
                 tm.queue_fill,
@@ -114,16 +122,17 @@ class BoardRecording:
                 },
             )
 
-    def sent(self, scenario, result, jt) -> None:
-        """The result whose trajectory was sent: its paths, and the trajectory (from now on)."""
+    def sent(self, scenario, result, label: str) -> None:
+        """The result whose motion was sent: its paths and trajectory (the plan's own)."""
         with self._lock:
             if self._closed:
                 return
-            self.rec.cell(scenario)
-            run = self.rec.plan(result, scenario)
-            if getattr(result, "trajectory", None) is None:
-                self.rec.trajectory(run, np.asarray(jt.t_s) + self._now(), jt.q_deg)
-            self.rec.event(self.run, self._now(), f"sent {run}: {jt.source}", "INFO")
+            try:
+                self.rec.cell(scenario)
+                run = self.rec.plan(result, scenario)
+                self.rec.event(self.run, self._now(), f"sent {label} ({run})", "INFO")
+            except self._mod.RecordingError as e:
+                raise RecordingUnavailable(str(e)) from None
 
     def close(self) -> Path:
         with self._lock:
@@ -131,12 +140,13 @@ class BoardRecording:
                 self._closed = True
                 try:
                     if self._t:
-                        self.rec.telemetry(
+                        self._write(
+                            self.rec.telemetry,
                             self.run,
                             self._mod.BoardTelemetry(
                                 commanded_t_s=np.array(self._t), commanded_deg=np.array(self._q)
                             ),
                         )
                 finally:
-                    self.rec.close()
+                    self._write(self.rec.close)
         return self.path

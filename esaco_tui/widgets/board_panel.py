@@ -1,11 +1,13 @@
-"""The board tab: target, connect, arm, send the selected result's trajectory, live telemetry."""
+"""The board tab's controls and read-outs: target, connect, arm, send, STOP, the board's HELLO,
+the trajectory chosen, live telemetry and the log. Display only: what the buttons do is in
+esaco_tui/tabs/board.py."""
 
 from __future__ import annotations
 
+from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, Label, Log, ProgressBar, Select, Static
 
@@ -30,17 +32,7 @@ def joint_bar(value: float, lo: float, hi: float, width: int = 24) -> Text:
 
 
 class BoardPanel(Vertical):
-    """Keys (while the board tab has the focus): c connect, a arm, s send, r refresh ports."""
-
-    BINDINGS = [
-        Binding("c", "app.connect", "Connect"),
-        Binding("a", "app.arm", "Arm"),
-        Binding("s", "app.send", "Send"),
-        Binding("r", "refresh_ports", "Refresh ports"),
-    ]
-
-    def action_refresh_ports(self) -> None:
-        self.refresh_targets()
+    """The board tab's widgets; `set_*` and `show_*` update them."""
 
     def compose(self) -> ComposeResult:
         with Horizontal(classes="board-row"):
@@ -113,8 +105,6 @@ class BoardPanel(Vertical):
             (tm.state, state_style),
             f"   last error {tm.last_error}   uptime {tm.uptime_ms / 1000:.1f} s",
         )
-        from rich.console import Group
-
         self.query_one("#telemetry", Static).update(Group(head, table))
         q = self.query_one("#queue", ProgressBar)
         q.update(total=max(1, tm.queue_depth), progress=tm.queue_fill)

@@ -1,12 +1,13 @@
-"""Pilot test of the board tab on the simulated Uno (the real firmware in simavr): connect shows
-HELLO, arm, send the selected result's trajectory, telemetry moves, STOP freezes it."""
+"""Pilot tests of the board tab on the simulated Uno (the real firmware in simavr): connect shows
+HELLO, arm, send the chosen run's motion, telemetry moves, STOP freezes it; a failed plan and a
+point-only plan are refused with one line and nothing reaches the board."""
 
 from __future__ import annotations
 
 import shutil
 
 import pytest
-from textual.widgets import Input, SelectionList
+from textual.widgets import DataTable, Input, SelectionList
 
 from esaco_tui.app import EsacoApp
 from esaco_tui.data.document import ScenarioDocument
@@ -14,54 +15,128 @@ from tests.tui.conftest import run_async, wait_for
 
 SIZE = (120, 40)
 
-pytestmark = pytest.mark.skipif(
+needs_sim = pytest.mark.skipif(
     shutil.which("make") is None or shutil.which("avr-gcc") is None,
     reason="the simulated Uno needs make and avr-gcc (./dev.sh setup installs them)",
 )
 
 
+def plan_one(app, planner: str):
+    sl = app.query_one("#planners", SelectionList)
+    sl.deselect_all()
+    sl.select(planner)
+    app.query_one("#runs-per-planner", Input).value = "1"
+
+
+async def connect_and_arm(app, pilot) -> None:
+    board = app.board_tab
+    await pilot.press("f7")
+    await pilot.click("#connect")
+    await wait_for(pilot, lambda: board.session.connected, 30, "the simulated Uno")
+    await wait_for(pilot, lambda: board.telemetry is not None, 10, "telemetry")
+    await pilot.click("#arm")
+    await wait_for(pilot, lambda: board.telemetry.state == "IDLE", 10, "armed, IDLE")
+
+
+@needs_sim
 def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
     async def go():
         app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
         async with app.run_test(size=SIZE) as pilot:
             await pilot.pause()
-            sl = app.query_one("#planners", SelectionList)
-            sl.deselect_all()
-            sl.select("esaco")
-            app.query_one("#runs-per-planner", Input).value = "1"
+            plan_one(app, "esaco")
             await pilot.press("ctrl+r")
-            await wait_for(pilot, lambda: app.results, 60, "an ESACO result")
-            await pilot.press("f7")
-            await pilot.click("#connect")
-            await wait_for(pilot, lambda: app.session.connected, 30, "the simulated Uno")
-            await wait_for(pilot, lambda: app.telemetry is not None, 10, "telemetry")
+            await wait_for(pilot, lambda: app.runs_tab.runs, 60, "an ESACO result")
+            board = app.board_tab
+            await connect_and_arm(app, pilot)
             hello = str(app.query_one("#hello").render())
             assert "HELLO from simulated Uno" in hello and "protocol 1" in hello
-            # the arm model's trajectory when the plan has one, else the labelled synthetic one
-            source = "arm model" if app.results[0].trajectory is not None else "synthetic"
-            assert source in str(app.query_one("#trajectory").render())
-            await pilot.click("#arm")
-            await wait_for(pilot, lambda: app.telemetry.state == "IDLE", 10, "armed, IDLE")
-            home = app.telemetry.q_deg
+            run = app.runs_tab.runs[0]
+            assert run.result.success and run.motion is not None
+            assert "verified motion" in str(app.query_one("#trajectory").render())
+            home = board.telemetry.q_deg
             await pilot.click("#send")
-            await wait_for(pilot, lambda: app.telemetry.state == "MOVING", 10, "MOVING")
+            await wait_for(pilot, lambda: board.telemetry.state == "MOVING", 10, "MOVING")
             await wait_for(
                 pilot,
-                lambda: max(abs(a - b) for a, b in zip(app.telemetry.q_deg, home)) > 5,
+                lambda: max(abs(a - b) for a, b in zip(board.telemetry.q_deg, home)) > 5,
                 10,
                 "the joints to move",
             )
-            assert app.telemetry.queue_fill > 0
+            assert board.telemetry.queue_fill > 0
             await pilot.press("f9")  # STOP, from the footer key
-            await wait_for(pilot, lambda: app.telemetry.state == "STOPPED", 5, "STOPPED")
-            frozen = app.telemetry.q_deg
-            count = app.telemetry_count
-            await wait_for(pilot, lambda: app.telemetry_count >= count + 5, 5, "more telemetry")
-            assert app.telemetry.q_deg == frozen  # STOP froze the arm
-            assert app.telemetry.last_error == "STOP_BYTE"
+            await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED")
+            frozen = board.telemetry.q_deg
+            count = board.telemetry_count
+            await wait_for(pilot, lambda: board.telemetry_count >= count + 5, 5, "more telemetry")
+            assert board.telemetry.q_deg == frozen  # STOP froze the arm
+            assert board.telemetry.last_error == "STOP_BYTE"
             assert app.is_running
             await pilot.click("#disconnect")
-            await wait_for(pilot, lambda: not app.session.connected, 10, "disconnect")
+            await wait_for(pilot, lambda: not board.session.connected, 10, "disconnect")
+
+    run_async(go())
+
+
+def walled(paper_copy):
+    """The paper scene with a wall across x = 10..11 cm: no planner can find a path."""
+    text = paper_copy.read_text() + (
+        '\n[[obstacles]]\nname = "wall"\nmin = [10, 0, 0]\nmax = [11, 25, 25]\n'
+    )
+    paper_copy.write_text(text)
+    return ScenarioDocument.open(paper_copy)
+
+
+def point_only(paper_copy):
+    """The paper scene with `[arm] preset = "none"`: a path for the gripper point, no joints."""
+    doc = ScenarioDocument.open(paper_copy)
+    doc.set_text("arm.preset", "none")
+    return doc
+
+
+@needs_sim
+@pytest.mark.parametrize(
+    "make_doc, planner, line",
+    [
+        (walled, "astar", "not sent: astar seed 1 did not succeed (no path"),
+        (point_only, "esaco", "not sent: esaco seed 1 has no arm trajectory (a point-only plan"),
+    ],
+    ids=["failed-plan", "point-only-plan"],
+)
+def test_a_run_without_a_verified_motion_is_refused_and_nothing_reaches_the_board(
+    paper_copy, make_doc, planner, line
+):
+    async def go():
+        app = EsacoApp(make_doc(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            assert app.document.check().ok
+            plan_one(app, planner)
+            await pilot.press("ctrl+r")
+            await wait_for(pilot, lambda: app.runs_tab.runs, 60, "the run")
+            table = app.query_one("#table4", DataTable)
+            table.focus()
+            table.move_cursor(row=0)  # choose it (a failed run is not chosen by itself)
+            await pilot.pause()
+            assert app.chosen is app.runs_tab.runs[0]
+            assert line in str(app.query_one("#trajectory").render())
+            await connect_and_arm(app, pilot)
+            board = app.board_tab
+            queued = board.telemetry.segments_queued
+            await pilot.click("#send")
+            await wait_for(
+                pilot,
+                lambda: any(n.message.startswith(line) for n in app._notifications),
+                5,
+                "the refusal",
+            )
+            refusals = [n.message for n in app._notifications if n.message.startswith("not sent")]
+            assert len(refusals) == 1 and "\n" not in refusals[0]
+            count = board.telemetry_count
+            await wait_for(pilot, lambda: board.telemetry_count >= count + 3, 5, "telemetry")
+            assert board.telemetry.segments_queued == queued  # nothing reached the board
+            assert board.telemetry.state == "IDLE"
+            assert not any(w.group == "board-send" for w in app.workers)
 
     run_async(go())
 
@@ -80,7 +155,7 @@ def test_a_missing_port_and_stop_without_a_board_are_messages_not_crashes(paper_
                 10,
                 "the error",
             )
-            assert not app.session.connected and app.is_running
+            assert not app.board_tab.session.connected and app.is_running
             await pilot.press("f9")
             await pilot.pause()
             assert any("no board connected" in n.message for n in app._notifications)

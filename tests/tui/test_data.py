@@ -9,7 +9,7 @@ import pytest
 
 from core import planners
 from core import scenario as sc
-from esaco_tui.data import document, projection, results, trajectory
+from esaco_tui.data import document, projection, results, runs
 from hil.board import check_limits, to_ddeg
 from tests.tui.conftest import PAPER
 
@@ -92,43 +92,31 @@ def test_table5_summary_matches_the_statistics(esaco_result, paper):
     assert cells[2] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
 
 
-def test_synthetic_trajectory_starts_at_home_and_respects_the_board_limits(paper, esaco_result):
+def test_a_failed_or_point_only_run_has_no_motion_and_is_refused_in_one_line(paper):
     from dataclasses import replace
 
-    no_arm = replace(esaco_result, extra={}, trajectory=None)  # without the arm model's trajectory
-    jt = trajectory.for_result(no_arm, paper)
-    assert jt.synthetic and "not the arm's IK" in jt.source
-    assert np.allclose(jt.q_deg[0], 0) and jt.q_deg.shape[1] == 6
-    assert np.all(np.diff(jt.t_s) >= trajectory.MIN_STEP_S - 1e-9)
-    ms = np.round(jt.t_s * 1000).astype(int)
-    q7 = np.array([to_ddeg(list(r) + [trajectory.GRIPPER_DEG]) for r in jt.q_deg[1:]])
-    check_limits(q7, np.diff(ms), np.array(to_ddeg([0] * 6 + [trajectory.GRIPPER_DEG])))
+    failed = planners.failure("astar", 3, "no path: walled in", 0.0)
+    assert runs.refusal(runs.Run(failed, paper, None)) == (
+        "not sent: astar seed 3 did not succeed (no path: walled in)"
+    )
+    point_only = replace(paper, arm=sc.ArmConfig(preset="none"))
+    run = runs.plan_run(point_only, "esaco", 1)
+    assert run.result.success and run.motion is None and run.result.trajectory is None
+    why = runs.refusal(run)
+    assert why.startswith("not sent: esaco seed 1 has no arm trajectory") and "\n" not in why
 
 
-def test_the_arm_models_trajectory_is_used_when_the_result_has_one(paper, esaco_result):
-    from dataclasses import replace
-
-    q = np.zeros((3, 6))
-    q[:, 0] = [10, 20, 30]
-    from core.interfaces import ArmTrajectory
-
-    r = replace(esaco_result, trajectory=ArmTrajectory(np.array([0, 0.5, 1.0]), np.radians(q)))
-    jt = trajectory.for_result(r, paper)
-    assert jt.source == "arm model" and not jt.synthetic
-    assert np.allclose(jt.q_deg[0], 0) and np.allclose(jt.q_deg[-1], q[-1])
-    k = int(np.argmax(np.isclose(jt.q_deg[:, 0], 10)))  # the approach ends at the first sample
-    assert k > 0 and jt.t_s[-1] - jt.t_s[k] == pytest.approx(1.0)  # the arm's own timing kept
-    assert np.all(np.diff(jt.t_s) > 0)
-
-
-def test_the_real_arm_trajectory_fits_the_board_when_the_arm_model_gives_one(paper, esaco_result):
-    if esaco_result.trajectory is None:
-        pytest.skip("the arm model gives no joint trajectory here")
-    jt = trajectory.for_result(esaco_result, paper)
-    assert jt.source == "arm model" and np.allclose(jt.q_deg[0], 0)
-    ms = np.round(jt.t_s * 1000).astype(int)
-    q7 = np.array([to_ddeg(list(r) + [trajectory.GRIPPER_DEG]) for r in jt.q_deg[1:]])
-    check_limits(q7, np.diff(ms), np.array(to_ddeg([0] * 6 + [trajectory.GRIPPER_DEG])))
+def test_the_motion_sent_is_the_verified_one_in_the_boards_units_from_its_home(paper):
+    run = runs.plan_run(paper, "esaco", 1)
+    assert runs.refusal(run) is None
+    t, q = runs.samples_deg(run.motion)
+    assert t[0] == 0 and np.all(np.diff(t) > 0) and q.shape == (len(run.motion.trajectory), 6)
+    assert np.allclose(np.radians(q), run.motion.trajectory.q)
+    assert np.allclose(np.radians(q[0]), run.motion.home)  # it starts where Arm puts the arm
+    ms = np.round(t * 1000).astype(int)
+    q7 = np.array([to_ddeg(list(r) + [45.0]) for r in q[1:]])
+    check_limits(q7, np.diff(ms), np.array(to_ddeg(list(q[0]) + [45.0])))
+    assert "verified motion" in runs.describe(run)
 
 
 def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_result):

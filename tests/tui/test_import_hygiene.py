@@ -49,7 +49,8 @@ def test_the_esaco_cli_and_the_apps_data_layer_do_not_load_textual():
         "esaco_tui.data.document",
         "esaco_tui.data.projection",
         "esaco_tui.data.results",
-        "esaco_tui.data.trajectory",
+        "esaco_tui.data.runs",
+        "esaco_tui.data.planning",
         "esaco_tui.data.board_session",
         "esaco_tui.data.recording",
     ]

@@ -38,7 +38,7 @@ def test_recording_switch_writes_a_file_per_run_and_per_board_session(paper_copy
             assert str(app.last_recording) in str(last.render()).replace("\n", "")
             await pilot.press("f7")
             await pilot.click("#connect")
-            await wait_for(pilot, lambda: app.telemetry_count >= 3, 30, "telemetry")
+            await wait_for(pilot, lambda: app.board_tab.telemetry_count >= 3, 30, "telemetry")
             await pilot.click("#disconnect")
             await wait_for(pilot, lambda: list(folder.glob("board-*.rrd")), 10, "board file")
             await wait_for(

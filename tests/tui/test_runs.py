@@ -1,4 +1,5 @@
-"""Pilot tests of the runs: ESACO in a worker with progress, a result row, a raising planner."""
+"""Pilot tests of the runs: ESACO in the planning process with progress, a result row, a
+raising planner, cancel."""
 
 from __future__ import annotations
 
@@ -32,9 +33,10 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             await wait_for(pilot, lambda: table.row_count == 2, 60, "two ESACO result rows")
             await wait_for(pilot, lambda: not app.query_one("#run").disabled, 10, "runs done")
             # progress advanced from the first iteration to N = 50, never backwards
-            its = [i for run, i, _ in app.progress_log if run == 0]
+            runs = app.runs_tab
+            its = [i for run, i, _ in runs.progress_log if run == 0]
             assert its[0] == 1 and its[-1] == 50 and its == sorted(its)
-            assert all(of == 50 for run, _, of in app.progress_log)
+            assert all(of == 50 for run, _, of in runs.progress_log)
             row = table.get_row_at(0)
             assert row[0] == "esaco" and row[1] == "1" and row[6] == "yes"
             assert float(row[2]) > 22.9  # longer than the blocked straight segment
@@ -44,29 +46,24 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             table.focus()
             table.move_cursor(row=1)
             await pilot.pause()
-            assert app.selected == 1
+            assert runs.selected == 1 and app.chosen is runs.runs[1]
             scene = app.query_one("#view-xz").scene
-            assert np.array_equal(scene.path, app.results[1].path)
+            assert np.array_equal(scene.path, runs.runs[1].result.path)
             bar = app.query_one("#run-1").query_one("ProgressBar")
             assert bar.progress == bar.total == 50
 
     run_async(go())
 
 
-class ExplodingPlanner:
-    """A planner that fails inside the worker, as a buggy new planner would."""
-
-    def solve(self, problem, seed, config=None, progress=None, cancel=None):
-        if progress:
-            progress(1, 10, float("inf"))
-        raise RuntimeError("the pheromone matrix caught fire")
-
-
 def test_a_planner_that_raises_shows_an_error_and_keeps_the_edits(paper_copy, monkeypatch):
-    monkeypatch.setitem(planners.PLANNERS, "exploding", ExplodingPlanner)
+    monkeypatch.setattr(planners, "PLANNERS", dict(planners.PLANNERS))  # the plugin adds one
 
     async def go():
-        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        app = EsacoApp(
+            ScenarioDocument.open(paper_copy),
+            record_dir="recordings",
+            plugins=("tests.tui.exploding_planner",),
+        )
         async with app.run_test(size=SIZE) as pilot:
             await pilot.pause()
             name = app.query_one("#f-name", Input)
@@ -82,7 +79,7 @@ def test_a_planner_that_raises_shows_an_error_and_keeps_the_edits(paper_copy, mo
             )
             assert "finished" in status
             # the other planner still ran; the edit is still there and still unsaved
-            assert [r.algorithm for r in app.results] == ["astar"]
+            assert [r.result.algorithm for r in app.runs_tab.runs] == ["astar"]
             assert name.value == "edited-before-the-run"
             assert app.document.doc["name"] == "edited-before-the-run" and app.document.dirty
             assert app.is_running
@@ -107,6 +104,6 @@ def test_cancel_stops_a_long_run(paper_copy):
             await pilot.press("f8")
             await wait_for(pilot, lambda: not app.query_one("#run").disabled, 20, "cancel")
             assert "cancelled" in str(app.query_one("#run-status").render())
-            assert app.results == []
+            assert app.runs_tab.runs == []
 
     run_async(go())

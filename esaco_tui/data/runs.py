@@ -1,0 +1,65 @@
+"""One planning run as the app keeps it, and the one call into core that makes it.
+
+`plan_run` is the only place the app asks core for a plan: `core.pipeline.run`, in the planning
+process (`esaco_tui.data.planning`). A `Run` holds the planner's result, the scenario it was
+planned on (not today's edits) and the verified `core.interfaces.Motion` the board would run, or
+None when there is none: `refusal(run)` then says in one line why nothing is sent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    result: object  # core.planners.PlanResult
+    scenario: object  # core.scenario.Scenario, as planned
+    motion: object | None  # core.interfaces.Motion: what the board runs; None: nothing to send
+    why_no_motion: str = ""  # the pipeline's reason when `motion` is None
+
+    @property
+    def label(self) -> str:
+        return f"{self.result.algorithm} seed {self.result.seed}"
+
+
+def plan_run(scenario, algorithm: str, seed: int, progress=None, cancel=None) -> Run:
+    """Plan one run through the whole pipeline: planner, arm stage, verified motion."""
+    from core import pipeline
+
+    pr = pipeline.run(scenario, algorithm, seed, progress=progress, cancel=cancel)
+    return Run(pr.result, scenario, pr.motion, pr.why_no_motion)
+
+
+def refusal(run: Run) -> str | None:
+    """Why this run is not sent to the board (one line), or None when it can be."""
+    r = run.result
+    if not r.success:
+        return f"not sent: {run.label} did not succeed ({r.message})"
+    if run.motion is not None:
+        return None
+    if getattr(r, "trajectory", None) is None:
+        return (
+            f"not sent: {run.label} has no arm trajectory (a point-only plan: the arm stage "
+            "is off or did not finish)"
+        )
+    return f"not sent: {run.label}: {run.why_no_motion or 'its motion was not verified'}"
+
+
+def samples_deg(motion) -> tuple[np.ndarray, np.ndarray]:
+    """The motion's samples as the board takes them: times (s, from 0) and angles (degrees)."""
+    traj = motion.trajectory
+    return np.asarray(traj.t, float), np.degrees(np.asarray(traj.q, float))
+
+
+def describe(run: Run) -> str:
+    """One line about the motion of a sendable run (seconds, centimetres: the display's units)."""
+    m = run.motion
+    stretch = f", slowed x{m.stretch:.2f} for the board" if m.stretch > 1.0 + 1e-9 else ""
+    return (
+        f"{run.label} — verified motion: {len(m.trajectory)} samples, {m.duration:.1f} s "
+        f"(approach {m.approach_duration:.1f} s, path {m.path_duration:.1f} s, return "
+        f"{m.return_duration:.1f} s), least clearance {m.min_clearance * 100:.2f} cm{stretch}"
+    )

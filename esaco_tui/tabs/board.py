@@ -1,0 +1,355 @@
+"""The board tab: connect to the simulated Uno or a serial port, arm, send the chosen run's
+motion, STOP, live telemetry, and the board session's recording.
+
+Every blocking call to the board runs in a thread worker (`esaco_tui.data.board_session`, plain
+code); the workers post messages and only the handlers here change the tab. A run is sent only
+when it succeeded and has a motion for the board (`esaco_tui.data.runs.refusal` says why not).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import numpy as np
+from textual import on
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.widgets import Button
+from textual.worker import get_current_worker
+
+from esaco_tui.data import recording
+from esaco_tui.data.board_session import BoardSession, BoardSessionError
+from esaco_tui.data.runs import Run, describe, refusal, samples_deg
+from esaco_tui.messages import BoardEvent, Recorded, TelemetryRead
+from esaco_tui.tabs import while_shown
+from esaco_tui.widgets.board_panel import BoardPanel
+
+TELEMETRY_PERIOD_S = 0.1
+GRIPPER_DEG = 45.0  # the gripper's angle while a motion runs (the plans do not move it)
+AT_START_DEG = 0.5  # the board is at a motion's start when every joint is this close to it
+LOST_AFTER = 3  # telemetry failures in a row that mean the board is gone
+
+
+class BoardTab(Vertical):
+    """Keys (while the board tab has the focus): c connect, a arm, s send, r refresh ports."""
+
+    BINDINGS = [
+        Binding("c", "connect", "Connect"),
+        Binding("a", "arm", "Arm"),
+        Binding("s", "send", "Send"),
+        Binding("r", "refresh_ports", "Refresh ports"),
+    ]
+
+    def __init__(self, target: str = "sim", **kw) -> None:
+        super().__init__(**kw)
+        self.initial_target = target
+        self.session = BoardSession()
+        self.chosen: Run | None = None  # the run the send button sends
+        self.telemetry = None
+        self.telemetry_count = 0
+        self.stopped = False
+        self.record_folder: str | None = None
+        self.recording: recording.BoardRecording | None = None
+
+    def compose(self) -> ComposeResult:
+        yield BoardPanel(id="board-panel")
+
+    @property
+    def panel(self) -> BoardPanel:
+        return self.query_one(BoardPanel)
+
+    def on_mount(self) -> None:
+        if self.initial_target != "sim":
+            self.panel.refresh_targets()
+
+    def on_unmount(self) -> None:
+        self.app.workers.cancel_group(self.app, "telemetry")
+        self.session.close()
+        self._close_recording()
+
+    def _work(self, fn, *args, group: str, exclusive: bool = True) -> None:
+        self.app.run_worker(
+            functools.partial(fn, *args),
+            name=fn.__name__.strip("_").replace("_", " "),
+            group=group,
+            exclusive=exclusive,
+            thread=True,
+            exit_on_error=False,
+        )
+
+    def _log(self, text: str, error: bool = False) -> None:
+        stamp = time.strftime("%H:%M:%S")
+        self.panel.log(f"{stamp} {'ERROR ' if error else ''}{text}")
+        if self.recording is not None:
+            try:
+                self.recording.event(text, "ERROR" if error else "INFO")
+            except recording.RecordingUnavailable as e:
+                self._recording_lost(f"recording failed: {e}")
+        if error:
+            self.notify(text, title="board", severity="error", timeout=8)
+
+    # -- the chosen run -------------------------------------------------------------------------
+
+    def choose(self, run: Run) -> None:
+        """The run the send button sends from now on."""
+        self.chosen = run
+        why = refusal(run)
+        self.panel.show_trajectory(f"trajectory: {why or describe(run)}")
+
+    # -- connect, disconnect, telemetry ---------------------------------------------------------
+
+    @on(Button.Pressed, "#connect")
+    def action_connect(self) -> None:
+        self.connect()
+
+    def connect(self, target: str | None = None) -> None:
+        """Connect to `target` (default: the one chosen in the tab)."""
+        if self.session.connected:
+            self.notify(f"already connected to {self.session.target} (disconnect first)")
+            return
+        target = target or self.panel.target
+        self.panel.set_connected(False, busy=True)
+        self._log(f"connecting to {target}…")
+        self._work(self._connect, target, group="board-connect")
+
+    def _connect(self, target: str) -> None:  # a thread worker
+        try:
+            hello = self.session.connect(target)
+        except BoardSessionError as e:
+            self.post_message(BoardEvent(str(e), error=True, connected=False))
+            return
+        self.post_message(
+            BoardEvent(f"connected to {target}", connected=True, hello=hello, stopped=False)
+        )
+
+    @on(Button.Pressed, "#disconnect")
+    def action_disconnect(self) -> None:
+        self.app.workers.cancel_group(self.app, "telemetry")
+        self._work(self._disconnect, group="board-connect")
+
+    def _disconnect(self) -> None:  # a thread worker
+        self.session.close()
+        self.post_message(BoardEvent("disconnected", connected=False))
+
+    def _poll_telemetry(self) -> None:  # a thread worker
+        """A STATUS every TELEMETRY_PERIOD_S (also the link's keep-alive). LOST_AFTER failures
+        in a row mean the board is gone: say so once and disconnect."""
+        worker = get_current_worker()
+        failures = 0
+        while not worker.is_cancelled and self.session.connected:
+            try:
+                tm = self.session.poll()
+            except BoardSessionError as e:
+                if worker.is_cancelled or not self.session.connected:
+                    break
+                failures += 1
+                if failures >= LOST_AFTER:
+                    self.session.close()
+                    self.post_message(
+                        BoardEvent(
+                            f"{e}; the board is lost: disconnected", error=True, connected=False
+                        )
+                    )
+                    break
+                time.sleep(0.2)
+                continue
+            failures = 0
+            self.post_message(TelemetryRead(tm))
+            rec = self.recording
+            if rec is not None:
+                try:
+                    rec.status(tm)
+                except recording.RecordingUnavailable as e:
+                    self.post_message(Recorded(error=f"recording failed: {e}", board_lost=True))
+            time.sleep(TELEMETRY_PERIOD_S)
+
+    @on(BoardEvent)
+    @while_shown
+    def _board_event(self, m: BoardEvent) -> None:
+        if m.send_failed and self.stopped:  # a send that STOP interrupted: as asked
+            self._log(f"{m.text} (after STOP)")
+        else:
+            self._log(m.text, m.error)
+        panel = self.panel
+        if m.stopped is not None:
+            self.stopped = m.stopped
+        if m.connected is not None:
+            panel.set_connected(m.connected)
+            if m.connected:
+                self._open_recording()
+                self._work(self._poll_telemetry, group="telemetry")
+            else:
+                self.app.workers.cancel_group(self.app, "telemetry")
+                self._close_recording()
+                panel.show_hello("not connected")
+        if m.hello is not None:
+            from hil.link import describe_reset
+
+            h = m.hello
+            where = self.session.target or "?"
+            if self.session.rig is not None:
+                where = f"simulated Uno on {self.session.rig.port}"
+            panel.show_hello(
+                f"HELLO from {where}: protocol {h.version}, build {h.build_id:08x}, "
+                f"reset {describe_reset(h.reset_cause)}, queue {h.queue_depth} segments, "
+                f"window {h.rx_window}, limits crc {h.limits_crc:04x}, {h.n_joints} channels"
+            )
+
+    @on(TelemetryRead)
+    @while_shown
+    def _telemetry(self, m: TelemetryRead) -> None:
+        from hil.board import LIMITS
+
+        self.telemetry = m.telemetry
+        self.telemetry_count += 1
+        self.panel.show_telemetry(m.telemetry, LIMITS)
+
+    # -- arm, send, STOP ------------------------------------------------------------------------
+
+    @on(Button.Pressed, "#arm")
+    def action_arm(self) -> None:
+        if not self.session.connected:
+            self.notify("connect a board first", severity="warning")
+            return
+        self._work(self._arm, self._home_deg(), group="board-cmd")
+
+    def _home_deg(self) -> np.ndarray:
+        """Where Arm puts the arm: the chosen run's motion start (its arm's home), else all 0."""
+        if self.chosen is not None and self.chosen.motion is not None:
+            return samples_deg(self.chosen.motion)[1][0]
+        return np.zeros(6)
+
+    def _arm(self, home_deg: np.ndarray) -> None:  # a thread worker
+        try:
+            self.session.arm(home_deg, GRIPPER_DEG)
+        except BoardSessionError as e:
+            self.post_message(BoardEvent(str(e), error=True))
+            return
+        where = ", ".join(f"{v:.0f}" for v in home_deg)
+        self.post_message(
+            BoardEvent(f"armed at home ({where}°, gripper {GRIPPER_DEG:.0f}°)", stopped=False)
+        )
+
+    @on(Button.Pressed, "#send")
+    def action_send(self) -> None:
+        if self.chosen is None:
+            self.notify("select a result (runs tab) to send its trajectory", severity="warning")
+            return
+        why = refusal(self.chosen)
+        if why is not None:  # checked before anything else: it is never sent, to any board
+            self._log(why, error=True)
+            return
+        if not self.session.connected:
+            self.notify("connect a board first", severity="warning")
+            return
+        if any(w.group == "board-send" and w.is_running for w in self.app.workers):
+            self.notify("a trajectory is still being sent (f9 stops the board)", severity="warning")
+            return
+        t, q = samples_deg(self.chosen.motion)
+        tm = self.telemetry
+        if tm is not None and np.max(np.abs(np.asarray(tm.q_deg[:6]) - q[0])) > AT_START_DEG:
+            # the motion was verified from its first sample on: the arm must be there
+            self._log(
+                f"not sent: the board is not where {self.chosen.label}'s motion starts "
+                "(Arm puts it there)",
+                error=True,
+            )
+            return
+        self._log(f"sending {describe(self.chosen)}")
+        self._work(self._send, self.chosen, group="board-send")
+
+    def _send(self, run: Run) -> None:  # a thread worker
+        rec = self.recording
+        if rec is not None:
+            try:
+                rec.sent(run.scenario, run.result, run.label)
+            except recording.RecordingUnavailable as e:
+                self.post_message(Recorded(error=f"recording failed: {e}", board_lost=True))
+        t, q = samples_deg(run.motion)
+        try:
+            rep = self.session.send(t, q, GRIPPER_DEG)
+        except BoardSessionError as e:
+            self.post_message(BoardEvent(str(e), error=True, send_failed=True))
+            return
+        self.post_message(
+            BoardEvent(
+                f"sent {rep.segments} segments in {rep.wall_s:.2f} s "
+                f"(resends {rep.resends}, NAKs {rep.naks}); the board runs its queue"
+            )
+        )
+
+    def action_stop(self) -> None:
+        if not self.session.connected:
+            self.notify("STOP: no board connected", severity="warning")
+            return
+        self.stopped = True
+        self._work(self._stop, group="board-stop", exclusive=False)
+
+    def _stop(self) -> None:  # a thread worker
+        try:
+            self.session.stop()
+        except BoardSessionError as e:
+            self.post_message(BoardEvent(str(e), error=True))
+            return
+        self.post_message(
+            BoardEvent("STOP sent: the board holds until it is armed again", stopped=True)
+        )
+
+    @on(Button.Pressed, "#stop")
+    def _stop_button(self) -> None:
+        self.action_stop()
+
+    @on(Button.Pressed, "#refresh-ports")
+    def action_refresh_ports(self) -> None:
+        self.panel.refresh_targets()
+
+    # -- the board session's recording ----------------------------------------------------------
+
+    def record_to(self, folder: str | None) -> None:
+        """Record each board session into `folder` from now on (None: stop recording)."""
+        self.record_folder = folder
+        if folder is None:
+            self._close_recording()
+        elif self.session.connected:
+            self._open_recording()
+
+    def _open_recording(self) -> None:
+        if self.record_folder is None or self.recording is not None:
+            return
+        try:
+            self.recording = recording.BoardRecording(
+                self.record_folder, self.session.target or "board"
+            )
+        except recording.RecordingUnavailable as e:
+            self.post_message(Recorded(error=f"recording failed: {e}"))
+            return
+        self.post_message(Recorded(note=f"recording the board session to {self.recording.path}"))
+
+    def _close_recording(self) -> None:
+        rec, self.recording = self.recording, None
+        if rec is None:
+            return
+        try:
+            path = rec.close()
+        except recording.RecordingUnavailable as e:
+            self.post_message(Recorded(error=f"recording failed: {e}"))
+            return
+        self.post_message(Recorded(path=str(path)))
+
+    def _recording_lost(self, error: str) -> None:
+        """The session's recording failed: drop it and say so (once, with the first error)."""
+        rec, self.recording = self.recording, None
+        if rec is not None:
+            try:
+                rec.close()
+            except recording.RecordingUnavailable:
+                pass  # it failed already; the first failure is the one shown
+        self.post_message(Recorded(error=error))
+
+    @on(Recorded)
+    def _recorded(self, m: Recorded) -> None:
+        if m.board_lost:  # from a worker: the state changes here, on the main thread
+            m.stop()
+            self._recording_lost(m.error or "recording failed")
