@@ -214,8 +214,8 @@ async def go():
         out["first_row"] = time.perf_counter() - t0
         while table.row_count < runs or app.query_one("#run").disabled:
             await pilot.pause(0.02)
-        out["runtime_s"] = [r.runtime_s for r in app.results]
-        out["seeds"] = [r.seed for r in app.results]
+        out["runtime_s"] = [r.result.runtime_s for r in app.runs_tab.runs]
+        out["seeds"] = [r.result.seed for r in app.runs_tab.runs]
 asyncio.run(go())
 print(json.dumps(out))
 """
