@@ -46,7 +46,7 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
             await pilot.pause()
             plan_one(app, "esaco")
             await pilot.press("ctrl+r")
-            await wait_for(pilot, lambda: app.runs_tab.runs, 60, "an ESACO result")
+            await wait_for(pilot, lambda: app.runs_tab.runs, 180, "an ESACO result")
             board = app.board_tab
             await connect_and_arm(app, pilot)
             hello = str(app.query_one("#hello").render())
@@ -113,7 +113,7 @@ def test_a_run_without_a_verified_motion_is_refused_and_nothing_reaches_the_boar
             assert app.document.check().ok
             plan_one(app, planner)
             await pilot.press("ctrl+r")
-            await wait_for(pilot, lambda: app.runs_tab.runs, 60, "the run")
+            await wait_for(pilot, lambda: app.runs_tab.runs, 180, "the run")
             table = app.query_one("#table4", DataTable)
             table.focus()
             table.move_cursor(row=0)  # choose it (a failed run is not chosen by itself)

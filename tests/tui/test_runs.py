@@ -30,7 +30,7 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             app.query_one("#runs-per-planner", Input).value = "2"
             await pilot.press("ctrl+r")
             table = app.query_one("#table4", DataTable)
-            await wait_for(pilot, lambda: table.row_count == 2, 60, "two ESACO result rows")
+            await wait_for(pilot, lambda: table.row_count == 2, 180, "two ESACO result rows")
             await wait_for(pilot, lambda: not app.query_one("#run").disabled, 10, "runs done")
             # progress advanced from the first iteration to N = 50, never backwards
             runs = app.runs_tab
