@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import fcl
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from core import scenario as sc
@@ -30,7 +30,7 @@ def _scene(lo, hi, p):
     )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(st.tuples(coord, coord, coord), st.tuples(size, size, size), st.tuples(coord, coord, coord))
 def test_outside_the_tool_boxes_the_tool_misses_the_obstacle(corner, dims, tcp):
     lo = np.array(corner)
@@ -40,13 +40,11 @@ def test_outside_the_tool_boxes_the_tool_misses_the_obstacle(corner, dims, tcp):
     outside = all(
         np.any((np.array(tcp) < b_lo) | (np.array(tcp) > b_hi)) for _, b_lo, b_hi in boxes
     )
-    if not outside:
-        return
+    assume(outside)  # the property speaks of points outside the tool boxes only
     o = np.asarray(origin_in_base(s))
     T = kinematics.pose(np.array(tcp) + o, kinematics.rotation_of(None))
     q = kinematics.ik_nearest(ARM, T, ARM.home)
-    if q is None:
-        return
+    assume(q is not None)  # (a pose the arm cannot take says nothing about the boxes)
     col = ArmCollision(ARM, [])
     P = col.poses(kinematics.frames(ARM, q))
     box = fcl.CollisionObject(fcl.Box(*(hi - lo)), fcl.Transform(np.eye(3), (lo + hi) / 2 + o))

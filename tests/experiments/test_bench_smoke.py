@@ -150,9 +150,11 @@ def test_bad_bench_arguments_exit_2_with_one_line(tmp_path):
 
 
 def test_quick_bench_never_reports_a_colliding_run_as_a_success(quick_run):
+    """Every successful run's final path keeps the scenario's clearance from every raw box, by
+    the independent checker (tests/independent.py shares no code with the planners' own)."""
     out, _ = quick_run
     from core import scenario
-    from core.collision import BoxChecker
+    from tests.independent import min_clearance_cm
 
     scenes = {
         s.name: s
@@ -163,7 +165,13 @@ def test_quick_bench_never_reports_a_colliding_run_as_a_success(quick_run):
     }
     import numpy as np
 
+    successes = 0
     for r in map(json.loads, (out / "runs.jsonl").read_text().splitlines()):
         if r["success"]:
-            chk = BoxChecker.for_scenario(scenes[r["scene"]])
-            assert chk.path_free(np.array(r["path_cm"]) / 100), (r["label"], r["seed"])
+            s = scenes[r["scene"]]
+            boxes_cm = [(np.array(b.min) * 100, np.array(b.max) * 100) for b in s.obstacles]
+            clear = min_clearance_cm(np.array(r["path_cm"]), boxes_cm)
+            # the thinned record keeps the path's vertices: the clearance is that of the path
+            assert clear >= s.workspace.clearance * 100 - 1e-6, (r["label"], r["seed"], clear)
+            successes += 1
+    assert successes > 0  # the check above ran on something

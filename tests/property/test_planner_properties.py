@@ -8,7 +8,7 @@ properties of the planners and the exact checker; the arm stage has its own test
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from core import planners
@@ -66,11 +66,15 @@ def ends_are_free(s: Scenario) -> bool:
 def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_box(
     s, algorithm, seed
 ):
-    if not ends_are_free(s):
-        return
+    assume(ends_are_free(s))
     r = planners.plan(s, algorithm, seed=seed, arm=False)
     if not r.success:
-        assert r.message.startswith("no path") or "touches" in r.message
+        # A final path that touches a box is never produced (the grid's moves are checked
+        # exactly, smoothing never adds a collision): the only failures are "no path" ones, and
+        # where the grid optimum exists, only a colony's "no ant arrived" in its few iterations.
+        assert r.message.startswith("no path"), r.message
+        if algorithm != "astar" and planners.plan(s, "astar", arm=False).success:
+            assert "no ant reached the goal" in r.message, r.message
         return
     assert np.allclose(r.path[0], s.start.position) and np.allclose(r.path[-1], s.goal.position)
     assert np.allclose(r.waypoints[0], s.start.position) and np.allclose(
@@ -84,8 +88,7 @@ def test_every_successful_path_connects_start_to_goal_and_misses_every_inflated_
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes(), st.sampled_from(["aco", "eaco", "esaco"]), st.integers(0, 2**16))
 def test_grid_optimum_is_never_longer_than_a_colony_grid_path(s, algorithm, seed):
-    if not ends_are_free(s):
-        return
+    assume(ends_are_free(s))
     best = planners.plan(s, "astar", arm=False)
     r = planners.plan(s, algorithm, seed=seed, arm=False)
     assert r.success <= best.success  # a colony never finds a path where the grid has none

@@ -66,12 +66,20 @@ def test_esaco_is_shorter_than_aco_and_eaco(paper):
 
 @pytest.mark.parametrize("algorithm", ["aco", "eaco", "esaco"])
 def test_colony_grid_path_is_never_shorter_than_the_grid_optimum(paper, algorithm):
-    best = planners.plan(paper, "astar").path_length
+    """On the same grid (the arm's allowed cells) a colony's grid path is never shorter than the
+    grid optimum; ACO's and EACO's final path is that grid path, ESACO's final path is its
+    smoothing (never longer than its grid path: shortcuts and corner rounding only shorten)."""
+    best = planners.plan(paper, "astar")
+    assert best.success, best.message
+    optimum = np.linalg.norm(np.diff(best.waypoints, axis=0), axis=1).sum()
     for seed in range(3):
         r = planners.plan(paper, algorithm, seed=seed)
+        assert r.success, (seed, r.message)
         grid_len = np.linalg.norm(np.diff(r.waypoints, axis=0), axis=1).sum()
-        if algorithm != "esaco":
-            assert grid_len >= best - 1e-12
+        assert grid_len >= optimum - 1e-12
+        if algorithm == "esaco":
+            assert r.path_length <= grid_len + 1e-9
+        else:
             assert r.path_length == pytest.approx(grid_len)
 
 
@@ -81,11 +89,13 @@ def test_paper_heuristic_also_plans(paper):
     assert r.success and r.collision_free
 
 
-def test_dead_ends_die_option_still_returns_a_clear_answer(paper):
-    r = planners.plan(paper.with_planner(dead_end="die", iterations=10), "eaco", seed=3)
-    assert r.success == r.collision_free
-    if r.success:
-        assert min_clearance_cm(r.path * 100, raw_boxes_cm(paper)) > 0.5
+def test_dead_ends_die_option_still_finds_a_clear_path(paper):
+    """With `dead_end = "die"` ants that get stuck are dropped; on the paper scene enough still
+    arrive: a clear path, checked independently (tests/independent.py)."""
+    r = planners.plan(paper.with_planner(dead_end="die", iterations=10), "eaco", seed=3, arm=False)
+    assert r.success and r.collision_free, r.message
+    assert r.extra["ants_arrived"] > 0
+    assert min_clearance_cm(r.path * 100, raw_boxes_cm(paper)) > 0.5
 
 
 WALLED = """\
