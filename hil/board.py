@@ -34,10 +34,8 @@ __all__ = [
     "stream_motion",
     "ramp_trajectory",
     "resample",
-    "slow_to_limits",
     "synthetic_trajectory",
     "to_ddeg",
-    "trajectory_from_plan",
 ]
 
 
@@ -147,35 +145,6 @@ def resample(t_s, q_deg, dt_s: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
     grid = np.arange(t[0], t[-1], dt_s)
     grid = np.append(grid, t[-1]) if t[-1] - grid[-1] > 1e-9 else grid
     return grid, np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
-
-
-def slow_to_limits(t_s, q_deg, margin: float = 0.95) -> tuple[np.ndarray, float]:
-    """Stretch time (never compress it) so that no joint exceeds `margin` x the board's speed
-    limit between samples. Returns the new t_s and the factor (1.0: unchanged)."""
-    t = np.asarray(t_s, dtype=float)
-    q = np.asarray(q_deg, dtype=float)
-    vmax = np.array([j.max_speed_deg_s for j in LIMITS[: q.shape[1]]]) * margin
-    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
-    factor = max(1.0, float((speed / vmax).max()))
-    return t[0] + (t - t[0]) * factor, factor
-
-
-def trajectory_from_plan(line: str) -> tuple[np.ndarray, np.ndarray]:
-    """`joint_trajectory` (t_s, q_deg) from one line of `esaco plan --json` (DESIGN section 5)."""
-    import json
-
-    try:
-        run = json.loads(line)
-        jt = run["joint_trajectory"]
-        t = np.asarray(jt["t_s"], dtype=float)
-        q = np.asarray(jt["q_deg"], dtype=float)
-    except KeyError as e:
-        raise BoardError(f"not an esaco plan --json run with a joint_trajectory (no {e})") from None
-    except (ValueError, TypeError) as e:
-        raise BoardError(f"not an esaco plan --json run with a joint_trajectory ({e})") from None
-    if t.ndim != 1 or q.shape != (len(t), 6) or len(t) < 2:
-        raise BoardError(f"joint_trajectory must be t_s (N,) and q_deg (N, 6), got {q.shape}")
-    return t, q
 
 
 def motion_samples(motion) -> tuple[np.ndarray, np.ndarray]:

@@ -3,13 +3,10 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from hil.board import trajectory_from_plan
 from hil.rig import Rig
 from hil.sim import firmware_elf
 
@@ -54,12 +51,18 @@ def board(rig):
 
 @pytest.fixture(scope="session")
 def paper_plan():
-    """The planned joint trajectory of the paper's 3-obstacle scene (esaco plan --json)."""
+    """The planned path of the paper's 3-obstacle scene as the board runs it: the path part of
+    its verified Motion (core.pipeline.run; the board's limits applied, one sample per servo
+    frame), t_s (N,) from 0 and q_deg (N, 6)."""
+    import numpy as np
+
+    from core import pipeline
+    from core import scenario as sc
+
     repo = Path(__file__).resolve().parents[2]
-    cmd = [sys.executable, "-m", "esaco_tui.cli", "plan", "scenarios/paper-3-obstacles.toml"]
-    r = subprocess.run(
-        [*cmd, "--json", "--seed", "1"], cwd=repo, capture_output=True, text=True, timeout=600
-    )
-    if r.returncode != 0:
-        pytest.fail(f"esaco plan failed ({r.returncode}): {r.stderr.strip()[-300:]}")
-    return trajectory_from_plan(r.stdout.splitlines()[0])
+    pr = pipeline.run(sc.load(repo / "scenarios" / "paper-3-obstacles.toml"), "esaco", 1)
+    if pr.motion is None:
+        pytest.fail(f"no verified motion for the paper scene: {pr.why_no_motion}")
+    sl = pr.motion.path
+    t = np.asarray(pr.motion.trajectory.t[sl])
+    return t - t[0], np.degrees(pr.motion.trajectory.q[sl])

@@ -14,7 +14,7 @@ import pytest
 
 from hil import measure
 from hil import protocol as p
-from hil.board import BoardError, ramp_trajectory, resample, slow_to_limits, synthetic_trajectory
+from hil.board import BoardError, ramp_trajectory, resample, synthetic_trajectory
 from hil.link import BoardRestarted, Rejected
 from hil.proxy import FaultProxy, Faults
 from hil.sim import F_CPU_HZ
@@ -91,7 +91,7 @@ def test_the_planned_trajectory_of_the_paper_scene_is_followed_within_half_a_deg
     rig, board, paper_plan
 ):
     t_plan, q_plan = paper_plan
-    t_plan, factor = slow_to_limits(t_plan, q_plan)  # the arm model may allow more speed
+    factor = 1.0  # timed at the board's limits by the pipeline: never slowed here
     t, q = resample(t_plan, q_plan, 0.02)  # one segment per servo frame
     board.arm(q[0], GRIP)
     since = rig.cycle()
