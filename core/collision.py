@@ -14,6 +14,19 @@ from core import geometry
 from core.scenario import Scenario
 
 
+def touching(points, boxes, tol: float = geometry.TOUCH_TOL) -> np.ndarray:
+    """(P,) index of the first box each point touches, -1 for none: the closed box grown by `tol`
+    (the touch convention of core.geometry). The one rule for a point: the grid's free cells and
+    the scenario's start and goal validation both use it."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    out = np.full(pts.shape[0], -1, dtype=np.int64)
+    for i in range(b.shape[0] - 1, -1, -1):  # the last write wins: the first box touched
+        inside = np.all((pts >= b[i, :3] - tol) & (pts <= b[i, 3:] + tol), axis=1)
+        out[inside] = i
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class BoxChecker:
     boxes: np.ndarray  # (B, 6) inflated boxes, metres
@@ -34,12 +47,7 @@ class BoxChecker:
         return BoxChecker(b, self.names, self.tol)
 
     def points_free(self, points: np.ndarray) -> np.ndarray:
-        pts = np.asarray(points, dtype=np.float64)
-        free = np.ones(pts.shape[0], dtype=bool)
-        for box in self.boxes:
-            inside = np.all((pts >= box[:3] - self.tol) & (pts <= box[3:] + self.tol), axis=1)
-            free &= ~inside
-        return free
+        return touching(points, self.boxes, self.tol) < 0
 
     def segments_free(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         return geometry.segments_free_np(

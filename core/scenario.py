@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import os
+import reprlib
+import stat
 import tempfile
 import tomllib
 from dataclasses import dataclass, field, fields, replace
@@ -27,12 +29,39 @@ FORMAT = "esaco-scenario/1"
 UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
 # File units per metre: loading divides by these (a correctly rounded division).
 PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
-# The planner names (DESIGN 4): those of the registry (core.registry); any other "ompl-..." name
-# is accepted too and checked against the registry when a plan is made.
+# The planner names (DESIGN 4): those of the registry (core.registry), OMPL's peers among them.
 ALGORITHMS = planner_names()
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
 FINALS = ("taut", "paper")  # ESACO's final path (docs/algorithm.md, "The final path")
+
+# Resource bounds, checked before any work starts (docs/limits.md gives each with its message).
+MAX_FILE_BYTES = 1 << 20  # a scenario file is read up to this many bytes (1 MiB)
+MAX_NESTING = 32  # arrays and tables nested in each other, and the parts of a dotted key
+MAX_REPORTED = 50  # problems printed, one line each; then one line saying how many more
+MAX_OBSTACLES = 1000
+MAX_CELLS = 20_000_000  # grid lattice points
+MAX_ANTS = 10_000
+MAX_ITERATIONS = 100_000
+MAX_ANT_WALKS = 10_000_000  # ants x iterations
+MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
+MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
+MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
+MAX_EXPONENT = 10.0  # alpha and beta (tau^alpha, eta^beta stay finite)
+MAX_Q = 1e6
+MAX_THETA = 1e3
+# The memory a plan may need, estimated from the grid and the colony (`estimate_memory`); the
+# environment variable ESACO_MEMORY_BUDGET (bytes) replaces it on a bigger machine.
+MEMORY_BUDGET = 2 * 1024**3
+# Measured peak bytes per grid cell (tests/unit/test_limits.py checks the estimate stays above
+# what is used): the grid with its move table and connectivity graph, the arm's mask (solved in
+# chunks, core.arm.mask.MASK_CHUNK), and the colony: pheromone on 26 moves, the heuristic, one
+# byte per ant for its walk, and each thread's walk buffers.
+GRID_BYTES_PER_CELL = 1300
+ARM_BYTES_PER_CELL = 150
+COLONY_BYTES_PER_CELL = 26 * 8 + 8 + 2 * 49
+COLONY_BYTES_PER_ANT_CELL = 1
+
 # Significant digits tried first when converting SI back to file units on save: a value a person
 # typed comes back as they typed it, and `_to_units` makes load(save(s)) == s exact.
 _SAVE_DIGITS = 12
@@ -153,7 +182,11 @@ class ScenarioError(ValueError):
         super().__init__("\n".join(self.lines()))
 
     def lines(self) -> list[str]:
-        return [f"{self.source}: {i.key}: {i.message}" for i in self.issues]
+        out = [f"{self.source}: {i.key}: {i.message}" for i in self.issues[:MAX_REPORTED]]
+        if len(self.issues) > MAX_REPORTED:
+            more = len(self.issues) - MAX_REPORTED
+            out.append(f"{self.source}: (file): {more} more problems not shown")
+        return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -163,6 +196,8 @@ class ScenarioError(ValueError):
 class _Checker:
     def __init__(self) -> None:
         self.issues: list[ScenarioIssue] = []
+        self.coord_limit = MAX_COORD_M * PER_METRE["cm"]  # in file units, set once units are known
+        self.units = "cm"
 
     def add(self, key: str, message: str) -> None:
         self.issues.append(ScenarioIssue(key, message))
@@ -205,7 +240,7 @@ class _Checker:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.add(full, f"must be a number, got {_kind(v)}")
             return None
-        v = float(v)
+        v = _as_float(v)
         if not math.isfinite(v):
             self.add(full, f"must be finite, got {v}")
             return None
@@ -218,7 +253,13 @@ class _Checker:
         return v
 
     def integer(
-        self, data: dict, key: str, prefix: str, default: int, lo: int | None = None
+        self,
+        data: dict,
+        key: str,
+        prefix: str,
+        default: int,
+        lo: int | None = None,
+        hi: int | None = None,
     ) -> int | None:
         full = _join(prefix, key)
         if key not in data:
@@ -228,7 +269,10 @@ class _Checker:
             self.add(full, f"must be an integer, got {_kind(v)}")
             return None
         if lo is not None and v < lo:
-            self.add(full, f"must be >= {lo}, got {v}")
+            self.add(full, f"must be >= {lo}, got {_short(v)}")
+            return None
+        if hi is not None and v > hi:
+            self.add(full, f"must be <= {hi:,}, got {_short(v)}")
             return None
         return v
 
@@ -271,17 +315,26 @@ class _Checker:
         ):
             self.add(full, f"must be three numbers [x, y, z], got {_short(v)}")
             return None
-        if not all(math.isfinite(float(c)) for c in v):
+        f = tuple(_as_float(c) for c in v)
+        if not all(math.isfinite(c) for c in f):
             self.add(full, f"must be finite, got {_short(v)}")
             return None
-        return (float(v[0]), float(v[1]), float(v[2]))
+        if any(abs(c) > self.coord_limit for c in f):
+            self.add(full, f"must lie within ±{self.coord_limit:g} {self.units}, got {_short(v)}")
+            return None
+        return f  # type: ignore[return-value]
 
 
 def _algorithm(c: _Checker, table: dict, default: str) -> str | None:
-    v = table.get("algorithm", default)
-    if isinstance(v, str) and v.startswith("ompl-") and len(v) > 5:
-        return v
     return c.choice(table, "algorithm", "planner", default, planner_names())
+
+
+def _as_float(v: int | float) -> float:
+    """A TOML number as a float; an integer too large for one becomes inf (rejected as such)."""
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf if v > 0 else -math.inf
 
 
 def _join(prefix: str, key: str) -> str:
@@ -300,8 +353,13 @@ def _kind(v: Any) -> str:
     return f"{names.get(type(v), type(v).__name__)} {_short(v)}"
 
 
+_REPR = reprlib.Repr()  # keyword arguments only from Python 3.12
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict = 2, 4, 3
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 30
+
+
 def _short(v: Any) -> str:
-    s = repr(v)
+    s = _REPR.repr(v)  # bounded work and text, whatever the size or depth of v
     return s if len(s) <= 40 else s[:37] + "..."
 
 
@@ -346,6 +404,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     name = c.string(data, "name", "", default_name) or default_name
     units = c.choice(data, "units", "", "cm", tuple(UNITS)) or "cm"
     per_m = PER_METRE[units]
+    c.coord_limit, c.units = MAX_COORD_M * per_m, units
 
     def si(v: Vec3 | None) -> Vec3 | None:
         return None if v is None else (v[0] / per_m, v[1] / per_m, v[2] / per_m)
@@ -361,8 +420,17 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     )
     if ws is not None:
         wmin, wmax = c.vec3(ws, "min", "workspace"), c.vec3(ws, "max", "workspace")
-        res = c.number(ws, "resolution", "workspace", lo=0.0, lo_open=True)
-        clear = c.number(ws, "clearance", "workspace", default=(res / 2 if res else 0.0), lo=0.0)
+        res = c.number(
+            ws, "resolution", "workspace", lo=MIN_RESOLUTION_M * per_m, hi=MAX_COORD_M * per_m
+        )
+        clear = c.number(
+            ws,
+            "clearance",
+            "workspace",
+            default=(res / 2 if res else 0.0),
+            lo=0.0,
+            hi=MAX_COORD_M * per_m,
+        )
         origin = c.vec3(ws, "origin_in_base", "workspace", required=False)
         if wmin and wmax:
             bad = [a for a, lo, hi in zip("xyz", wmin, wmax) if lo >= hi]
@@ -372,15 +440,8 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                     f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})",
                 )
             elif res:
-                cells = 1
-                for lo, hi in zip(wmin, wmax):
-                    cells *= int((hi - lo) / res + 1e-9) + 1
-                if cells > 20_000_000:
-                    c.add(
-                        "workspace.resolution",
-                        f"gives {cells:,} grid cells; at most 20,000,000 are supported",
-                    )
-                elif cells < 2:
+                cells = math.prod(grid_shape(si(wmin), si(wmax), res / per_m))
+                if cells < 2:
                     c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
         if wmin and wmax and res is not None and clear is not None and len(c.issues) == n_before:
             workspace = Workspace(si(wmin), si(wmax), res / per_m, clear / per_m, si(origin))
@@ -390,6 +451,9 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     obs = data.get("obstacles", [])
     if not isinstance(obs, list) or any(not isinstance(o, dict) for o in obs):
         c.add("obstacles", "must be an array of tables ([[obstacles]])")
+        obs = []
+    elif len(obs) > MAX_OBSTACLES:
+        c.add("obstacles", f"{len(obs):,} boxes; at most {MAX_OBSTACLES:,} are supported")
         obs = []
     seen: dict[str, int] = {}
     meshes: list = []
@@ -460,16 +524,18 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                     f"{_fmt3(p)} is outside the workspace {_fmt3(ws['min'])}..{_fmt3(ws['max'])}",
                 )
                 continue
-            for b in boxes:
-                blo, bhi = b.inflated(workspace.clearance)
-                if _inside(p_si, blo, bhi):
-                    what = (
-                        "inside obstacle"
-                        if _inside(p_si, b.min, b.max)
-                        else "within the clearance of obstacle"
-                    )
-                    c.add(f"{key}.position", f"{_fmt3(p)} is {what} {b.name}")
-                    break
+            hit = _touched(p_si, boxes, workspace.clearance)
+            if hit is not None:
+                b = boxes[hit]
+                what = (
+                    "inside obstacle"
+                    if _inside(p_si, b.min, b.max)
+                    else "within the clearance of obstacle"
+                )
+                c.add(
+                    f"{key}.position",
+                    f"{_fmt3(p)} is {what} {b.name} (at the clearance counts as touching)",
+                )
             else:
                 for mo in meshes:
                     from core.mesh import inside_or_within
@@ -488,16 +554,18 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         d = PlannerConfig()
         values = dict(
             algorithm=_algorithm(c, pt, d.algorithm),
-            ants=c.integer(pt, "ants", "planner", d.ants, lo=1),
-            iterations=c.integer(pt, "iterations", "planner", d.iterations, lo=1),
-            alpha=c.number(pt, "alpha", "planner", d.alpha, lo=0.0),
-            beta=c.number(pt, "beta", "planner", d.beta, lo=0.0),
+            ants=c.integer(pt, "ants", "planner", d.ants, lo=1, hi=MAX_ANTS),
+            iterations=c.integer(
+                pt, "iterations", "planner", d.iterations, lo=1, hi=MAX_ITERATIONS
+            ),
+            alpha=c.number(pt, "alpha", "planner", d.alpha, lo=0.0, hi=MAX_EXPONENT),
+            beta=c.number(pt, "beta", "planner", d.beta, lo=0.0, hi=MAX_EXPONENT),
             rho=c.number(pt, "rho", "planner", d.rho, lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            q=c.number(pt, "q", "planner", d.q, lo=0.0, lo_open=True),
+            q=c.number(pt, "q", "planner", d.q, lo=0.0, lo_open=True, hi=MAX_Q),
             omega=c.number(pt, "omega", "planner", d.omega, lo=0.0, hi=1.0),
-            theta=c.number(pt, "theta", "planner", d.theta, lo=0.0),
+            theta=c.number(pt, "theta", "planner", d.theta, lo=0.0, hi=MAX_THETA),
             heuristic=c.choice(pt, "heuristic", "planner", d.heuristic, HEURISTICS),
-            seed=c.integer(pt, "seed", "planner", d.seed, lo=0),
+            seed=c.integer(pt, "seed", "planner", d.seed, lo=0, hi=MAX_SEED),
             dead_end=c.choice(pt, "dead_end", "planner", d.dead_end, DEAD_ENDS),
             final=c.choice(pt, "final", "planner", d.final, FINALS),
             clearance_weight=c.number(
@@ -524,11 +592,13 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     part = None
     prt = c.table(data, "part", {"size", "mass_kg"})
     if prt is not None:
-        size = c.number(prt, "size", "part", lo=0.0, lo_open=True)
+        size = c.number(prt, "size", "part", lo=0.0, lo_open=True, hi=MAX_COORD_M * per_m)
         mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True)
         if size is not None and mass is not None:
             part = Part(size / per_m, mass)
 
+    if workspace is not None:
+        c.issues += bound_issues(workspace, planner, uses_arm(arm))
     if c.issues:
         raise ScenarioError(source, c.issues)
     if poses["start"] and poses["goal"] and poses["start"].position == poses["goal"].position:
@@ -588,6 +658,92 @@ def _mesh_obstacle(c: _Checker, o: dict, i: int, source, per_m: float):
         return None
 
 
+def grid_shape(lo: Vec3, hi: Vec3, resolution: float) -> tuple[int, int, int]:
+    """Lattice points per axis of the grid over [lo, hi] (metres), as core.grid.build_grid
+    counts them. Inputs within the bounds above give finite, exact counts."""
+    return tuple(int(math.floor((h - l) / resolution + 1e-9)) + 1 for l, h in zip(lo, hi))  # type: ignore[return-value]
+
+
+def uses_arm(arm: ArmConfig | None) -> bool:
+    """Does a plan of a scenario with this `[arm]` build the arm's allowed cells?"""
+    return (arm.preset if arm is not None else "paper-6dof") != "none"
+
+
+def memory_budget() -> int:
+    """Bytes a plan may need: ESACO_MEMORY_BUDGET if set to a positive integer, else
+    MEMORY_BUDGET."""
+    env = os.environ.get("ESACO_MEMORY_BUDGET", "")
+    return int(env) if env.isdigit() and int(env) > 0 else MEMORY_BUDGET
+
+
+def estimate_memory(cells: int, ants: int, arm: bool) -> int:
+    """Peak bytes of the grid (with the arm's mask when `arm`) and the colony over it."""
+    per_cell = GRID_BYTES_PER_CELL + COLONY_BYTES_PER_CELL + COLONY_BYTES_PER_ANT_CELL * ants
+    if arm:
+        per_cell += ARM_BYTES_PER_CELL
+    return cells * per_cell
+
+
+def _gib(n: float) -> str:
+    return f"{n / 1024**3:.1f} GiB"
+
+
+def bound_issues(
+    workspace: Workspace,
+    planner: PlannerConfig,
+    arm: bool,
+    names: dict[str, str] | None = None,
+) -> list[ScenarioIssue]:
+    """The resource bounds that depend on more than one value: grid cells, ants x iterations,
+    and the estimated memory against the budget. `names` renames the keys in the messages (the
+    command line's flags for values given there)."""
+    n = {"resolution": "workspace.resolution", "ants": "planner.ants"}
+    n["iterations"] = "planner.iterations"
+    n.update(names or {})
+    out: list[ScenarioIssue] = []
+    cells = math.prod(grid_shape(workspace.min, workspace.max, workspace.resolution))
+    if cells > MAX_CELLS:
+        out.append(
+            ScenarioIssue(
+                n["resolution"], f"gives {cells:,} grid cells; at most {MAX_CELLS:,} are supported"
+            )
+        )
+    walks = planner.ants * planner.iterations
+    if walks > MAX_ANT_WALKS:
+        out.append(
+            ScenarioIssue(
+                f"{n['ants']} x {n['iterations']}",
+                f"{planner.ants:,} x {planner.iterations:,} = {walks:,} ant walks; "
+                f"at most {MAX_ANT_WALKS:,} are supported",
+            )
+        )
+    need, budget = estimate_memory(cells, planner.ants, arm), memory_budget()
+    if cells <= MAX_CELLS and need > budget:
+        out.append(
+            ScenarioIssue(
+                n["resolution"],
+                f"{cells:,} grid cells with {planner.ants:,} ants need about {_gib(need)}, "
+                f"over the {_gib(budget)} budget (a coarser grid, fewer ants, or "
+                "ESACO_MEMORY_BUDGET)",
+            )
+        )
+    return out
+
+
+def _touched(p: Vec3, boxes: list[Box], clearance: float) -> int | None:
+    """The first box whose clearance the point touches, by the grid's own rule
+    (core.collision.touching: the closed inflated box grown by core.geometry.TOUCH_TOL), so a
+    start or goal that validation accepts is one the grid can join."""
+    if not boxes:
+        return None
+    from core.collision import touching
+
+    lo_hi = [b.inflated(clearance) for b in boxes]
+    arr = [list(lo) + list(hi) for lo, hi in lo_hi]
+    hit = touching([p], arr)[0]
+    return None if hit < 0 else int(hit)
+
+
 def _check_arm(c: _Checker, preset: str, source) -> None:
     """`arm.preset` names a shipped preset, "none", or a valid arm file (core.arm.preset)."""
     from core.arm.preset import NONE, ArmPresetError, load_preset
@@ -631,28 +787,147 @@ def _urdf_arm(c: _Checker, table: dict, source) -> ArmConfig | None:
     return ArmConfig(preset="urdf", urdf=spec)
 
 
+def _prescan(text: str) -> str | None:
+    """Why the text nests too deep for the TOML parser, or None.
+
+    tomllib recurses once per nested array or inline table (a RecursionError past about a
+    thousand) and keeps every prefix of a dotted key (memory quadratic in its length), and has no
+    limit of its own; so the brackets and the dots between two separators are counted first,
+    outside strings and comments. Written by hand: no TOML library offers a depth limit. A float
+    or a date has one dot, so values are not mistaken for dotted keys.
+    """
+    depth = dots = 0
+    line = 1
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch in "\"'":
+            q3 = text.startswith(ch * 3, i)
+            end_q = ch * 3 if q3 else ch
+            j = i + len(end_q)
+            while j < n:
+                if ch == '"' and text[j] == "\\":
+                    j += 2
+                    continue
+                if text.startswith(end_q, j):
+                    break
+                if text[j] == "\n":
+                    if not q3:
+                        break
+                    line += 1
+                j += 1
+            i = j + len(end_q)
+            continue
+        if ch == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if ch in "[{":
+            depth += 1
+            dots = 0
+            if depth > MAX_NESTING:
+                return f"line {line}: arrays and tables nested deeper than {MAX_NESTING} levels"
+        elif ch in "]}":
+            depth -= 1
+            dots = 0
+        elif ch == ".":
+            dots += 1
+            if dots > MAX_NESTING:
+                return f"line {line}: a dotted key of more than {MAX_NESTING} parts"
+        elif ch in "=,\n":
+            dots = 0
+            if ch == "\n":
+                line += 1
+        i += 1
+    return None
+
+
+def _too_deep(data: Any) -> bool:
+    """Does the parsed document nest deeper than MAX_NESTING? (iterative: no recursion)"""
+    stack = [(data, 0)]
+    while stack:
+        v, d = stack.pop()
+        if d > MAX_NESTING:
+            return True
+        if isinstance(v, dict):
+            stack.extend((x, d + 1) for x in v.values())
+        elif isinstance(v, list):
+            stack.extend((x, d + 1) for x in v)
+    return False
+
+
 def loads(text: str, source: str | os.PathLike | None = None) -> Scenario:
     """Parse scenario text. Raises `ScenarioError` for any problem, syntax included."""
+    deep = _prescan(text)
+    if deep is not None:
+        raise ScenarioError(source, [ScenarioIssue("(syntax)", deep)])
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, ValueError) as e:  # ValueError: an integer of > 4300 digits
         raise ScenarioError(source, [ScenarioIssue("(syntax)", f"not valid TOML: {e}")]) from None
+    if _too_deep(data):
+        raise ScenarioError(
+            source, [ScenarioIssue("(syntax)", f"nested deeper than {MAX_NESTING} levels")]
+        )
     return parse(data, source)
+
+
+_KINDS = (
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def read_bounded(path: str | os.PathLike) -> bytes:
+    """The bytes of a regular file of at most MAX_FILE_BYTES; `ScenarioError` otherwise.
+
+    Opened without blocking (a FIFO with no writer would wait forever), checked to be a regular
+    file before anything is read (a device such as /dev/zero never ends), and read no further
+    than the bound (a file may grow while it is read)."""
+    p = Path(path)
+
+    def fail(message: str) -> ScenarioError:
+        return ScenarioError(p, [ScenarioIssue("(file)", message)])
+
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise fail("no such file") from None
+    except IsADirectoryError:
+        raise fail("is a directory, not a scenario file") from None
+    except OSError as e:
+        raise fail(f"cannot be read: {e.strerror}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise fail("is a directory, not a scenario file")
+        for test, kind in _KINDS:
+            if test(mode):
+                raise fail(f"is {kind}, not a regular file")
+        if not stat.S_ISREG(mode):
+            raise fail("is not a regular file")
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            b = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not b:
+                break
+            chunks.append(b)
+            size += len(b)
+        if size > MAX_FILE_BYTES:
+            raise fail(f"is larger than {MAX_FILE_BYTES:,} bytes, the most a scenario may be")
+        return b"".join(chunks)
+    except OSError as e:
+        raise fail(f"cannot be read: {e.strerror}") from None
+    finally:
+        os.close(fd)
 
 
 def load(path: str | os.PathLike) -> Scenario:
     """Load and validate a scenario file."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(p, [ScenarioIssue("(file)", "no such file")]) from None
-    except IsADirectoryError:
-        raise ScenarioError(
-            p, [ScenarioIssue("(file)", "is a directory, not a scenario file")]
-        ) from None
-    except OSError as e:
-        raise ScenarioError(p, [ScenarioIssue("(file)", f"cannot be read: {e.strerror}")]) from None
+    raw = read_bounded(p)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:

@@ -12,7 +12,7 @@ import statistics
 import sys
 
 from core.registry import planner_names
-from esaco_tui.cli_common import CliError, load_scenario
+from esaco_tui.cli_common import CliError, check_run_bounds, load_scenario
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -68,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if overrides:
         s = s.with_planner(**overrides)
     first = s.planner.seed if args.seed is None else args.seed
+    check_run_bounds(args, s, first)  # the resource bounds with the flags applied (exit 2)
     show_progress = sys.stderr.isatty() and not args.json
     results = []
     recorder = _recorder(args.record, s)

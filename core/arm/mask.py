@@ -70,32 +70,43 @@ def cell_orientations(scenario, coords: np.ndarray):
     )
 
 
+MASK_CHUNK = 16384  # cells solved at once: bounds the mask's memory (docs/limits.md)
+
+
 def compute(scenario, arm: ArmPreset, coords: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Reason codes (see REASONS) for the cells `candidates` (indices into coords)."""
-    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+    from core.arm.collision import ArmCollision, obstacles_in_base
 
     reason = np.full(len(coords), 4, np.int8)
-    reason[candidates] = 0
-    o = np.asarray(origin_in_base(scenario))
-    pts = coords[candidates] + o
-    rots = cell_orientations(scenario, coords[candidates]).as_matrix()
     # The links are grown by half the longest move (a space diagonal), so that they stay clear
     # between two allowed cells too (the parts fixed to the tool are the tool boxes' business).
     margin = scenario.workspace.resolution * np.sqrt(3) / 2
     col = ArmCollision(arm, obstacles_in_base(scenario), margin=margin)
+    for i in range(0, len(candidates), MASK_CHUNK):
+        chunk = candidates[i : i + MASK_CHUNK]
+        reason[chunk] = _reasons(scenario, arm, col, coords[chunk])
+    return reason
+
+
+def _reasons(scenario, arm: ArmPreset, col, cells: np.ndarray) -> np.ndarray:
+    from core.arm.collision import origin_in_base
+
+    out = np.zeros(len(cells), np.int8)
+    pts = cells + np.asarray(origin_in_base(scenario))
+    rots = cell_orientations(scenario, cells).as_matrix()
     far = np.linalg.norm(pts, axis=1) > arm.working_radius
     q, ok = kinematics.ik_batch(arm, rots, pts, np.asarray(arm.home))
     poses = col.poses(kinematics.frames(arm, q))
-    for k, idx in enumerate(candidates):
+    for k in range(len(cells)):
         if far[k]:
-            reason[idx] = 1
+            out[k] = 1
         elif not ok[k]:
-            reason[idx] = 2
+            out[k] = 2
         else:
             col.set_poses(poses[k])
             if col.hit() is not None:
-                reason[idx] = 3
-    return reason
+                out[k] = 3
+    return out
 
 
 def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> ArmMask:
