@@ -112,7 +112,10 @@ def run(
         if arm_model is not None and arm_stage:
             r = arm_pipeline.without_arm(scenario, r)
         return PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
-    result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
+    # Start and goal nearer than a grid step: one answer whatever the planner (core.planners).
+    result = planners.direct(problem, algorithm, seed)
+    if result is None:
+        result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
     if arm_model is None or not arm_stage:
         return PipelineResult(result, None, None, no_motion_reason(result, False))
     # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.

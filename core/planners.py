@@ -177,6 +177,31 @@ def finish(
     )
 
 
+def direct(problem: Problem, algorithm: str, seed: int) -> PlanResult | None:
+    """The answer every planner gives when the start and goal are nearer each other than a grid
+    step, or join the grid at the same cell: the straight segment when it is free, else the
+    path through the shared cell (both of its segments are clear: `Grid.attach` checks them).
+    None when a planner has to search. Called by core.pipeline.run before any planner."""
+    s, g = problem.start, problem.goal
+    res = problem.grid.resolution
+    same = problem.start_cell == problem.goal_cell
+    if not (same or np.linalg.norm(g - s) < res):
+        return None
+    t0 = time.perf_counter()
+    if problem.checker.segment_free(s, g):
+        waypoints = np.vstack([s, g])
+    elif same:
+        waypoints = problem.attach_ends(np.array([problem.start_cell]))
+    else:
+        return None
+    from core import smoothing
+
+    path = smoothing.densify(waypoints, res / 4)
+    length = np.array([path_length(waypoints)])
+    runtime = time.perf_counter() - t0
+    return finish(problem, algorithm, seed, waypoints, path, runtime, 0, length, {"direct": True})
+
+
 # ------------------------------------------------------------------------------------------
 
 
