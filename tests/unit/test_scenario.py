@@ -44,7 +44,8 @@ def test_paper_scenes_load_with_published_sizes():
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_every_shipped_scene_is_valid(path):
-    assert sc.load(path).obstacles
+    s = sc.load(path)
+    assert s.obstacles or s.meshes  # a cell may hold only meshes (ur5-mesh-cell)
 
 
 def test_units_are_converted_once_to_si():
