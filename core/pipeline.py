@@ -101,16 +101,17 @@ def run(
 
         arm_model = arm_pipeline.arm_of(scenario)
     if arm_model is not None and arm_stage:
-        blocked = arm_pipeline.check_ends(scenario)
+        blocked = arm_pipeline.ends_blocked(scenario, arm_model)
         if blocked is not None:
-            r = arm_pipeline.without_arm(scenario, planners.failure(algorithm, seed, blocked, 0.0))
+            r = planners.failure(algorithm, seed, blocked, 0.0)
+            r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
             return PipelineResult(r, None, None, no_motion_reason(r, True))
     try:
         problem = planners.make_problem(scenario, arm=arm)
     except NoPathError as e:
         r = planners.failure(algorithm, seed, f"no path: {e}", 0.0)
         if arm_model is not None and arm_stage:
-            r = arm_pipeline.without_arm(scenario, r)
+            r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
         return PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
     # Start and goal nearer than a grid step: one answer whatever the planner (core.planners).
     result = planners.direct(problem, algorithm, seed)
@@ -119,34 +120,36 @@ def run(
     if arm_model is None or not arm_stage:
         return PipelineResult(result, None, None, no_motion_reason(result, False))
     # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.
-    result = arm_pipeline.apply(problem, result)
+    result = arm_pipeline.follow_result(problem, result, arm_model)
     return finish(scenario, result, arm_model, motion=motion, current=current)
 
 
-def finish(scenario, result, arm_model=None, *, motion: bool = True, current=None):
-    """The motion stage for a result the arm stage has timed (also for a trajectory read back
-    from `esaco plan --json`: `motion_for`)."""
-    from core.arm import pipeline as arm_stage
-
-    arm_model = arm_model or arm_stage.arm_of(scenario)
+def finish(scenario, result, arm_model, *, motion: bool = True, current=None):
+    """The motion stage for a result the arm stage has timed with `arm_model`."""
     traj = result.trajectory
     why = no_motion_reason(result, arm_model is not None)
     if why or not motion:
         return PipelineResult(result, traj, None, why or "the motion stage was not asked for")
-    m, why, spent = motion_for(scenario, traj, current=current, arm_model=arm_model)
+    m, why, spent = _motion(scenario, arm_model, traj, current)
     return PipelineResult(result, traj, m, why, spent)
 
 
-def motion_for(scenario, trajectory: ArmTrajectory, *, current=None, arm_model=None):
-    """(Motion or None, why not, seconds): the verified board motion of a planned trajectory."""
-    from core.arm import actuators
-    from core.arm import motion as board_motion
-    from core.arm import pipeline as arm_stage
+def motion_for(scenario, trajectory: ArmTrajectory, *, current=None):
+    """(Motion or None, why not, seconds): the verified board motion of a planned trajectory
+    (e.g. one read back from `esaco plan --json`), for the scenario's arm."""
+    from core.arm import pipeline as arm_pipeline
 
-    t0 = time.perf_counter()
-    arm_model = arm_model or arm_stage.arm_of(scenario)
+    arm_model = arm_pipeline.arm_of(scenario)
     if arm_model is None:
         return None, no_motion_reason(None, False), 0.0
+    return _motion(scenario, arm_model, trajectory, current)
+
+
+def _motion(scenario, arm_model, trajectory: ArmTrajectory, current):
+    from core.arm import actuators
+    from core.arm import motion as board_motion
+
+    t0 = time.perf_counter()
     profile = actuators.profile_of(arm_model)
     if current is not None:
         current = np.asarray(current, dtype=float)

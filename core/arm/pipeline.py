@@ -280,11 +280,15 @@ def check_motion(scenario, arm, traj, path: slice):
 
 
 def check_ends(scenario) -> str | None:
-    """Why the arm cannot take the start or the goal pose, or None (one line)."""
+    """Why the scenario's arm cannot take the start or the goal pose, or None (one line)."""
+    return ends_blocked(scenario, arm_of(scenario))
+
+
+def ends_blocked(scenario, arm) -> str | None:
+    """`check_ends` for the arm the caller loaded (core.pipeline loads it once per run)."""
     from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
     from core.arm.mask import REASONS
 
-    arm = arm_of(scenario)
     if arm is None:
         return None
     if not isinstance(arm, ArmPreset):
@@ -320,6 +324,11 @@ def check_ends(scenario) -> str | None:
 
 
 def apply(problem, result):
+    """`follow_result` with the scenario's arm."""
+    return follow_result(problem, result, arm_of(problem.scenario))
+
+
+def follow_result(problem, result, arm):
     """The planner's result with the arm stage's keys; not a success if the arm cannot follow.
 
     If the final (smoothed) path makes the arm collide, the planner's grid path, whose cells the
@@ -332,12 +341,11 @@ def apply(problem, result):
     from core.geometry import path_length
 
     scenario = problem.scenario
-    arm = arm_of(scenario)
     if arm is None:
         return result
     part = scenario.part is not None
     if not result.success:
-        result = without_arm(scenario, result)
+        result = null_arm_keys(scenario, result, arm)
         return dataclasses.replace(
             result, extra={**result.extra, "arm_mask_s": round(problem.arm_mask_s, 6)}
         )
@@ -370,10 +378,14 @@ def apply(problem, result):
 
 
 def without_arm(scenario, result):
+    """`null_arm_keys` with the scenario's arm."""
+    return null_arm_keys(scenario, result, arm_of(scenario))
+
+
+def null_arm_keys(scenario, result, arm):
     """A failed result with the arm's keys present and null (the JSON keeps one shape)."""
     import dataclasses
 
-    arm = arm_of(scenario)
     if arm is None:
         return result
     keys = ArmResult(False, "").to_json(scenario.part is not None)

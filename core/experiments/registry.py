@@ -6,12 +6,18 @@ light (no mealpy, no OMPL).
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
-
-from core.registry import lazy as _lazy
 
 METAHEURISTICS = ("ga", "pso", "gwo", "woa")
 OMPL_PLANNERS = ("ompl-rrtconnect", "ompl-rrtstar", "ompl-bitstar")
+
+
+def _lazy(module: str, cls: str, *args) -> Callable[[], object]:
+    def make():
+        return getattr(importlib.import_module(module), cls)(*args)
+
+    return make
 
 
 FACTORIES: dict[str, Callable[[], object]] = {
@@ -24,6 +30,7 @@ FACTORIES: dict[str, Callable[[], object]] = {
 
 
 def register_all(register: Callable[[str, Callable[[], object]], None]) -> None:
-    """Register every planner of this package with `core.planners.register`."""
+    """Register every planner of this package with `core.registry.register` (passed in, so
+    this package does not import the registry that imports it)."""
     for name, factory in FACTORIES.items():
         register(name, factory)
