@@ -12,11 +12,14 @@ along a path (nearest solution to the previous configuration). docs/arm.md deriv
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from core.arm.preset import ArmPreset
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 # Gripper pointing down (tool z axis along -z of the base), jaws closing along the base's y:
 # roll 180 deg, yaw 90 deg.
@@ -250,11 +253,53 @@ def pose(position, rotation: Rotation) -> np.ndarray:
 
 def rotation_of(rpy) -> Rotation:
     """Roll-pitch-yaw (radians, R = Rz(yaw) Ry(pitch) Rx(roll)); None means pointing down."""
+    from scipy.spatial.transform import Rotation  # scipy.spatial costs 0.3 s: loaded when used
+
     return Rotation.from_euler("xyz", DOWN_RPY if rpy is None else rpy)
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """The matrix of `rotation_of(rpy)`, bit for bit, without importing scipy.spatial.
+
+    Written by hand so that building a grid (the tool boxes, `esaco check`) needs no
+    scipy.spatial, whose package import (k-d tree, qhull, distance, scipy.sparse) costs about
+    0.3 s. It follows scipy's arithmetic step for step: the three elementary quaternions
+    (x, y, z, w) composed extrinsically (q_z * q_y * q_x), then scipy's quaternion-to-matrix
+    formula; tests/unit/test_import_cost.py checks it against scipy on random angles."""
+    r = DOWN_RPY if rpy is None else rpy
+    q = (0.0, 0.0, 0.0, 1.0)
+    for axis, angle in enumerate(r):
+        e = [0.0, 0.0, 0.0, math.cos(angle / 2)]
+        e[axis] = math.sin(angle / 2)
+        # e * q (extrinsic: each new rotation on the left)
+        px, py, pz, pw = e
+        qx, qy, qz, qw = q
+        if axis == 0:
+            q = tuple(e)
+            continue
+        cx, cy, cz = py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx
+        q = (
+            pw * qx + qw * px + cx,
+            pw * qy + qw * py + cy,
+            pw * qz + qw * pz + cz,
+            pw * qw - (px * qx + py * qy + pz * qz),
+        )
+    x, y, z, w = q
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array(
+        [
+            [x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
+            [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
+            [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2],
+        ]
+    )
 
 
 def orientations(start_rpy, goal_rpy, fractions: np.ndarray) -> Rotation:
     """The gripper orientation along a path: slerp from the start's to the goal's."""
+    from scipy.spatial.transform import Rotation, Slerp
+
     key = Rotation.concatenate([rotation_of(start_rpy), rotation_of(goal_rpy)])
     return Slerp([0.0, 1.0], key)(np.clip(fractions, 0.0, 1.0))
 
@@ -310,6 +355,8 @@ def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
     i = max(0, min(i, len(points) - 2))
     t = u1 - i
     p = (1 - t) * points[i] + t * points[i + 1]
+    from scipy.spatial.transform import Rotation, Slerp
+
     R = Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[i + 1]]))([t])[0]
     q = ik_nearest(arm, pose(p, R), qs[-1])
     if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:

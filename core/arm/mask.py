@@ -198,9 +198,14 @@ def tool_boxes(
         fr = np.linspace(
             max(0.0, f - ORIENTATION_WINDOW), min(1.0, f + ORIENTATION_WINDOW), samples
         )
-        rots = kinematics.orientations(
-            scenario.start.orientation_rpy, scenario.goal.orientation_rpy, fr
-        ).as_matrix()
+        if scenario.start.orientation_rpy == scenario.goal.orientation_rpy:
+            # One orientation all along: its matrix without scipy.spatial (kinematics.rpy_matrix;
+            # bit for bit what the slerp gives for the default downward gripper).
+            rots = kinematics.rpy_matrix(scenario.start.orientation_rpy)[None].repeat(samples, 0)
+        else:
+            rots = kinematics.orientations(
+                scenario.start.orientation_rpy, scenario.goal.orientation_rpy, fr
+            ).as_matrix()
         for name, corners in bodies.items():
             world = np.einsum("kij,nj->kni", rots, corners).reshape(-1, 3)
             lo_off, hi_off = world.min(axis=0), world.max(axis=0)

@@ -1,5 +1,6 @@
 """What `esaco check` loads: numpy and the project's light modules, never the compiler or the arm
-stage's libraries (the only speed guard in the suite: it counts modules, not seconds)."""
+stage's libraries (the only speed guard in the suite: it counts modules, not seconds); and the
+hand-written rotation that spares it scipy.spatial is scipy's, bit for bit."""
 
 from __future__ import annotations
 
@@ -8,6 +9,9 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
@@ -48,3 +52,45 @@ def test_esaco_check_loads_no_compiler_and_no_arm_stage_library(tmp_path):
     assert not {"core.colony", "core.smoothing", "core.geometry_jit", "core.grid_jit"} & set(
         again["modules"]
     )
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(*[st.floats(-7.0, 7.0, allow_nan=False)] * 3))
+def test_the_hand_written_rotation_is_scipys_bit_for_bit(rpy):
+    from scipy.spatial.transform import Rotation
+
+    from core.arm import kinematics
+
+    assert (
+        kinematics.rpy_matrix(rpy).tobytes()
+        == Rotation.from_euler("xyz", rpy).as_matrix().tobytes()
+    )
+
+
+def test_tool_boxes_of_the_shipped_scenes_are_those_of_the_slerp():
+    """With one orientation all along, the tool boxes use rpy_matrix; for the shipped scenes (the
+    default downward gripper) they are bit for bit the boxes the slerp path gives."""
+    import dataclasses
+
+    from core import scenario as sc
+    from core.arm import kinematics, mask
+    from core.arm.pipeline import arm_of
+
+    for path in sorted((ROOT / "scenarios").glob("paper-*.toml")):
+        s = sc.load(path)
+        assert s.start.orientation_rpy == s.goal.orientation_rpy
+        # The same rotation written out for the goal: the ends no longer compare equal, so the
+        # tool boxes come from the slerp, as before rpy_matrix existed.
+        down = s.goal.orientation_rpy or kinematics.DOWN_RPY
+        via_slerp = dataclasses.replace(
+            s, goal=dataclasses.replace(s.goal, orientation_rpy=tuple(down))
+        )
+        if s.start.orientation_rpy is not None:
+            via_slerp = dataclasses.replace(
+                via_slerp, start=dataclasses.replace(s.start, orientation_rpy=None)
+            )
+        new = mask.tool_boxes(s, arm_of(s))
+        old = mask.tool_boxes(via_slerp, arm_of(s))
+        assert [(n, lo.tobytes(), hi.tobytes()) for n, lo, hi in new] == [
+            (n, lo.tobytes(), hi.tobytes()) for n, lo, hi in old
+        ]
