@@ -90,7 +90,7 @@ class BenchConfig:
                 peer_scenes=1,
                 other_heuristics=("goal",),
                 clearance_weights=CLEARANCE_QUICK,
-                clearance_runs=1,
+                clearance_runs=r,
             )
         r = runs or 15
         return cls(scenarios, r, seed, False, (0.5, 1.0), r, dict(SWEEP_FULL), r, clearance_runs=r)
