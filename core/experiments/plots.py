@@ -138,7 +138,9 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
         ax.legend(fontsize=8)
     fig.suptitle(
         "Table 6: convergence of the best run (lengths scored in the search, before the final "
-        "smoothing); dot: within 1 % of the final best; dotted: the paper's iteration to best"
+        "smoothing)\ndot: within 1 % of the final best; dotted: the paper's iteration to best",
+        fontsize=10,
+        y=1.06,
     )
     images.append(("Table 6: convergence curves", _save(fig, out / "table6_convergence.png")))
 
@@ -154,8 +156,17 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
             ax.plot(xs, ys, ".", color="tab:green", alpha=0.4, ms=5)
             med.append((float(np.median(xs)), float(np.median(ys)), w))
         ax.plot([m[0] for m in med], [m[1] for m in med], "o-", color="tab:green")
-        for x, y, w in med:
-            ax.annotate(f"w={w:g}", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=8)
+        labels: dict[tuple[float, float], list[str]] = {}
+        for x, y, w in med:  # weights that give the same point share one label
+            labels.setdefault((round(x, 4), round(y, 4)), []).append(f"{w:g}")
+        for (x, y), ws in labels.items():
+            ax.annotate(
+                "w=" + ", ".join(ws),
+                (x, y),
+                textcoords="offset points",
+                xytext=(4, -10),
+                fontsize=8,
+            )
         ax.set_xlabel("least clearance to the boxes / cm")
         ax.set_ylabel("path length / cm")
         ax.grid(alpha=0.3)
