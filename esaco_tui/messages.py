@@ -100,6 +100,14 @@ class BoardEvent(Message):
         self.hello, self.stopped, self.send_failed = hello, stopped, send_failed
 
 
+class SendProgressed(Message):
+    """How far a send has got: hil.board.StreamProgress."""
+
+    def __init__(self, progress) -> None:
+        super().__init__()
+        self.progress = progress
+
+
 class TelemetryRead(Message):
     def __init__(self, telemetry) -> None:
         super().__init__()

@@ -48,7 +48,7 @@ def list_targets() -> list[tuple[str, str]]:
 
         for p in sorted(list_ports.comports(), key=lambda p: p.device):
             out.append((f"{p.device} {p.description}", p.device))
-    except Exception:  # a broken port enumeration must not hide the simulator
+    except (ImportError, OSError):  # no pyserial, or a broken enumeration: sim still listed
         pass
     return out
 
@@ -110,11 +110,21 @@ class BoardSession:
         q = np.zeros(6) if q_deg is None else np.asarray(q_deg, float)
         self._call("arm failed", b.arm, q, gripper_deg)
 
-    def send(self, t_s, q_deg, gripper_deg: float = 45.0):
+    def send(self, t_s, q_deg, gripper_deg: float = 45.0, *, cancel=None, progress=None):
         """Stream a trajectory; returns once every segment is acknowledged (the board then runs
-        its queue). Returns hil's StreamReport."""
+        its queue). `cancel` (a threading.Event) set meanwhile sends STOP and ends the stream;
+        `progress` gets hil's StreamProgress a few times a second. Returns hil's StreamReport."""
         b = self._need()
-        return self._call("send failed", b.stream, t_s, q_deg, gripper_deg, wait=False)
+        return self._call(
+            "send failed",
+            b.stream,
+            t_s,
+            q_deg,
+            gripper_deg,
+            wait=False,
+            cancel=cancel,
+            progress=progress,
+        )
 
     def poll(self) -> Telemetry:
         with self._lock:
@@ -152,5 +162,5 @@ class BoardSession:
             if thing is not None:
                 try:
                     thing.close()
-                except Exception:
+                except _errors():  # closing what already failed: the first error was shown
                     pass

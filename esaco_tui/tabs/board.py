@@ -22,7 +22,7 @@ from textual.worker import get_current_worker
 from esaco_tui.data import recording
 from esaco_tui.data.board_session import BoardSession, BoardSessionError
 from esaco_tui.data.runs import Run, describe, refusal, samples_deg
-from esaco_tui.messages import BoardEvent, Recorded, TelemetryRead
+from esaco_tui.messages import BoardEvent, Recorded, SendProgressed, TelemetryRead
 from esaco_tui.tabs import while_shown
 from esaco_tui.widgets.board_panel import BoardPanel
 
@@ -268,23 +268,41 @@ class BoardTab(Vertical):
             except recording.RecordingUnavailable as e:
                 self.post_message(Recorded(error=f"recording failed: {e}", board_lost=True))
         t, q = samples_deg(run.motion)
+        worker = get_current_worker()
         try:
-            rep = self.session.send(t, q, GRIPPER_DEG)
+            rep = self.session.send(
+                t,
+                q,
+                GRIPPER_DEG,
+                cancel=worker.cancelled_event,  # f9 cancels the send as well as sending STOP
+                progress=lambda p: self.post_message(SendProgressed(p)),
+            )
         except BoardSessionError as e:
             self.post_message(BoardEvent(str(e), error=True, send_failed=True))
             return
+        if rep.cancelled:
+            self.post_message(
+                BoardEvent(f"send stopped after {rep.segments} segments: STOP sent", stopped=True)
+            )
+            return
         self.post_message(
             BoardEvent(
-                f"sent {rep.segments} segments in {rep.wall_s:.2f} s "
-                f"(resends {rep.resends}, NAKs {rep.naks}); the board runs its queue"
+                f"sent {rep.segments} segments in {rep.wall_s:.2f} s (resends {rep.resends}, "
+                f"NAKs {rep.naks}, link quality {rep.link_quality:.0%}); the board runs its queue"
             )
         )
+
+    @on(SendProgressed)
+    @while_shown
+    def _send_progressed(self, m: SendProgressed) -> None:
+        self.panel.show_send(m.progress)
 
     def action_stop(self) -> None:
         if not self.session.connected:
             self.notify("STOP: no board connected", severity="warning")
             return
         self.stopped = True
+        self.app.workers.cancel_group(self.app, "board-send")
         self._work(self._stop, group="board-stop", exclusive=False)
 
     def _stop(self) -> None:  # a thread worker

@@ -53,6 +53,7 @@ class BoardPanel(Vertical):
             yield Button("STOP (f9)", id="stop", variant="error", compact=True)
         yield Static("not connected", id="hello")
         yield Static("trajectory: select a result in the runs tab", id="trajectory")
+        yield Static("", id="send-progress")
         yield Static("", id="telemetry")
         with Horizontal(classes="board-row"):
             yield Label("queue", classes="field-label")
@@ -91,6 +92,15 @@ class BoardPanel(Vertical):
 
     def show_trajectory(self, text: str) -> None:
         self.query_one("#trajectory", Static).update(text)
+
+    def show_send(self, p) -> None:
+        """A send's progress (hil.board.StreamProgress), under the trajectory line."""
+        line = self.query_one("#send-progress", Static)
+        line.display = True
+        line.update(
+            f"send: {p.sent}/{p.total} segments sent, {p.acknowledged} acknowledged, "
+            f"{p.executed} run; resends {p.resends}, NAKs {p.naks}, link {p.link_quality:.0%}"
+        )
 
     def show_telemetry(self, tm: Telemetry, limits) -> None:
         table = Table.grid(padding=(0, 1))

@@ -64,6 +64,11 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
                 "the joints to move",
             )
             assert board.telemetry.queue_fill > 0
+            # the send's progress, from Board.stream's callback, as it went
+            sent = app.query_one("#send-progress")
+            await wait_for(pilot, lambda: "segments sent" in str(sent.render()), 10, "progress")
+            total = len(run.motion.trajectory) - 1
+            assert f"/{total} segments sent" in str(sent.render())
             await pilot.press("f9")  # STOP, from the footer key
             await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED")
             frozen = board.telemetry.q_deg
