@@ -283,6 +283,11 @@ class EsacoApp(App):
         yield SystemCommand(
             "Send trajectory", "Send the selected result's trajectory", self.action_send
         )
+        yield SystemCommand(
+            "Export run",
+            "Export the chosen run's joint motion (.mod, .csv, .json)",
+            self.runs_tab.action_export,
+        )
         yield SystemCommand("STOP board", "Real-time STOP (f9)", self.action_stop_board)
         yield SystemCommand(
             "Disconnect board", "Close the board connection", self.action_disconnect

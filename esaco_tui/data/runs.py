@@ -63,3 +63,20 @@ def describe(run: Run) -> str:
         f"(approach {m.approach_duration:.1f} s, path {m.path_duration:.1f} s, return "
         f"{m.return_duration:.1f} s), least clearance {m.min_clearance * 100:.2f} cm{stretch}"
     )
+
+
+def export(run: Run, path) -> str:
+    """Write the run's joint trajectory to `path` (.mod ABB RAPID, .csv, .json ROS
+    JointTrajectory: core.export, as `esaco export` does); returns the line to show. A run
+    with nothing to export raises core.export.ExportError with a one-line message."""
+    from core import export as ex
+
+    label = f"{run.scenario.name}"
+    traj = ex.from_run(run.result.to_json(), label)
+    r = run.result
+    comment = (
+        f"scenario {run.scenario.name}, {r.algorithm} seed {r.seed}, path "
+        f"{r.path_length * 100:.3f} cm"
+    )
+    out = ex.write(traj, path, module=ex.rapid_module_name(path), comment=comment)
+    return f"exported {run.label} to {out} ({len(traj.t)} samples, {traj.q.shape[1]} joints)"

@@ -24,6 +24,7 @@ KEYS = (
     ("tab / shift+tab", "next / previous field"),
     ("a / d / x", "in the obstacles table: add / duplicate / delete a box"),
     ("enter / arrows", "in the results table: show that run's path in the views"),
+    ("e", "in the runs tab: export the chosen run (.mod / .csv / .json)"),
     ("c / a / s / r", "in the board tab: connect / arm at home / send / refresh ports"),
 )
 

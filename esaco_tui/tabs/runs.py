@@ -10,9 +10,11 @@ messages; the handlers here, on the main thread, are the only code that changes 
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 from textual import on
 from textual.app import ComposeResult
+from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.widgets import Button, DataTable, Input, Label, SelectionList, Static
 from textual.worker import get_current_worker
@@ -27,7 +29,8 @@ from esaco_tui.data.results import (
     table4_cells,
     table5_cells,
 )
-from esaco_tui.data.runs import Run
+from esaco_tui.data.runs import Run, export
+from esaco_tui.dialogs.path_dialog import PathDialog
 from esaco_tui.messages import (
     PlannerReady,
     Recorded,
@@ -47,7 +50,10 @@ MAX_RUNS = 1000
 
 
 class RunsTab(Vertical):
-    """The runs tab. `runs` lists every finished run in the order of Table 4."""
+    """The runs tab. `runs` lists every finished run in the order of Table 4. Keys (while it
+    has the focus): e export the chosen run's joint motion."""
+
+    BINDINGS = [Binding("e", "export", "Export run")]
 
     def __init__(self, planners: list[str], planning: PlanningProcess, **kw) -> None:
         super().__init__(**kw)
@@ -299,3 +305,32 @@ class RunsTab(Vertical):
         """Make run `index` the chosen one: the views draw it, the board tab sends it."""
         self.selected = index
         self.post_message(RunChosen(self.runs[index]))
+
+    # -- export ---------------------------------------------------------------------------------
+
+    def action_export(self) -> None:
+        """Export the chosen run's joint motion (.mod, .csv or .json, by the file's suffix)."""
+        if self.selected is None:
+            self.notify("choose a run in Table 4 to export it", severity="warning")
+            return
+        run = self.runs[self.selected]
+        r = run.result
+        initial = str(Path.cwd() / f"{run.scenario.name}-{r.algorithm}-seed{r.seed}.csv")
+
+        def done(path: str | None) -> None:
+            if not path:
+                return
+            from core.export import ExportError
+
+            try:
+                line = export(run, path)
+            except ExportError as e:
+                self.notify(f"not exported: {e}", title="export", severity="error", timeout=8)
+                return
+            self.notify(line, title="export")
+            self._status(line)
+
+        self.app.push_screen(
+            PathDialog(f"Export {run.label} to (.mod ABB RAPID, .csv, .json ROS)", initial),
+            done,
+        )

@@ -25,6 +25,11 @@ def run_async(coro) -> None:
     asyncio.run(coro)
 
 
+def run_async_value(coro):
+    """Run one pilot session and return what it returns."""
+    return asyncio.run(coro)
+
+
 async def wait_for(pilot, condition, timeout: float = 20.0, what: str = "condition") -> None:
     """Let the app run until `condition()` holds; fail with `what` after `timeout` seconds."""
     deadline = time.monotonic() + timeout

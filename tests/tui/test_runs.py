@@ -9,7 +9,7 @@ from textual.widgets import DataTable, Input, SelectionList
 from core import planners
 from esaco_tui.app import EsacoApp
 from esaco_tui.data.document import ScenarioDocument
-from tests.tui.conftest import run_async, wait_for
+from tests.tui.conftest import run_async, run_async_value, wait_for
 
 SIZE = (120, 40)
 
@@ -107,3 +107,48 @@ def test_cancel_stops_a_long_run(paper_copy):
             assert app.runs_tab.runs == []
 
     run_async(go())
+
+
+def test_e_exports_the_chosen_runs_joint_motion_and_a_point_only_run_is_refused(
+    paper_copy, tmp_path
+):
+    import csv
+
+    from esaco_tui.dialogs.path_dialog import PathDialog
+
+    async def export_to(app, pilot, target) -> None:
+        table = app.query_one("#table4", DataTable)
+        table.focus()
+        await pilot.press("e")
+        await wait_for(pilot, lambda: isinstance(app.screen, PathDialog), 5, "the dialog")
+        app.screen.query_one("#path", Input).value = str(target)
+        await pilot.press("enter")
+        await pilot.pause()
+
+    async def go(doc, planner, target):
+        app = EsacoApp(doc, record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            choose(app, planner)
+            app.query_one("#runs-per-planner", Input).value = "1"
+            await pilot.press("ctrl+r")
+            table = app.query_one("#table4", DataTable)
+            await wait_for(pilot, lambda: table.row_count == 1, 180, "the run")
+            await export_to(app, pilot, target)
+            return app.runs_tab.runs[0], [n.message for n in app._notifications]
+
+    target = tmp_path / "motion.csv"
+    run, said = run_async_value(go(ScenarioDocument.open(paper_copy), "astar", target))
+    rows = list(csv.reader(target.open()))
+    traj = run.result.trajectory
+    assert rows[0][0].startswith("t_s") and len(rows) - 1 == len(traj.t)
+    assert np.allclose([float(v) for v in rows[-1][1:]], traj.q[-1], atol=1e-6)
+    assert any(m.startswith(f"exported astar seed 1 to {target}") for m in said)
+
+    doc = ScenarioDocument.open(paper_copy)
+    doc.set_text("arm.preset", "none")
+    target = tmp_path / "point.csv"
+    run, said = run_async_value(go(doc, "astar", target))
+    assert run.result.success and not target.exists()
+    refused = [m for m in said if m.startswith("not exported")]
+    assert len(refused) == 1 and "gripper path only" in refused[0]
