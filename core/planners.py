@@ -428,8 +428,13 @@ class AntColonyPlanner:
                 problem.attach_ends(colony.cells_of(grid.neighbors, problem.start_cell, d, len(d)))
                 for d in corridors.best(smoothing.CORRIDORS)
             ]
+            ws = problem.scenario.workspace
             path, info = smoothing.taut_final(
-                candidates, problem.checker, grid.resolution, cfg.clearance_weight
+                candidates,
+                problem.checker,
+                grid.resolution,
+                cfg.clearance_weight,
+                bounds=(ws.min, ws.max),
             )
             extra.update(final="taut", **info)
         elif self.smooth:

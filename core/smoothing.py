@@ -275,14 +275,16 @@ def taut_final(
     resolution: float,
     clearance_weight: float = 0.0,
     degree: int = 3,
+    bounds=None,
 ) -> tuple[np.ndarray, dict]:
     """ESACO's final path with `final = "taut"`: each candidate (clear polylines, the colony's
     best first) is pulled taut (core.taut), the shortest corridor is kept, widened by the margin
     the Eq. 2 objective chooses (minimise length - clearance_weight * margin; with weight 0 the
     smallest margin, TAUT_MARGIN), and its corners are rounded within that margin.
 
-    Returns (dense path, info) with info's keys for the run's JSON. Never returns a path that
-    touches `checker`'s boxes when the first candidate is clear."""
+    Bends stay inside `bounds` ((lo, hi) of the workspace). Returns (dense path, info) with
+    info's keys for the run's JSON. Never returns a path that touches `checker`'s boxes when the
+    first candidate is clear."""
     from core import taut
 
     # One candidate per side signature (which side of each box it passes), in the given order.
@@ -293,7 +295,7 @@ def taut_final(
         if sig not in seen and len(distinct) < CORRIDORS:
             seen.add(sig)
             distinct.append(c)
-    pulled = [taut.pull_taut(c, checker, resolution) for c in distinct]
+    pulled = [taut.pull_taut(c, checker, resolution, bounds) for c in distinct]
     shortest = min(range(len(pulled)), key=lambda i: pulled[i].length)
     margins = [TAUT_MARGIN * resolution]
     if clearance_weight > 0:
@@ -303,7 +305,7 @@ def taut_final(
     scored = []
     for i in range(len(pulled)) if clearance_weight > 0 else [shortest]:
         for m in margins:
-            w = taut.widen(pulled[i], checker, m)
+            w = taut.widen(pulled[i], checker, m, bounds)
             if w is None:
                 break  # the grown boxes close this corridor; larger margins will too
             scored.append((w.length - clearance_weight * m, i, m, w))

@@ -207,14 +207,15 @@ def optimise_bends(
 _EDGES: dict[tuple[bytes, float], _Edges] = {}
 
 
-def _edges_of(boxes: np.ndarray, lift: float) -> _Edges:
-    """`_Edges` of these boxes, built once per process for the few most recent sets of boxes."""
-    key = (np.ascontiguousarray(boxes, np.float64).tobytes(), lift)
+def _edges_of(boxes: np.ndarray, lift: float, bounds=None) -> _Edges:
+    """`_Edges` of these boxes inside `bounds` ((lo, hi) of the workspace, or None), built once per
+    process for the few most recent sets of boxes."""
+    key = (np.ascontiguousarray(boxes, np.float64).tobytes(), lift, repr(bounds))
     e = _EDGES.get(key)
     if e is None:
         if len(_EDGES) >= 32:
             _EDGES.pop(next(iter(_EDGES)))
-        e = _EDGES[key] = _Edges(boxes, lift)
+        e = _EDGES[key] = _Edges(boxes, lift, bounds)
     return e
 
 
@@ -226,13 +227,22 @@ class _Edges:
     Per piece: ends `a`, `b`; `ids` (box, axis, corner code); `span` the piece's parameter interval
     on its whole edge (0 and 1 are box vertices)."""
 
-    def __init__(self, boxes: np.ndarray, lift: float):
+    def __init__(self, boxes: np.ndarray, lift: float, bounds=None):
         boxes = np.asarray(boxes, dtype=np.float64)
         ea, eb, eids = box_edges(boxes, lift)
         a_list, b_list, ids, spans = [], [], [], []
         for e in range(ea.shape[0]):
             p, d = ea[e], eb[e] - ea[e]
             cuts = []
+            if bounds is not None:
+                # Outside the workspace is no room for a bend (a box standing on the floor has
+                # no free bottom edge): the workspace is convex, so a path whose bends are inside
+                # it stays inside it.
+                lo, hi = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
+                t0, t1 = _interval_inside(p, d, np.r_[lo, hi], 0.0)
+                if t0 > t1:
+                    continue
+                cuts += [(-1.0, t0), (t1, 2.0)]
             for o in range(boxes.shape[0]):
                 if o == eids[e, 0]:
                     continue
@@ -408,8 +418,9 @@ class Taut:
     exact: bool  # False when the edge solution failed and `points` is only slid taut
 
 
-def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float) -> Taut:
-    """The shortest path in the corridor of `points` (a clear polyline) against `checker`'s boxes.
+def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float, bounds=None) -> Taut:
+    """The shortest path in the corridor of `points` (a clear polyline) against `checker`'s boxes,
+    its bends inside `bounds` ((lo, hi) of the workspace; None: anywhere).
 
     The result is clear of `checker` and has the ends of `points`; when the edge solution is not
     clear (it should not happen), `points` slid taut by `core.smoothing.tighten` is returned."""
@@ -435,7 +446,7 @@ def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float) -> Tau
     )
     if not checker.path_free(slid):
         slid = pts
-    edges = _edges_of(checker.boxes, LIFT)
+    edges = _edges_of(checker.boxes, LIFT, bounds)
     if edges.a.shape[0] == 0:
         return Taut(slid, (), path_length(slid), False)
     # Each interior bend of the slid path wraps its nearest edge; runs on one edge are one bend.
@@ -450,7 +461,7 @@ def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float) -> Tau
     return Taut(taut, tuple(seq), length, True)
 
 
-def widen(taut: Taut, checker: BoxChecker, margin: float) -> Taut | None:
+def widen(taut: Taut, checker: BoxChecker, margin: float, bounds=None) -> Taut | None:
     """The same corridor around `checker`'s boxes grown by `margin` (metres): the room rounded
     corners may use, or the clearance the Eq. 2 objective asks for. None when the grown boxes
     close the corridor or swallow an end."""
@@ -460,8 +471,8 @@ def widen(taut: Taut, checker: BoxChecker, margin: float) -> Taut | None:
     roomy = checker.grown(margin)
     if not roomy.points_free(np.vstack([start, goal])).all():
         return None
-    wide = _edges_of(roomy.boxes, LIFT)
-    exact = _edges_of(checker.boxes, LIFT)
+    wide = _edges_of(roomy.boxes, LIFT, bounds)
+    exact = _edges_of(checker.boxes, LIFT, bounds)
     seq = [wide.like(exact, e, q) for e, q in zip(taut.edges, taut.points[1:-1])]
     seq, pts, length, ok = _refine(start, goal, wide, [e for e in seq if e is not None], roomy)
     if not ok:

@@ -177,6 +177,8 @@ def random_scene(rng: np.random.Generator) -> Scenario | None:
 
 
 def test_esaco_final_path_is_within_half_a_percent_of_the_shortest_and_never_shorter():
+    """The reference ignores the workspace's walls, so a scene whose optimum would leave the
+    workspace counts against ESACO (whose path must stay inside, checked below), never for it."""
     rng = np.random.default_rng(20261216)
     ratios = []
     planner = get_planner("esaco")
@@ -201,6 +203,9 @@ def test_esaco_final_path_is_within_half_a_percent_of_the_shortest_and_never_sho
         path_cm = result.path / CM
         boxes_cm = [(np.array(b.min) / CM, np.array(b.max) / CM) for b in scene.obstacles]
         assert min_clearance_cm(path_cm, boxes_cm) > scene.workspace.clearance / CM - 1e-9
+        # Inside the workspace (boxes standing on its floor or walls have no free edge there).
+        lo, hi = np.array(scene.workspace.min), np.array(scene.workspace.max)
+        assert np.all(result.path >= lo - 1e-12) and np.all(result.path <= hi + 1e-12)
         # Never shorter than the infimum of clear paths.
         assert result.path_length >= best - 1e-9, (result.path_length, best, scene)
         ratios.append(result.path_length / best - 1.0)
