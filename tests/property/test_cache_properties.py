@@ -110,10 +110,6 @@ def arm_file(tmp_path_factory) -> Path:
     text = (PRESET_DIR / "paper-6dof.toml").read_text()
     lines = text.splitlines()
     for n, line in enumerate(lines):
-        k, _, v = line.partition("=")
-        if v.strip().startswith('"../'):  # a file beside the preset: keep pointing at it
-            lines[n] = f"{k}= {str((PRESET_DIR / v.strip().strip(chr(34))).resolve())!r}"
-    for n, line in enumerate(lines):
         if line.strip().startswith("working_radius"):
             k, v = line.split("=", 1)
             lines[n] = f"{k}= {float(v.split('#')[0]) * 0.999!r}"
