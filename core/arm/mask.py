@@ -26,6 +26,7 @@ import numpy as np
 from core import cache
 from core.arm import kinematics
 from core.arm.preset import ArmPreset
+from core.scenario import grid_shape
 
 ORIENTATION_WINDOW = 0.15  # see tool_boxes
 MASK_VERSION = 5  # bump when the meaning of the mask changes
@@ -148,8 +149,8 @@ def grid_mask(scenario, checker) -> tuple[np.ndarray | None, float]:
     if arm is None or not isinstance(arm, ArmPreset):  # URDF arms: checked by the arm stage
         return None, 0.0
     ws = scenario.workspace
-    lo, hi = np.asarray(ws.min), np.asarray(ws.max)
-    shape = tuple(int(np.floor((h - l) / ws.resolution + 1e-9)) + 1 for l, h in zip(lo, hi))
+    lo = np.asarray(ws.min)
+    shape = grid_shape(ws.min, ws.max, ws.resolution)
     ii, jj, kk = np.meshgrid(*(np.arange(n) for n in shape), indexing="ij")
     coords = lo + ws.resolution * np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
     m = arm_mask(scenario, arm, coords, checker.points_free(coords))
