@@ -386,8 +386,13 @@ class Board:
         s = self.link.stats
         stats0 = (s.resends, s.naks_received, self.silence_holds, s.timeouts, s.frames_sent)
         s.longest_ack_wait_s = 0.0
-        executed0 = self.status().segments_executed
+        try:
+            executed0 = self.link.request_status(timeout_s=stall_s).segments_executed
+        except BoardRestarted:
+            self._on_restart()
+            raise
         start = time.monotonic()
+        self.link.mark_progress()  # the stall deadline counts from the stream's start
         track = _Progress(self, len(dur), executed0, progress)
         first_n = last_n = 0
         cancelled = False
@@ -462,8 +467,8 @@ class Board:
                     raise
                 if self._resume_after_silence_hold():
                     continue
-                if self.link.since_progress() > stall_s:
-                    raise self.link.stall_error("the stream is stuck") from None
+                if self.link.since_progress(segments=True) > stall_s:
+                    raise self.link.stall_error("the stream is stuck", segments=True) from None
 
     def _resume_after_silence_hold(self) -> bool:
         if self._held or self.link.board_state != HOLD:
@@ -471,9 +476,14 @@ class Board:
         st = self.link.last_status
         if st is not None and st.state == HOLD and st.error_name != "TIMEOUT_HOLD":
             return False
-        # ahead of any SEGMENT the held board's full queue refuses (NAK QUEUE_FULL)
-        n = self.link.send_first(p.Resume())
-        self.link.wait(n, 3.0)
+        # ahead of any SEGMENT the held board's full queue refuses (NAK QUEUE_FULL). If the seq
+        # it took had been used by a frame the board processed (its ACK lost), the board takes
+        # the RESUME for a duplicate: the state in its answer tells, and it goes again
+        for _ in range(5):
+            n = self.link.send_first(p.Resume())
+            self.link.wait(n, 3.0)
+            if self.link.board_state != HOLD:
+                break
         self.silence_holds += 1
         return True
 

@@ -169,7 +169,6 @@ class Link:
         self._raw: deque[bytes] = deque()  # control bytes for the writer (SYNC), ahead of frames
         self._next_seq = 0
         self._next_n = 1
-        self._done_n = 0  # every frame numbered <= this is acknowledged or refused
         self._refused: dict[int, LinkError] = {}  # frame number -> its refusal (or restart)
         self._credit = 1
         self._error: LinkError | None = None  # fatal: port gone
@@ -180,10 +179,12 @@ class Link:
         self._seq_of: dict[int, int] = {}  # STATUS_REQ frame number -> its seq
         self._statuses: dict[int, tuple[int, p.Status]] = {}  # expected_seq -> (frame n, STATUS)
         self._uptime_ms: int | None = None
+        self._board_seq: int | None = None  # the board's own number on its last frame
         self._wire_clear_at = 0.0  # when the last byte written will have left the wire
         self._last_rx = time.monotonic()  # last good frame from the board
         self._last_bytes = time.monotonic()  # last byte of any kind
         self._last_progress = time.monotonic()  # last frame acknowledged
+        self._last_seg_progress = self._last_progress  # last SEGMENT acknowledged
         self._last_nak: tuple[float, int] | None = None
         self._last_refusal: tuple[float, Rejected] | None = None
         self._last_resync = 0.0
@@ -350,7 +351,10 @@ class Link:
                 if cancel is not None and cancel.is_set():
                     raise Cancelled()
                 now = time.monotonic()
-                waited = now - max(start, self._last_progress)
+                # a SEGMENT waiting for credit waits for segments to be taken, not for the
+                # probes that keep the board company meanwhile to be answered
+                ref = self._last_seg_progress if is_segment and room else self._last_progress
+                waited = now - max(start, ref)
                 if waited > timeout_s:
                     raise self._stall("no room to send", waited)
                 if room and not self._unacked and now - last_probe > 0.03:
@@ -415,7 +419,7 @@ class Link:
         """Wait until frame `n` is answered; raises its refusal (once), a restart, or a stall."""
         start = time.monotonic()
         with self._cv:
-            while self._done_n < n:
+            while self._pending_through(n):
                 self._check()
                 if cancel is not None and cancel.is_set():
                     raise Cancelled()
@@ -440,7 +444,7 @@ class Link:
         """Like `wait`, but leaves a refusal of frame `n` in place."""
         start = time.monotonic()
         with self._cv:
-            while self._done_n < n:
+            while self._pending_through(n):
                 self._check()
                 if cancel is not None and cancel.is_set():
                     raise Cancelled()
@@ -456,23 +460,29 @@ class Link:
                 return self._refused.pop(n)
         return None
 
-    def since_progress(self) -> float:
-        """Seconds since a frame was last acknowledged (or the link (re)started)."""
-        return time.monotonic() - self._last_progress
+    def mark_progress(self) -> None:
+        """Count stall deadlines from now (a new stream starts)."""
+        with self._cv:
+            self._last_progress = self._last_seg_progress = time.monotonic()
 
-    def stall_error(self, what: str) -> LinkStalled:
+    def since_progress(self, segments: bool = False) -> float:
+        """Seconds since a frame (with `segments`: a SEGMENT) was last acknowledged."""
+        ref = self._last_seg_progress if segments else self._last_progress
+        return time.monotonic() - ref
+
+    def stall_error(self, what: str, segments: bool = False) -> LinkStalled:
         """The stall, with its cause, as `send` would raise it now."""
         with self._cv:
-            return self._stall(what, self.since_progress())
+            return self._stall(what, self.since_progress(segments))
 
     def unanswered_segments(self) -> int:
         with self._cv:
             return sum(1 for f in self._unacked if f.is_segment)
 
-    def answered(self) -> int:
-        """The highest frame number up to which every frame is answered."""
-        with self._cv:
-            return self._done_n
+    def _pending_through(self, n: int) -> bool:
+        """Is any frame numbered <= n still unanswered? (Frame numbers are not in queue order
+        after `send_first`, so this looks at the queue itself.)"""
+        return any(f.n <= n for f in self._unacked)
 
     def sync(self, timeout_s: float = 2.0) -> p.Hello:
         """Resynchronise sequence numbers; returns the board's HELLO (reason 1). Frames not yet
@@ -491,14 +501,12 @@ class Link:
                 if hello is not None:
                     self._next_seq = (seq + 1) % 256
                     self.session_open = True
-                    self._last_progress = time.monotonic()
+                    self._last_progress = self._last_seg_progress = time.monotonic()
                     return hello
             if time.monotonic() > deadline:
                 raise LinkError(f"no answer to SYNC from {self.port} in {timeout_s:.1f} s")
 
     def _drop_unacked(self) -> None:
-        if self._unacked:
-            self._done_n = max(self._done_n, self._unacked[-1].n)
         self._unacked.clear()
         self._send_from = 0
         self._flag_next = True
@@ -647,12 +655,13 @@ class Link:
             return False
         for _ in range(idx + 1):
             done = self._unacked.popleft()
-            self._done_n = done.n
             self.stats.longest_ack_wait_s = max(
                 self.stats.longest_ack_wait_s, now - done.first_sent
             )
             if done.writes == 1 and done.first_sent:
                 self._sample_rtt(now - done.first_sent)
+            if done.is_segment:
+                self._last_seg_progress = now
         self._send_from = max(0, self._send_from - (idx + 1))
         self._last_progress = now
         self._backoff = 1.0
@@ -723,6 +732,17 @@ class Link:
         self.stats.frames_received += 1
         with self._cv:
             self._last_rx = now
+            # the board numbers its own frames from 0 at boot and never resends one, and the
+            # wire keeps their order: a number that goes back means it started again
+            last, self._board_seq = self._board_seq, frame.seq
+            if (
+                last is not None
+                and 1 <= (last - frame.seq) % 256 <= 127
+                and self.session_open
+                and not (isinstance(msg, p.Hello) and msg.reason == 0)
+            ):
+                self._restarted(None, "its frame numbers starting again")
+                self._desync(now)
             state = getattr(msg, "state", None)
             if state is not None:
                 self.board_state = state

@@ -187,8 +187,11 @@ class SimulatedUno:
     # -- control channel ------------------------------------------------------------------------
 
     def _read_stdout(self) -> None:
-        for line in self._proc.stdout:
-            self._lines.put(line)
+        try:
+            for line in self._proc.stdout:
+                self._lines.put(line)
+        except ValueError:
+            pass  # closed by close() while waiting for a line
         self._lines.put("")
 
     def _readline(self, timeout_s: float) -> str:

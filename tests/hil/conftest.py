@@ -7,8 +7,18 @@ from pathlib import Path
 
 import pytest
 
+from hil.link import raise_thread_priority
 from hil.rig import Rig
 from hil.sim import firmware_elf
+
+
+@pytest.fixture(scope="session", autouse=True)
+def real_time_priority():
+    """The test process drives a real-time link (and, through the fault proxy, stands for the
+    wire): its threads run at the link's raised priority where the OS allows it, as the CLI's
+    do. Threads started later (link, proxy) inherit it, so a low-priority main thread holding
+    the GIL cannot hold them up on a busy machine."""
+    raise_thread_priority()
 
 
 @pytest.fixture(scope="session")
