@@ -98,14 +98,24 @@ def describe_reset(cause: int) -> str:
     return "+".join(names) if names else "none reported"
 
 
-def raise_thread_priority(nice: int = THREAD_NICE) -> bool:
-    """Give the calling thread a higher scheduling priority (a lower nice value), as a real-time
-    link needs on a busy machine. Quietly does nothing where the OS does not allow it."""
+def raise_thread_priority(nice: int = THREAD_NICE, *, realtime: bool = True) -> str:
+    """Give the calling thread the scheduling a real-time link needs on a busy machine (a USB
+    host stack runs in the kernel, ahead of user programs): the lowest real-time round-robin
+    priority (SCHED_RR 1, reset for any child process), else a lower nice value. Only for
+    threads that mostly wait on I/O (a real-time thread that spins would take a core). Quietly
+    does what the OS allows (root or CAP_SYS_NICE); returns what it got."""
+    if realtime and hasattr(os, "SCHED_RR"):
+        try:
+            policy = os.SCHED_RR | getattr(os, "SCHED_RESET_ON_FORK", 0)
+            os.sched_setscheduler(0, policy, os.sched_param(1))  # 0: this thread (Linux)
+            return "SCHED_RR"
+        except (OSError, AttributeError):
+            pass
     try:
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
-        return True
+        return f"nice {nice}"
     except (OSError, AttributeError):
-        return False
+        return "normal"
 
 
 @dataclass

@@ -219,6 +219,8 @@ class FaultProxy:
                     data = self._down.due(now)
                     if data:
                         self._board.write(data)
+                else:
+                    self._down.queue.clear()  # nowhere to go (and no busy wait on it)
                 data = self._up.due(now)
                 if data and host_open:
                     try:

@@ -15,10 +15,10 @@ from hil.sim import firmware_elf
 @pytest.fixture(scope="session", autouse=True)
 def real_time_priority():
     """The test process drives a real-time link (and, through the fault proxy, stands for the
-    wire): its threads run at the link's raised priority where the OS allows it, as the CLI's
-    do. Threads started later (link, proxy) inherit it, so a low-priority main thread holding
-    the GIL cannot hold them up on a busy machine."""
-    raise_thread_priority()
+    wire): the link's and the proxy's threads raise their own priority (real-time where the OS
+    allows it); the main thread is raised as far as nice allows, so that it is not descheduled
+    for long while holding the GIL the others need."""
+    raise_thread_priority(realtime=False)  # the main thread computes too: nice only
 
 
 @pytest.fixture(scope="session")
