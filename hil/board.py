@@ -16,7 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil import protocol as p
-from hil.link import BoardRestarted, Cancelled, Link, LinkError, LinkStalled, Rejected
+from hil.link import (
+    BoardRestarted,
+    Cancelled,
+    Link,
+    LinkError,
+    LinkStalled,
+    Rejected,
+    realtime_thread,
+)
 
 LIMITS = p.load_limits()
 JOINT_NAMES = tuple(j.name for j in LIMITS)
@@ -370,6 +378,14 @@ class Board:
         while streaming sends STOP and returns a report with `cancelled`; `progress` is called
         with a `StreamProgress` a few times a second. Any exception while the arm may move
         sends STOP before it propagates."""
+        with realtime_thread():  # the feeding thread must not sit descheduled holding the GIL
+            return self._stream(
+                t_s, q_deg, gripper_deg, check, wait, timeout_s, stall_s, cancel, progress
+            )
+
+    def _stream(
+        self, t_s, q_deg, gripper_deg, check, wait, timeout_s, stall_s, cancel, progress
+    ) -> StreamReport:
         self._require_armed()
         t = np.asarray(t_s, dtype=float)
         q = _joints7(q_deg, gripper_deg)
@@ -523,12 +539,13 @@ class Board:
     def keep_alive(self, seconds: float, poll_s: float = 0.05) -> p.Status:
         """Poll STATUS for `seconds` (host time): the board sees a frame well inside its 250 ms
         silence limit while it runs its queue. Returns the last STATUS."""
-        end = time.monotonic() + seconds
-        st = self.status()
-        while time.monotonic() < end:
-            time.sleep(poll_s)
+        with realtime_thread():
+            end = time.monotonic() + seconds
             st = self.status()
-        return st
+            while time.monotonic() < end:
+                time.sleep(poll_s)
+                st = self.status()
+            return st
 
     def status(self) -> p.Status:
         try:

@@ -118,6 +118,36 @@ def raise_thread_priority(nice: int = THREAD_NICE, *, realtime: bool = True) -> 
         return "normal"
 
 
+class realtime_thread:
+    """Run a block with the calling thread at the link's priority (`raise_thread_priority`),
+    then put its scheduling back: for the thread that feeds a stream, which mostly waits on
+    the link and must not sit descheduled holding the GIL the link's threads need."""
+
+    def __enter__(self) -> realtime_thread:
+        self.saved = None
+        if hasattr(os, "sched_getscheduler"):
+            try:
+                self.saved = (
+                    os.sched_getscheduler(0),
+                    os.sched_getparam(0),
+                    os.getpriority(os.PRIO_PROCESS, threading.get_native_id()),
+                )
+            except OSError:
+                self.saved = None
+        self.got = raise_thread_priority()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.saved is None:
+            return
+        policy, param, nice = self.saved
+        try:
+            os.sched_setscheduler(0, policy, param)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+        except OSError:
+            pass
+
+
 @dataclass
 class LinkStats:
     frames_sent: int = 0  # frames queued (each counted once, however often it was written)
