@@ -53,6 +53,15 @@ class RunFinished(Message):
         self.index, self.run = index, run
 
 
+class RunVerified(Message):
+    """The motion stage answered for a run shown earlier: `run` replaces it (with its Motion,
+    or the reason there is none)."""
+
+    def __init__(self, index: int, run) -> None:
+        super().__init__()
+        self.index, self.run = index, run
+
+
 class RunFailed(Message):
     """A run ended without a result: the planner raised ("error") or it was cancelled."""
 

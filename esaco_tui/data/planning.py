@@ -67,8 +67,14 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
             continue
         scenario, algorithm, seed = args
         progress = _Progress(out, ident)
+
+        def planned(run, ident=ident) -> None:
+            out.put(("planned", ident, pickle.dumps(run)))
+
         try:
-            run = plan_run(scenario, algorithm, seed, progress=progress, cancel=cancel.is_set)
+            run = plan_run(
+                scenario, algorithm, seed, progress=progress, cancel=cancel.is_set, planned=planned
+            )
         except planners.Cancelled:
             out.put(("cancelled", ident, None))
         except Exception as e:  # noqa: BLE001 - any planner's failure is reported, never fatal
@@ -181,8 +187,8 @@ class PlanningProcess:
                     continue
                 if who != ident:
                     continue  # the tail of a job given up on before
-                if what == "progress":
-                    on_message(payload)
+                if what in ("progress", "planned"):
+                    on_message(what, payload)
                     continue
                 return what, payload
         finally:
@@ -190,7 +196,7 @@ class PlanningProcess:
 
     def start(self, scenario=None, cancelled: Callable[[], bool] = lambda: False) -> str:
         """Start the child if needed and warm it up on `scenario`; returns a status line."""
-        what, payload = self._call("warm", (scenario,), lambda p: None, cancelled)
+        what, payload = self._call("warm", (scenario,), lambda what, p: None, cancelled)
         return payload
 
     def plan(
@@ -200,13 +206,18 @@ class PlanningProcess:
         seed: int,
         on_progress: Callable[[int, int, list[float]], None] | None = None,
         cancelled: Callable[[], bool] = lambda: False,
+        on_planned: Callable[[object], None] | None = None,
     ):
-        """Plan one run in the child; returns its `Run`. Raises `Cancelled`, `PlannerRaised`
-        (the planner failed: its message) or `PlanningError` (the process failed)."""
+        """Plan one run in the child; returns its `Run`. `on_planned` gets the run as soon as it
+        is planned and timed, before its motion is verified (not called when there is no motion
+        to verify). Raises `Cancelled`, `PlannerRaised` (the planner failed: its message) or
+        `PlanningError` (the process failed)."""
 
-        def relay(payload) -> None:
-            if on_progress is not None:
+        def relay(what: str, payload) -> None:
+            if what == "progress" and on_progress is not None:
                 on_progress(*payload)
+            elif what == "planned" and on_planned is not None:
+                on_planned(pickle.loads(payload))
 
         what, payload = self._call("plan", (scenario, algorithm, seed), relay, cancelled)
         if what == "cancelled":

@@ -19,18 +19,30 @@ class Run:
     scenario: object  # core.scenario.Scenario, as planned
     motion: object | None  # core.interfaces.Motion: what the board runs; None: nothing to send
     why_no_motion: str = ""  # the pipeline's reason when `motion` is None
+    verifying: bool = False  # planned and timed; the motion stage has not answered yet
 
     @property
     def label(self) -> str:
         return f"{self.result.algorithm} seed {self.result.seed}"
 
 
-def plan_run(scenario, algorithm: str, seed: int, progress=None, cancel=None) -> Run:
-    """Plan one run through the whole pipeline: planner, arm stage, verified motion."""
+def plan_run(scenario, algorithm: str, seed: int, progress=None, cancel=None, planned=None) -> Run:
+    """Plan one run through the whole pipeline: planner, arm stage, verified motion.
+
+    With `planned`, it is called with the run as soon as the plan is timed (its row can be shown)
+    and before the motion stage (the approach and return planned, every sample checked), which
+    takes longer than the planner itself."""
     from core import pipeline
 
-    pr = pipeline.run(scenario, algorithm, seed, progress=progress, cancel=cancel)
-    return Run(pr.result, scenario, pr.motion, pr.why_no_motion)
+    if planned is None:
+        pr = pipeline.run(scenario, algorithm, seed, progress=progress, cancel=cancel)
+        return Run(pr.result, scenario, pr.motion, pr.why_no_motion)
+    pr = pipeline.run(scenario, algorithm, seed, progress=progress, cancel=cancel, motion=False)
+    if not pr.result.success or pr.trajectory is None:  # nothing for the motion stage
+        return Run(pr.result, scenario, None, pr.why_no_motion)
+    planned(Run(pr.result, scenario, None, "", verifying=True))
+    motion, why, _ = pipeline.motion_for(scenario, pr.trajectory)
+    return Run(pr.result, scenario, motion, why)
 
 
 def refusal(run: Run) -> str | None:
@@ -40,6 +52,8 @@ def refusal(run: Run) -> str | None:
         return f"not sent: {run.label} did not succeed ({r.message})"
     if run.motion is not None:
         return None
+    if run.verifying:
+        return f"not sent yet: {run.label}'s motion is being verified"
     if getattr(r, "trajectory", None) is None:
         return (
             f"not sent: {run.label} has no arm trajectory (a point-only plan: the arm stage "

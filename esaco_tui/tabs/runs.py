@@ -10,6 +10,7 @@ messages; the handlers here, on the main thread, are the only code that changes 
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 from pathlib import Path
 
 from textual import on
@@ -40,6 +41,7 @@ from esaco_tui.messages import (
     RunProgressed,
     RunsDone,
     RunStarted,
+    RunVerified,
 )
 from esaco_tui.tabs import while_shown
 from esaco_tui.widgets.convergence import ConvergencePlot
@@ -64,6 +66,7 @@ class RunsTab(Vertical):
         self.jobs: list[tuple[str, int]] = []
         self.progress_log: list[tuple[int, int, int]] = []  # (run, iteration, of), as reported
         self.planner_ready: str | None = None
+        self._shown_at: dict[int, int] = {}  # job index -> its place in `runs`
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="run-controls"):
@@ -147,6 +150,7 @@ class RunsTab(Vertical):
             return
         first = scenario.planner.seed
         self.jobs = [(a, first + i) for a in chosen for i in range(n)]
+        self._shown_at = {}
         prog = self.query_one("#progress", VerticalScroll)
         await prog.remove_children()
         await prog.mount_all([RunProgress(i, a, s) for i, (a, s) in enumerate(self.jobs)])
@@ -182,6 +186,12 @@ class RunsTab(Vertical):
                 cancelled = True
                 break
             self.post_message(RunStarted(idx))
+            shown = []  # the run was shown before its motion was verified
+
+            def planned(run, idx=idx, shown=shown) -> None:
+                shown.append(run)
+                self.post_message(RunFinished(idx, run))
+
             try:
                 run = self.planning.plan(
                     scenario,
@@ -189,16 +199,22 @@ class RunsTab(Vertical):
                     seed,
                     on_progress=functools.partial(self._progressed, idx),
                     cancelled=lambda: worker.is_cancelled,
+                    on_planned=planned,
                 )
             except Cancelled:
                 self.post_message(RunFailed(idx, "cancelled", "cancelled"))
                 cancelled = True
                 break
             except (PlannerRaised, PlanningError) as e:  # the next run goes on
+                if shown:  # its row is there: it stays, with no motion and the reason
+                    why = f"the motion stage failed: {e}"
+                    self.post_message(
+                        RunVerified(idx, replace(shown[0], verifying=False, why_no_motion=why))
+                    )
                 self.post_message(RunFailed(idx, str(e)))
                 continue
             finished += 1
-            self.post_message(RunFinished(idx, run))
+            self.post_message(RunVerified(idx, run) if shown else RunFinished(idx, run))
             if record_to:
                 try:
                     path = recording.record_run(record_to, scenario, run.result)
@@ -259,6 +275,7 @@ class RunsTab(Vertical):
         plot.live = None
         plot.redraw()
         self.runs.append(run)
+        self._shown_at[m.index] = len(self.runs) - 1
         rows = [row_of(x.result) for x in self.runs]
         self.query_one("#table4", DataTable).add_row(
             *table4_cells(rows[-1]), key=str(len(self.runs) - 1)
@@ -270,6 +287,16 @@ class RunsTab(Vertical):
         self._status(f"{len(self.runs)} result(s); last: {run.label}: {r.message}")
         if self.selected is None and r.success:
             self.choose(len(self.runs) - 1)
+
+    @on(RunVerified)
+    @while_shown
+    def _run_verified(self, m: RunVerified) -> None:
+        k = self._shown_at.get(m.index)
+        if k is None:
+            return
+        self.runs[k] = m.run
+        if self.selected == k:
+            self.choose(k)  # the board tab now has the motion (or the reason there is none)
 
     @on(RunFailed)
     @while_shown

@@ -46,7 +46,8 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
             await pilot.pause()
             plan_one(app, "esaco")
             await pilot.press("ctrl+r")
-            await wait_for(pilot, lambda: app.runs_tab.runs, 180, "an ESACO result")
+            runs = app.runs_tab.runs
+            await wait_for(pilot, lambda: runs and not runs[0].verifying, 180, "a verified run")
             board = app.board_tab
             await connect_and_arm(app, pilot)
             hello = str(app.query_one("#hello").render())

@@ -31,7 +31,9 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             await pilot.press("ctrl+r")
             table = app.query_one("#table4", DataTable)
             await wait_for(pilot, lambda: table.row_count == 2, 180, "two ESACO result rows")
-            await wait_for(pilot, lambda: not app.query_one("#run").disabled, 10, "runs done")
+            await wait_for(pilot, lambda: not app.query_one("#run").disabled, 60, "runs done")
+            # the rows came when planned; the verified motions replaced them afterwards
+            assert all(not r.verifying and r.motion is not None for r in app.runs_tab.runs)
             # progress advanced from the first iteration to N = 50, never backwards
             runs = app.runs_tab
             its = [i for run, i, _ in runs.progress_log if run == 0]
