@@ -286,10 +286,14 @@ def parse(data: dict, source: str = "<arm>") -> ArmPreset:
         )
         actuators = ""
     elif actuators:
-        # relative to the arm file, like a scenario's own arm file is relative to the scenario
+        # relative to the arm file (like a scenario's own arm file is relative to the scenario),
+        # else to core/arms/, so a copy of a shipped preset keeps naming the same board
         ap = Path(actuators)
         if not ap.is_absolute():
-            ap = Path(source).resolve().parent / ap
+            here = Path(source).resolve().parent / ap
+            ap = here if here.is_file() else PRESET_DIR / ap
+            if not ap.is_file():
+                ap = here
         if not ap.is_file():
             problems.append(("actuators", f"no such actuator profile: {ap}"))
         actuators = str(ap.resolve())

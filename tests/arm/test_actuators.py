@@ -74,3 +74,18 @@ def test_timing_uses_the_tighter_of_the_arms_and_the_boards_speed_limits():
     assert np.allclose(timed.max_speed, np.minimum(arm.max_speed, board))
     assert np.all(timed.max_speed < arm.max_speed)  # every joint of this board is slower
     assert np.allclose(timed.lower, np.maximum(arm.lower, [c.lo for c in profile.joints]))
+
+
+def test_a_copy_of_the_preset_elsewhere_names_the_same_board_and_a_wrong_path_is_one_error(
+    tmp_path,
+):
+    from core.arm.preset import PRESET_DIR, ArmPresetError
+
+    text = (PRESET_DIR / "paper-6dof.toml").read_text()
+    copy = tmp_path / "my-arm.toml"
+    copy.write_text(text)
+    assert Path(load_preset(str(copy)).actuators) == actuators.DEFAULT_PROFILE.resolve()
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text(text.replace('actuators = "../../firmware/limits.csv"', 'actuators = "x.csv"'))
+    with pytest.raises(ArmPresetError, match="actuators: no such actuator profile"):
+        load_preset(str(wrong))
