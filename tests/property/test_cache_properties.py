@@ -116,6 +116,10 @@ def arm_file(tmp_path_factory) -> Path:
             break
     else:
         raise AssertionError("no working_radius in the preset")
+    for n, line in enumerate(lines):  # a relative actuator profile must still resolve from tmp
+        if line.strip().startswith("actuators"):
+            rel = line.split("=", 1)[1].split("#")[0].strip().strip('"')
+            lines[n] = f'actuators = "{(PRESET_DIR / rel).resolve()}"'
     p = tmp_path_factory.mktemp("arm") / "paper-6dof-variant.toml"
     p.write_text("\n".join(lines) + "\n")
     return p

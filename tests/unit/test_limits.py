@@ -200,15 +200,25 @@ def test_many_problems_give_one_line_each_up_to_a_bound(tmp_path, capsys):
 
 
 MEASURE = """
-import json, math, resource, sys
+import json, math, sys
 from core import planners
 from core import scenario as sc
 s = sc.loads(sys.stdin.read())
 planners.warm_up()
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def status(field):
+    for line in open("/proc/self/status"):
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+
+
+base = status("VmRSS")
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")  # the peak (VmHWM) starts again from now: the compile's peak is not the plan's
 problem = planners.make_problem(s, warm=False)
 planners.get_planner("esaco").solve(problem, 1, s.planner)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak = status("VmHWM")
 cells = math.prod(sc.grid_shape(s.workspace.min, s.workspace.max, s.workspace.resolution))
 print(json.dumps({"cells": cells, "used": (peak - base) * 1024,
                   "estimate": sc.estimate_memory(cells, s.planner.ants, arm=True)}))
