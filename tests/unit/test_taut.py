@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
@@ -24,6 +24,13 @@ point = st.tuples(coord, coord, coord).map(np.array)
 def test_the_bend_solve_finds_the_optimum_scipy_finds(start, goal, ends):
     a = np.array([e[0] for e in ends])
     b = np.array([e[1] for e in ends])
+    # The solve's domain: box edges (of positive length) and ends off every edge, as the taut
+    # step gives it (ends lie outside the inflated boxes, edges are lifted outside them). A
+    # zero-length edge through an end makes the length non-smooth there, outside that domain.
+    assume(np.all(np.linalg.norm(b - a, axis=1) >= 1e-3))
+    for p in (start, goal):
+        u = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+        assume(np.all(np.linalg.norm(a + u[:, None] * (b - a) - p, axis=1) >= 1e-3))
     t, pts = taut.optimise_bends(start, goal, a, b)
     ours = path_length(pts)
 
