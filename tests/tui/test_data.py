@@ -127,3 +127,41 @@ def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_re
     assert cells[7:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
     bare = results.table4_cells(results.row_of(replace(esaco_result, extra={})))
     assert bare[5:] == ("0", "yes", "-", "-")
+
+
+def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included():
+    """The STL ring of scenarios/mesh-fixture.toml (axis along y): seen along y (XZ) its annulus
+    is drawn and its hole is not; seen from the top (XY) it is a band as deep as the ring."""
+    s = sc.load(PAPER.parent / "mesh-fixture.toml")
+    ring = projection.Scene.of(s).meshes[0]
+    name, verts, faces = ring
+    assert name == "ring" and len(faces) > 0
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    centre = (lo + hi) / 2
+    r_in = np.min(np.hypot(verts[:, 0] - centre[0], verts[:, 2] - centre[2]))
+    r_out = np.max(np.hypot(verts[:, 0] - centre[0], verts[:, 2] - centre[2]))
+    assert r_in > 0.3 * r_out  # a real hole, or the test proves nothing
+    ws = s.workspace
+    corner = ws.min  # start and goal out of the way of the cells looked at
+    scene = projection.Scene(ws.min, ws.max, (), corner, corner, None, (ring,))
+    w, h = 100, 80
+
+    def cell(view, p):
+        a, b = projection.VIEWS[view]
+        c = int((p[a] - ws.min[a]) / (ws.max[a] - ws.min[a]) * w)
+        r = int((ws.max[b] - p[b]) / (ws.max[b] - ws.min[b]) * h)
+        return projection.project(scene, view, w, h)[r][c]
+
+    mid = (r_in + r_out) / 2
+    assert cell("xz", centre).style == projection.EMPTY  # the hole
+    for dx, dz in ((mid, 0), (-mid, 0), (0, mid), (0, -mid)):
+        assert cell("xz", centre + np.array([dx, 0, dz])).style in (
+            projection.OBSTACLE,
+            projection.LABEL,
+        )
+    assert cell("xz", centre + np.array([1.2 * r_out, 0, 0])).style == projection.EMPTY
+    assert cell("xy", centre).style in (projection.OBSTACLE, projection.LABEL)  # the band
+    assert cell("xy", centre + np.array([0, (hi[1] - lo[1]) + 0.02, 0])).style == (projection.EMPTY)
+    # a moved mesh draws another picture
+    moved = (name, verts + np.array([0.02, 0, 0]), faces)
+    assert projection.Scene(ws.min, ws.max, (), corner, corner, None, (moved,)).key() != scene.key()
