@@ -101,19 +101,19 @@ def project(scene: Scene, view: str, width: int, height: int) -> list[list[Cell]
             c0 = int(cols[0]) + (len(cols) - len(name)) // 2
             for i, ch in enumerate(name):
                 grid[r][c0 + i] = Cell(ch, LABEL, k)
-    for name, verts, faces in scene.meshes:
+    for k, (name, verts, faces) in enumerate(scene.meshes, start=len(scene.boxes)):
         occupied = _covered(verts[:, [a, b]], faces, us, vs)
         for u, v in verts[:, [a, b]]:  # a mesh thinner than a cell still shows
             occupied[row(v), col(u)] = True
         rows, cols = np.nonzero(occupied)
         for r, c in zip(rows, cols):
-            grid[r][c] = Cell("▓", OBSTACLE)
+            grid[r][c] = Cell("▓", OBSTACLE, k)
         run = _longest_run(occupied)  # the name goes on the mesh, never into a hole
         if run is not None and run[2] - run[1] >= len(name):
             r, c_lo, c_hi = run
             c0 = c_lo + (c_hi - c_lo - len(name)) // 2
             for i, ch in enumerate(name):
-                grid[r][c0 + i] = Cell(ch, LABEL)
+                grid[r][c0 + i] = Cell(ch, LABEL, k)
     if scene.path is not None and len(scene.path) > 1:
         pts = _dense(scene.path[:, [a, b]], min(du, dv) / 2)
         for u, v in pts:
