@@ -387,12 +387,22 @@ static void port_opened(void)
  *    open: a flush that no HUP->open transition explains is a reopen we did not see.
  */
 static int expect_open_flush;
+/*
+ * Until that flush comes, what the chip sends is held back: pyserial flushes the port's input
+ * just after open(), so bytes written before it (the boot banner of a chip reset by the open) are
+ * thrown away on a host slow between its open() and its flush. A real board's bootloader waits
+ * long enough; here the wait ends at the flush, or after OPEN_FLUSH_WAIT_US for an opener that
+ * never flushes.
+ */
+#define OPEN_FLUSH_WAIT_US 200000u
+static uint64_t opened_at_us;
 
 static void poll_pty(short revents)
 {
 	int open_now = !(revents & POLLHUP);
 	if (open_now && !slave_open) {
 		expect_open_flush = 1;
+		opened_at_us = now_us();
 		port_opened();
 	} else if (!open_now && slave_open) {
 		slave_open = 0;
@@ -424,7 +434,9 @@ static void poll_pty(short revents)
 			}
 		}
 	}
-	if (slave_open && txlen) {
+	if (expect_open_flush && now_us() - opened_at_us > OPEN_FLUSH_WAIT_US)
+		expect_open_flush = 0;
+	if (slave_open && txlen && !expect_open_flush) {
 		ssize_t n = write(pty_master, txbuf, txlen);
 		if (n > 0) {
 			memmove(txbuf, txbuf + n, txlen - n);
