@@ -157,22 +157,14 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
         )
     s = np.interp(u, np.arange(len(pts)), seg)
     try:
-        tm = timing.time_path(arm, s, q)
+        tm, spline, grid = time_along(arm, s, q, res)
     except timing.TimingError as e:
         return done(False, f"the path cannot be timed: {e}")
-    res.t, res.q, res.duration = tm.t, tm.q, tm.duration
-    res.peak_tcp_accel = float(np.max(tm.tcp_acc))
-    res.details["time_scale"] = round(tm.scale, 6)
 
     # Whole-arm collision along the executed path: the joint spline through the IK poses,
     # sampled densely; intervals the clearance cannot certify are halved (see docs/arm.md).
     col = ArmCollision(arm, obstacles_in_base(scenario))
-    from core.lazy import toppra
-
-    ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
-    spline = ta.SplineInterpolator(s, q)
     rho = motion_bound(arm)
-    grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))
     hit, clearance = _check_path(col, arm, spline, grid, rho)
     res.min_clearance = clearance
     res.collision_free = hit is None
@@ -197,6 +189,24 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
         if not g.ok:
             return done(False, g.message)
     return done(True, "path found; the arm follows it")
+
+
+def time_along(arm, s: np.ndarray, q: np.ndarray, res: ArmResult):
+    """Time the joint path q(s) within the arm's limits (toppra) into `res`'s timing fields.
+
+    Returns (the timed trajectory, the joint spline q(s) through the IK poses, the grid over s
+    that the whole-arm collision check samples). Raises `core.arm.timing.TimingError`. Shared by
+    the D-H and the URDF arm stages."""
+    from core.arm import timing
+    from core.lazy import toppra
+
+    tm = timing.time_path(arm, s, q)
+    res.t, res.q, res.duration = tm.t, tm.q, tm.duration
+    res.peak_tcp_accel = float(np.max(tm.tcp_acc))
+    res.details["time_scale"] = round(tm.scale, 6)
+    spline = toppra().SplineInterpolator(s, q)  # without loading matplotlib.pyplot (core/lazy.py)
+    grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))
+    return tm, spline, grid
 
 
 def _check_path(col, arm, spline, grid, rho):

@@ -19,7 +19,6 @@ import numpy as np
 from core.arm import kinematics
 from core.arm.urdf import UrdfArm, UrdfCollision, box_obstacles
 
-CHECK_STEP = 0.001  # m of gripper path between collision samples (then certified or halved)
 MAX_REFINE = 12
 
 
@@ -49,7 +48,7 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
     from core.arm import timing
     from core.arm.collision import origin_in_base
     from core.arm.energy import energy
-    from core.arm.pipeline import PATH_STEP, ArmResult, resample
+    from core.arm.pipeline import PATH_STEP, ArmResult, resample, time_along
 
     t0 = time.perf_counter()
     origin = np.asarray(origin_in_base(scenario))
@@ -87,19 +86,11 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
     )
     s = np.interp(u, np.arange(len(pts)), seg)
     try:
-        tm = timing.time_path(arm, s, q)
+        tm, spline, grid = time_along(arm, s, q, res)
     except timing.TimingError as e:
         return done(False, f"the path cannot be timed: {e}")
-    res.t, res.q, res.duration = tm.t, tm.q, tm.duration
-    res.peak_tcp_accel = float(np.max(tm.tcp_acc))
-    res.details["time_scale"] = round(tm.scale, 6)
 
     col = UrdfCollision(arm, obstacles_in_base(scenario))
-    from core.lazy import toppra
-
-    ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
-    spline = ta.SplineInterpolator(s, q)
-    grid = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / CHECK_STEP) + 1, 2 * len(s)))
     hit, clearance = check_path(col, arm, spline, grid)
     # The executed samples themselves, checked too (the timed trajectory is what runs).
     for qk in tm.q:
