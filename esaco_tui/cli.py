@@ -10,17 +10,16 @@ import argparse
 import os
 import sys
 
-from esaco_tui import cli_bench, cli_check, cli_export, cli_hil, cli_plan
-from esaco_tui.cli_common import CliError
-
 
 def build_parser() -> argparse.ArgumentParser:
+    from esaco_tui import cli_bench, cli_check, cli_export, cli_hil, cli_plan, cli_serve
+
     parser = argparse.ArgumentParser(
         prog="esaco",
         description="Plan collision-free paths for a 6-DOF grasping arm with ESACO and drive it through an Uno.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (cli_plan, cli_check, cli_hil, cli_bench, cli_export):
+    for module in (cli_plan, cli_check, cli_hil, cli_bench, cli_export, cli_serve):
         module.add_parser(sub)
     return parser
 
@@ -30,6 +29,19 @@ def _say_compiling(line: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """`esaco ARGV`: in a warm planning server when one runs for these sources (`esaco serve`,
+    esaco_tui/serve.py: same code, same output and exit status), else in this process."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    from esaco_tui import serve  # light: the standard library only
+
+    code = serve.try_serve(argv)
+    return run_command(argv) if code is None else code
+
+
+def run_command(argv: list[str]) -> int:
+    """Run `esaco ARGV` in this process."""
+    from esaco_tui.cli_common import CliError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     from core import kernels  # light: says on stderr when the planner must compile first

@@ -41,6 +41,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="FILE.rrd",
         help="record every run into a Rerun file (open it with `rerun FILE.rrd`)",
     )
+    p.add_argument(
+        "--no-server",
+        action="store_true",
+        help="plan in this process even when a warm server runs (`esaco serve`)",
+    )
     p.set_defaults(run=run)
 
 

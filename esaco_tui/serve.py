@@ -1,0 +1,426 @@
+"""`esaco serve`: a warm planning server, so `esaco plan` answers in well under a second.
+
+A plan on the paper scene is about 0.1 s of planner and 0.5 s of arm stage, but a new process
+first pays about 1.5 s to import numba (and load its compiled kernels), scipy, toppra, pinocchio
+and fcl (docs/benchmarks.md). `esaco serve` pays that once: it imports everything, plans one
+scene to warm every cache and first-use cost, and then waits on a Unix socket. `esaco plan`
+looks for a server built from the same code; when one answers it hands over its argument list,
+its working folder, its environment and its own stdin/stdout/stderr (the file descriptors
+themselves, passed with SCM_RIGHTS), and the server forks a child that runs the very same
+`esaco plan` in-process on them: same code, same output, same terminal, same exit status. The
+parent never plans, so nothing one run leaves in memory reaches the next: every run starts from
+the warm state the server had after its warm-up (the same idea as a zygote or Python's own
+`multiprocessing` forkserver, which also passes descriptors this way; neither serves a command
+line, hence this small module).
+
+When no server runs (or it was started from other sources, another interpreter or other
+NUMBA_*/PYTHON* variables), `esaco plan` plans in its own process as before: the server only
+makes things faster. `ESACO_SERVER=off` (or `--no-server`) never uses one.
+
+The socket lives in a folder only its user can open (`$XDG_RUNTIME_DIR/esaco`, else
+`/tmp/esaco-UID`, mode 0700; `ESACO_SERVER_DIR` overrides), named after a key of everything the
+warm state depends on: the interpreter, the source files of core/, esaco_tui/ and hil/ (path,
+size, modification time), and the environment variables read at import. A server whose key no
+longer matches the sources is not found, and exits at its next request or idle check.
+
+Protocol (one connection per command, JSON lines): the client sends
+`{"argv": [...], "cwd": "...", "env": {...}}` with fds 0, 1, 2 attached; the server answers
+`{"pid": N}` (the child, so the client can forward Ctrl-C and SIGTERM to it) and, when the child
+ends, `{"exit": code}`. A child killed by a signal is reported as 128 + the signal's number.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import socket
+import sys
+import time
+from pathlib import Path
+
+# The commands a server runs for its clients: those whose cost is imports and first use. Others
+# (`check` is already light; `hil` owns a serial port; `bench` forks its own workers) run in the
+# client's own process.
+SERVED = ("plan",)
+IDLE_EXIT_S = 3600.0  # a server nobody used for this long exits (`esaco serve --idle`)
+CONNECT_TIMEOUT_S = 0.5
+# Environment variables read when modules are imported: the warm state depends on them.
+IMPORT_ENV = ("NUMBA_", "PYTHON", "OMP_", "MKL_", "OPENBLAS_")
+PACKAGES = ("core", "esaco_tui", "hil")
+MAX_HEADER = 1 << 20  # bytes: argv + cwd + environment
+
+
+class ServeError(RuntimeError):
+    """The server cannot start or answer; a one-line message."""
+
+
+def root() -> Path:
+    return Path(__file__).resolve().parents[1]
+
+
+def server_key(env: dict[str, str] | None = None) -> str:
+    """A key of every input the server's warm state depends on (see the module's docstring)."""
+    env = os.environ if env is None else env
+    h = hashlib.sha256()
+    h.update(sys.executable.encode())
+    h.update(sys.version.encode())
+    for k in sorted(env):
+        if k.startswith(IMPORT_ENV):
+            h.update(f"{k}={env[k]}\0".encode())
+    base = root()
+    for pkg in PACKAGES:
+        for dirpath, dirnames, filenames in os.walk(base / pkg):
+            dirnames[:] = sorted(d for d in dirnames if d != "__pycache__")
+            for f in sorted(filenames):
+                if f.endswith((".py", ".toml", ".csv", ".urdf")):
+                    p = os.path.join(dirpath, f)
+                    st = os.stat(p)
+                    h.update(f"{os.path.relpath(p, base)}:{st.st_size}:{st.st_mtime_ns}\0".encode())
+    return h.hexdigest()[:16]
+
+
+def socket_dir() -> Path:
+    if os.environ.get("ESACO_SERVER_DIR"):
+        return Path(os.environ["ESACO_SERVER_DIR"])
+    run = os.environ.get("XDG_RUNTIME_DIR")
+    return Path(run) / "esaco" if run else Path(f"/tmp/esaco-{os.getuid()}")
+
+
+def socket_path(key: str | None = None) -> Path:
+    return socket_dir() / f"serve-{key or server_key()}.sock"
+
+
+def disabled() -> bool:
+    return os.environ.get("ESACO_SERVER", "").lower() in ("off", "0", "no", "false")
+
+
+# ------------------------------------------------------------------ client
+
+
+def _recv_line(sock: socket.socket, buf: bytearray) -> dict | None:
+    while b"\n" not in buf:
+        chunk = sock.recv(4096)
+        if not chunk:
+            return None
+        buf += chunk
+    line, _, rest = bytes(buf).partition(b"\n")
+    buf[:] = rest
+    return json.loads(line)
+
+
+def try_serve(argv: list[str]) -> int | None:
+    """Run `esaco ARGV` in a warm server if one answers; its exit status, or None (run here)."""
+    if not argv or argv[0] not in SERVED or disabled() or "--no-server" in argv:
+        return None
+    path = socket_path()
+    if not path.exists():
+        return None
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(CONNECT_TIMEOUT_S)
+    try:
+        sock.connect(str(path))
+        header = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)})
+        socket.send_fds(sock, [header.encode() + b"\n"], [0, 1, 2])
+        buf = bytearray()
+        first = _recv_line(sock, buf)
+    except (OSError, ValueError):
+        sock.close()
+        return None  # a stale socket or a server gone: plan here, as without one
+    if first is None or "pid" not in first:
+        sock.close()
+        return None  # refused (stale key, busy, shutting down) before anything ran
+    child = int(first["pid"])
+
+    def forward(signum, _frame):
+        try:
+            os.kill(child, signum)
+        except ProcessLookupError:
+            pass
+
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        sock.settimeout(None)
+        while True:
+            try:
+                msg = _recv_line(sock, buf)
+                break
+            except InterruptedError:
+                continue
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        sock.close()
+    if msg is None or "exit" not in msg:
+        print("esaco: the planning server stopped during the run", file=sys.stderr)
+        return 1
+    return int(msg["exit"])
+
+
+def control(command: str) -> dict | None:
+    """Ask the server for these sources `status` or `stop`; its answer, or None if none runs."""
+    path = socket_path()
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(5.0)
+    try:
+        sock.connect(str(path))
+        sock.sendall(json.dumps({"control": command}).encode() + b"\n")
+        return _recv_line(sock, bytearray())
+    except (OSError, ValueError):
+        return None
+    finally:
+        sock.close()
+
+
+def detach(idle_exit_s: float, timeout_s: float = 300.0) -> int:
+    """Start a server in the background (its own session, its log beside the socket); return
+    once it answers, with its pid, or raise ServeError with the log's last line."""
+    key = server_key()
+    path = socket_path(key)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    log_path = path.with_suffix(".log")
+    pid = os.fork()
+    if pid == 0:  # the intermediate child: a new session, then the server in a grandchild
+        os.setsid()
+        if os.fork() != 0:
+            os._exit(0)
+        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        code = 1
+        try:
+            code = serve(idle_exit_s)
+        except ServeError as e:
+            print(str(e), file=sys.stderr, flush=True)
+        except BaseException as e:  # noqa: BLE001 - into the log, not onto the user's terminal
+            print(f"esaco serve: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+        finally:
+            os._exit(code)
+    os.waitpid(pid, 0)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        info = control("status") if path.exists() else None
+        if info is not None:
+            return int(info["pid"])
+        time.sleep(0.1)
+        try:
+            text = log_path.read_text().strip().splitlines()
+        except OSError:
+            text = []
+        if text and not text[-1].startswith("esaco serve: warm") and "error" in text[-1].lower():
+            raise ServeError(text[-1])
+    raise ServeError(f"esaco serve: no answer at {path} within {timeout_s:g} s (log {log_path})")
+
+
+# ------------------------------------------------------------------ server
+
+
+def _warm_up(log) -> None:
+    """Import and first-use everything `esaco plan` needs, by planning the paper scene once (to
+    /dev/null) in this process: kernels, grid and arm mask, toppra, pinocchio, fcl."""
+    from esaco_tui import cli
+
+    scene = root() / "scenarios" / "paper-3-obstacles.toml"
+    t0 = time.perf_counter()
+    if scene.exists():
+        saved = os.dup(1)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        try:
+            cli.run_command(["plan", str(scene), "--json", "--iterations", "5"])
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(null)
+    else:  # an installed copy without the scenarios: the imports alone
+        cli.build_parser()
+        from core import pipeline, planners  # noqa: F401
+
+        planners.warm_up()
+    log(f"warm in {time.perf_counter() - t0:.1f} s")
+
+
+def _child(conn: socket.socket, listener: socket.socket, req: dict, fds: list[int]) -> None:
+    """In the forked child: become the client's `esaco` process, run its command, report."""
+    listener.close()
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
+        signal.signal(s, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C -> KeyboardInterrupt
+    code = 70
+    try:
+        for target, fd in zip((0, 1, 2), fds, strict=True):
+            os.dup2(fd, target)
+            os.close(fd)
+        sys.stdin = open(0, closefd=False)  # noqa: SIM115 - the client's descriptors, not ours
+        sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115
+        sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
+        os.chdir(req["cwd"])
+        os.environ.clear()
+        os.environ.update(req["env"])
+        sys.argv = ["esaco", *req["argv"]]
+        from esaco_tui import cli
+
+        code = cli.run_command(list(req["argv"]))
+    except SystemExit as e:  # argparse's usage errors
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    except BaseException as e:  # noqa: BLE001 - the client must hear an exit status
+        print(
+            f"esaco: internal error in the planning server: {type(e).__name__}: {e}",
+            file=sys.stderr,
+        )
+        code = 70
+    finally:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except OSError:
+            pass
+        try:
+            conn.sendall(json.dumps({"exit": int(code)}).encode() + b"\n")
+        except OSError:
+            pass
+        os._exit(int(code) & 0xFF)
+
+
+def _receive(conn: socket.socket) -> tuple[dict, list[int]] | None:
+    conn.settimeout(5.0)
+    data, fds, _flags, _addr = socket.recv_fds(conn, MAX_HEADER, 3)
+    buf = bytearray(data)
+    while b"\n" not in buf and len(buf) < MAX_HEADER:
+        chunk = conn.recv(65536)
+        if not chunk:
+            break
+        buf += chunk
+    req = json.loads(bytes(buf).partition(b"\n")[0]) if b"\n" in buf else None
+    if not isinstance(req, dict) or len(fds) != (0 if "control" in req else 3):
+        for fd in fds:
+            os.close(fd)
+        return None
+    return req, fds
+
+
+def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
+    """Warm up, then serve until idle for `idle_exit_s`, SIGTERM/SIGINT, or stale sources."""
+    log = log or (lambda line: print(f"esaco serve: {line}", file=sys.stderr, flush=True))
+    key = server_key()
+    path = socket_path(key)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    if path.parent.stat().st_uid != os.getuid() or path.parent.stat().st_mode & 0o077:
+        raise ServeError(f"esaco serve: {path.parent} must belong to you with mode 0700")
+    probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        probe.connect(str(path))
+        probe.close()
+        raise ServeError(f"esaco serve: a server for these sources already runs at {path}")
+    except (FileNotFoundError, ConnectionRefusedError):
+        probe.close()
+        path.unlink(missing_ok=True)
+    _warm_up(log)
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.unlink(missing_ok=True)
+    listener.bind(str(tmp))
+    os.chmod(tmp, 0o600)
+    listener.listen(16)
+    os.replace(tmp, path)  # appears whole: a client never connects to a half-made server
+    mine = os.stat(path).st_ino
+    children: dict[int, socket.socket] = {}
+    stop = False
+    served = 0
+
+    def on_signal(_signum, _frame):
+        nonlocal stop
+        stop = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    log(f"ready at {path} (key {key}); idle exit after {idle_exit_s:g} s")
+    if ready is not None:
+        ready(path)
+    last = time.monotonic()
+    listener.settimeout(1.0)
+    try:
+        while not stop:
+            _reap(children)
+            try:
+                conn, _ = listener.accept()
+            except TimeoutError:
+                if time.monotonic() - last > idle_exit_s and not children:
+                    log("idle: exiting")
+                    break
+                if server_key() != key:
+                    log("the sources changed: exiting (start a new server)")
+                    break
+                continue
+            except InterruptedError:
+                continue
+            last = time.monotonic()
+            try:
+                got = _receive(conn)
+            except (OSError, ValueError):
+                got = None
+            if got is None:
+                conn.close()
+                continue
+            req, fds = got
+            if "control" in req:
+                served_info = {
+                    "pid": os.getpid(),
+                    "key": key,
+                    "served": served,
+                    "children": sorted(children),
+                    "path": str(path),
+                }
+                if req["control"] == "stop":
+                    stop = True
+                try:
+                    conn.sendall(json.dumps(served_info).encode() + b"\n")
+                except OSError:
+                    pass
+                conn.close()
+                continue
+            served += 1
+            pid = os.fork()
+            if pid == 0:
+                _child(conn, listener, req, fds)
+            for fd in fds:
+                os.close(fd)
+            try:
+                conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
+            except OSError:
+                pass
+            children[pid] = conn
+    finally:
+        listener.close()
+        try:
+            if os.stat(path).st_ino == mine:  # not a newer server's socket
+                path.unlink()
+        except OSError:
+            pass
+        _reap(children, block=True)
+    return 0
+
+
+def _reap(children: dict[int, socket.socket], block: bool = False) -> None:
+    """Collect ended children; tell the client of one that died without saying its status."""
+    while children:
+        try:
+            pid, status = os.waitpid(-1, 0 if block else os.WNOHANG)
+        except ChildProcessError:
+            children.clear()
+            return
+        if pid == 0:
+            return
+        conn = children.pop(pid, None)
+        if conn is None:
+            continue
+        if os.WIFSIGNALED(status):
+            try:  # the child's own report never came: say how it ended
+                conn.sendall(json.dumps({"exit": 128 + os.WTERMSIG(status)}).encode() + b"\n")
+            except OSError:
+                pass
+        conn.close()

@@ -1,0 +1,207 @@
+"""`esaco serve`: a served `esaco plan` is the same command as one in its own process (same
+output, same errors, same exit status), is used only for the same sources and import
+environment, hears Ctrl-C, and reports a worker that died. Real processes, a real socket."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from esaco_tui import serve
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
+ESACO = [sys.executable, "-m", "esaco_tui.cli"]
+STATUS = "import json; from esaco_tui import serve; print(json.dumps(serve.control('status')))"
+TIMING = {"runtime_s", "arm_s"}  # wall-clock figures: the only keys allowed to differ
+
+
+def env_for(sock_dir: Path, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "ESACO_SERVER"}
+    env.update(ESACO_SERVER_DIR=str(sock_dir), PYTHONPATH=str(ROOT), **extra)
+    return env
+
+
+def esaco(env, *args, timeout=300):
+    return subprocess.run(
+        [*ESACO, *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def status(env) -> dict | None:
+    """The server's own answer to `status` (pid, served count, running children), or None."""
+    p = subprocess.run(
+        [sys.executable, "-c", STATUS],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    sock_dir = tmp_path_factory.mktemp("srv")
+    env = env_for(sock_dir)
+    p = esaco(env, "serve", "--detach", "--idle", "300", timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("esaco serve: ready, pid ")
+    yield env
+    esaco(env, "serve", "--stop", timeout=60)
+
+
+def served(env) -> int:
+    info = status(env)
+    assert info is not None, "the server is gone"
+    return info["served"]
+
+
+def test_a_served_plan_prints_what_its_own_process_prints(server):
+    before = served(server)
+    a = esaco(server, "plan", PAPER, "--json", "--seed", "3")
+    assert served(server) == before + 1  # it really went through the server
+    b = esaco(server, "plan", PAPER, "--json", "--seed", "3", "--no-server")
+    assert served(server) == before + 1  # and --no-server did not
+    assert a.returncode == b.returncode == 0, (a.stderr, b.stderr)
+    ja, jb = json.loads(a.stdout), json.loads(b.stdout)
+    assert ja.keys() == jb.keys()
+    assert {k: v for k, v in ja.items() if k not in TIMING} == {
+        k: v for k, v in jb.items() if k not in TIMING
+    }
+    assert a.stderr == b.stderr
+
+
+def test_the_table_and_the_exit_status_of_a_failed_plan_come_through(server, tmp_path):
+    walled = tmp_path / "walled.toml"
+    text = PAPER.read_text()
+    # a wall across the whole workspace between start and goal: no path (exit 1)
+    walled.write_text(
+        text + '\n[[obstacles]]\nname = "WALL"\nmin = [12, 0, 0]\nmax = [13, 25, 25]\n'
+    )
+    before = served(server)
+    a = esaco(server, "plan", walled, "--iterations", "3")
+    assert served(server) == before + 1
+    b = esaco(server, "plan", walled, "--iterations", "3", "--no-server")
+    assert a.returncode == b.returncode == 1
+    assert a.stdout.splitlines()[0] == b.stdout.splitlines()[0]
+    assert a.stderr == b.stderr and a.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        ("missing", None),
+        ("garbled", 'format = "esaco-scenario/1"\n[workspace\nmin = 0\n'),
+        ("usage", None),
+    ],
+    ids=lambda c: c[0],
+)
+def test_bad_input_gets_the_same_one_line_and_exit_2(server, tmp_path, case):
+    name, text = case
+    path = tmp_path / f"{name}.toml"
+    if text is not None:
+        path.write_text(text)
+    args = [path] if name != "usage" else [PAPER, "--runs", "many"]
+    a = esaco(server, "plan", *args)
+    b = esaco(server, "plan", *args, "--no-server")
+    assert a.returncode == b.returncode == 2
+    assert a.stderr == b.stderr and "Traceback" not in a.stderr
+    if name != "usage":
+        assert a.stderr.count("\n") == 1 and str(path) in a.stderr
+
+
+def test_another_import_environment_is_not_served(server):
+    before = served(server)
+    other = dict(server, NUMBA_WARNINGS="0")  # read when numba is imported: another warm state
+    p = esaco(other, "plan", PAPER, "--json", "--iterations", "5")
+    assert p.returncode == 0, p.stderr
+    assert served(server) == before
+
+
+def test_ctrl_c_stops_the_served_run_and_says_so(server):
+    client = subprocess.Popen(
+        [*ESACO, "plan", str(PAPER), "--runs", "1000"],
+        cwd=ROOT,
+        env=server,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not status(server)["children"]:
+            assert time.monotonic() < deadline and client.poll() is None
+            time.sleep(0.2)
+        child = status(server)["children"][0]
+        client.send_signal(signal.SIGINT)
+        out, err = client.communicate(timeout=120)
+    finally:
+        client.kill()
+    assert client.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "esaco: interrupted"
+    assert "successes" not in out  # stopped long before its 1000 runs
+    deadline = time.monotonic() + 60
+    while child in status(server)["children"]:
+        assert time.monotonic() < deadline, "the served run outlived its Ctrl-C"
+        time.sleep(0.2)
+
+
+def test_a_worker_killed_by_a_signal_is_reported_by_its_status(server):
+    client = subprocess.Popen(
+        [*ESACO, "plan", str(PAPER), "--runs", "1000"],
+        cwd=ROOT,
+        env=server,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not status(server)["children"]:
+            assert time.monotonic() < deadline and client.poll() is None
+            time.sleep(0.2)
+        os.kill(status(server)["children"][0], signal.SIGKILL)
+        _out, err = client.communicate(timeout=120)
+    finally:
+        client.kill()
+    assert client.returncode == 128 + signal.SIGKILL
+    assert status(server) is not None  # the server itself lives on
+
+
+def test_the_key_follows_the_sources_and_the_import_environment(tmp_path, monkeypatch):
+    for pkg in serve.PACKAGES:
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "m.py").write_text("x = 1\n")
+    monkeypatch.setattr(serve, "root", lambda: tmp_path)
+    env = {"HOME": "/x"}
+    k0 = serve.server_key(env)
+    assert serve.server_key(dict(env, HOME="/y", ESACO_THREADS="1")) == k0  # read per run
+    assert serve.server_key(dict(env, NUMBA_NUM_THREADS="1")) != k0
+    (tmp_path / "core" / "m.py").write_text("x = 22\n")
+    k1 = serve.server_key(env)
+    assert k1 != k0
+    (tmp_path / "hil" / "new.py").write_text("")
+    assert serve.server_key(env) != k1
+
+
+def test_status_and_stop_without_a_server_say_so(tmp_path):
+    env = env_for(tmp_path / "none")
+    for flag in ("--status", "--stop"):
+        p = esaco(env, "serve", flag, timeout=60)
+        assert p.returncode == 1
+        assert p.stdout.startswith("esaco serve: no server for these sources")
