@@ -296,7 +296,10 @@ def _receive(conn: socket.socket) -> tuple[dict, list[int]] | None:
             break
         buf += chunk
     req = json.loads(bytes(buf).partition(b"\n")[0]) if b"\n" in buf else None
-    if not isinstance(req, dict) or len(fds) != (0 if "control" in req else 3):
+    if not isinstance(req, dict):
+        req = {"control": None}
+    want = 0 if "control" in req else 1 if "worker" in req else 3
+    if not isinstance(req, dict) or len(fds) != want:
         for fd in fds:
             os.close(fd)
         return None
@@ -329,6 +332,7 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
     os.replace(tmp, path)  # appears whole: a client never connects to a half-made server
     mine = os.stat(path).st_ino
     children: dict[int, socket.socket] = {}
+    workers: set[int] = set()  # app workers: no status to report, reaped when they end
     stop = False
     served = 0
 
@@ -346,10 +350,11 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
     try:
         while not stop:
             _reap(children)
+            _reap_workers(workers)
             try:
                 conn, _ = listener.accept()
             except TimeoutError:
-                if time.monotonic() - last > idle_exit_s and not children:
+                if time.monotonic() - last > idle_exit_s and not children and not workers:
                     log("idle: exiting")
                     break
                 if server_key() != key:
@@ -373,6 +378,7 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
                     "key": key,
                     "served": served,
                     "children": sorted(children),
+                    "workers": sorted(workers),
                     "path": str(path),
                 }
                 if req["control"] == "stop":
@@ -384,6 +390,18 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
                 conn.close()
                 continue
             served += 1
+            if "worker" in req:  # the terminal app's planning process, forked warm
+                pid = os.fork()
+                if pid == 0:
+                    _worker_child(conn, listener, req, fds[0])
+                os.close(fds[0])
+                try:
+                    conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
+                except OSError:
+                    pass
+                conn.close()
+                workers.add(pid)
+                continue
             pid = os.fork()
             if pid == 0:
                 _child(conn, listener, req, fds)
@@ -403,6 +421,64 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
             pass
         _reap(children, block=True)
     return 0
+
+
+def _reap_workers(workers: set[int]) -> None:
+    for pid in list(workers):
+        try:
+            done, _status = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            done = pid
+        if done:
+            workers.discard(pid)
+
+
+def _worker_child(conn: socket.socket, listener: socket.socket, req: dict, fd: int) -> None:
+    """In the forked child: the app's planning process (esaco_tui.data.planning), on `fd`."""
+    listener.close()
+    conn.close()
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
+        signal.signal(s, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the app's Ctrl-C is the app's, not ours
+    code = 0
+    try:
+        os.chdir(req["cwd"])
+        os.environ.clear()
+        os.environ.update(req["env"])
+        from esaco_tui.data import planning
+
+        planning.serve_socket(fd, tuple(req["worker"]))
+    except BaseException:  # noqa: BLE001 - the app sees the socket close and restarts one
+        code = 70
+    finally:
+        os._exit(code)
+
+
+def worker(plugins: tuple[str, ...]) -> tuple[socket.socket, int] | None:
+    """A warm planning process for the terminal app, forked by the server for these sources:
+    (the app's end of its socket, its pid), or None when no server answers."""
+    if disabled():
+        return None
+    path = socket_path()
+    if not path.exists():
+        return None
+    mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(CONNECT_TIMEOUT_S * 4)
+    try:
+        sock.connect(str(path))
+        header = json.dumps({"worker": list(plugins), "cwd": os.getcwd(), "env": dict(os.environ)})
+        socket.send_fds(sock, [header.encode() + b"\n"], [theirs.fileno()])
+        first = _recv_line(sock, bytearray())
+    except (OSError, ValueError):
+        first = None
+    finally:
+        sock.close()
+        theirs.close()
+    if not first or "pid" not in first:
+        mine.close()
+        return None
+    return mine, int(first["pid"])
 
 
 def _reap(children: dict[int, socket.socket], block: bool = False) -> None:

@@ -128,6 +128,115 @@ def _warm(scenario) -> str:
     return f"planner ready ({time.perf_counter() - t0:.1f} s to warm up)"
 
 
+class _Conn:
+    """One end of a socket carrying pickled messages (multiprocessing's Connection), sendable
+    from several threads."""
+
+    def __init__(self, sock) -> None:
+        from multiprocessing.connection import Connection
+
+        self.conn = Connection(sock.detach())
+        self.lock = threading.Lock()
+
+    def put(self, msg) -> None:
+        with self.lock:
+            self.conn.send(msg)
+
+
+def serve_socket(fd: int, plugins: Sequence[str]) -> None:
+    """The planning process's loop (`_serve`) on a socket instead of multiprocessing's queues:
+    the process a warm `esaco serve` forks for the app (esaco_tui/serve.py). A reader thread
+    turns the app's messages into the job queue and the cancel flag; EOF ends the loop."""
+    import socket
+
+    conn = _Conn(socket.socket(fileno=fd))
+    jobs: queue.Queue = queue.Queue()
+    cancel = threading.Event()
+
+    def read() -> None:
+        try:
+            while True:
+                kind, value = conn.conn.recv()
+                if kind == "job":
+                    jobs.put(value)
+                elif kind == "cancel":
+                    (cancel.set if value else cancel.clear)()
+        except (EOFError, OSError):
+            jobs.put(None)
+
+    threading.Thread(target=read, name="esaco-planner-reader", daemon=True).start()
+    _serve(jobs, conn, cancel, plugins)
+
+
+class _ServedChild:
+    """The app's side of a planning process forked by `esaco serve`: the queue, event and
+    process interface `PlanningProcess` uses, over one socket."""
+
+    def __init__(self, sock, pid: int) -> None:
+        self._conn = _Conn(sock)
+        self.pid = pid
+        self._cancel = False
+        self._dead = False
+        self.exitcode = None
+
+    # the job queue
+    def put(self, job) -> None:
+        if job is None:
+            self.close()
+            return
+        try:
+            self._conn.put(("job", job))
+        except OSError:
+            self._dead = True
+
+    # the answer queue
+    def get(self, timeout: float):
+        try:
+            if self._conn.conn.poll(timeout):
+                return self._conn.conn.recv()
+        except (EOFError, OSError):
+            self._dead = True
+        raise queue.Empty
+
+    # the cancel event
+    def set(self) -> None:
+        self._cancel = True
+        try:
+            self._conn.put(("cancel", True))
+        except OSError:
+            self._dead = True
+
+    def clear(self) -> None:
+        self._cancel = False
+        try:
+            self._conn.put(("cancel", False))
+        except OSError:
+            self._dead = True
+
+    def is_set(self) -> bool:
+        return self._cancel
+
+    # the process
+    def is_alive(self) -> bool:
+        return not self._dead
+
+    def join(self, timeout: float | None = None) -> None:
+        pass
+
+    def terminate(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._dead = True
+        try:
+            self._conn.conn.close()
+        except OSError:
+            pass
+
+    def cancel_join_thread(self) -> None:
+        pass
+
+
 class PlanningProcess:
     """One child process that plans, one job at a time (see the module docstring)."""
 
@@ -142,11 +251,21 @@ class PlanningProcess:
         self._proc = None
         self._jobs = self._out = self._cancel = None
         self._ident = 0
+        self.served = False  # True while the child is one `esaco serve` forked
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.is_alive():
             return
         self._close_process()
+        from esaco_tui import serve
+
+        got = serve.worker(self._plugins)  # a warm `esaco serve` forks one in no time
+        if got is not None:
+            child = _ServedChild(*got)
+            self._jobs = self._out = self._cancel = self._proc = child
+            self.served = True
+            return
+        self.served = False
         self._jobs, self._out = self._ctx.Queue(), self._ctx.Queue()
         self._cancel = self._ctx.Event()
         self._proc = self._ctx.Process(

@@ -25,7 +25,8 @@ TIMING = {"runtime_s", "arm_s"}  # wall-clock figures: the only keys allowed to 
 
 def env_for(sock_dir: Path, **extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k != "ESACO_SERVER"}
-    env.update(ESACO_SERVER_DIR=str(sock_dir), PYTHONPATH=str(ROOT), **extra)
+    # the test process's own environment (so that it, too, finds the server: the app test)
+    env.update(ESACO_SERVER_DIR=str(sock_dir), **extra)
     return env
 
 
@@ -205,3 +206,35 @@ def test_status_and_stop_without_a_server_say_so(tmp_path):
         p = esaco(env, "serve", flag, timeout=60)
         assert p.returncode == 1
         assert p.stdout.startswith("esaco serve: no server for these sources")
+
+
+def test_the_apps_planning_process_is_forked_warm_and_plans_the_same(server, monkeypatch):
+    from core import scenario as sc
+    from esaco_tui.data.planning import PlanningProcess
+
+    s = sc.load(PAPER)
+    runs = {}
+    for use_server in (True, False):
+        if use_server:
+            monkeypatch.setenv("ESACO_SERVER_DIR", server["ESACO_SERVER_DIR"])
+            monkeypatch.delenv("ESACO_SERVER", raising=False)
+        else:
+            monkeypatch.setenv("ESACO_SERVER", "off")
+        before = status(server)["served"]
+        proc = PlanningProcess()
+        try:
+            seen = []
+            proc.start(s)
+            run = proc.plan(
+                s, "esaco", 4, on_progress=lambda it, of, best, seen=seen: seen.append(it)
+            )
+            assert proc.served is use_server
+            assert status(server)["served"] == before + (1 if use_server else 0)
+            assert seen and seen[-1] == s.planner.iterations  # progress crosses the socket
+        finally:
+            proc.close()
+        runs[use_server] = run
+    a, b = runs[True].result, runs[False].result
+    assert a.success and b.success
+    assert a.path_length == b.path_length
+    assert (a.path == b.path).all()
