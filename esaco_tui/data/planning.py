@@ -14,8 +14,11 @@ raises `Cancelled` at its next iteration. The child is started on first use (`st
 early, in the background) and warms itself up: imports, compiled kernels, and an A* plan and a
 short ESACO plan of the scene the app opened (grid, arm mask and the arm stage's libraries), so the first plan a person
 asks for pays for none of that. A child that dies is reported as `PlanningError` and replaced at
-the next call. Messages cross as tuples on two queues; results are pickled (plain dataclasses
-and numpy arrays).
+the next call. Messages cross as tuples on two queues; results are pickled (plain
+dataclasses and numpy arrays). When a warm `esaco serve` runs for the same sources
+(esaco_tui/serve.py), the child is a fork of it instead of a new interpreter: the same loop on
+one socket (jobs, progress, cancel), ready at once, with only the scene's own grid and mask left
+to warm.
 """
 
 from __future__ import annotations
@@ -115,6 +118,17 @@ def _warm(scenario) -> str:
     planners.warm_up()  # the compiled kernels
     if scenario is None:
         return f"planner ready ({time.perf_counter() - t0:.1f} s)"
+    if _FORKED_WARM:
+        # a fork of a warm `esaco serve`: every library and first use is paid already; what is
+        # this scene's own is its arm model, grid and arm mask
+        try:
+            from core.arm import pipeline as arm_pipeline
+
+            arm_pipeline.arm_of(scenario)
+            planners.make_problem(scenario)
+        except Exception as e:  # noqa: BLE001 - the plan itself reports a scene's problem
+            return f"planner ready (warm server); this scene: {type(e).__name__}: {e}"
+        return f"planner ready (warm server, {time.perf_counter() - t0:.1f} s for this scene)"
     from dataclasses import replace
 
     try:
@@ -143,12 +157,17 @@ class _Conn:
             self.conn.send(msg)
 
 
+_FORKED_WARM = False  # set in a planning process forked by a warm `esaco serve`
+
+
 def serve_socket(fd: int, plugins: Sequence[str]) -> None:
     """The planning process's loop (`_serve`) on a socket instead of multiprocessing's queues:
     the process a warm `esaco serve` forks for the app (esaco_tui/serve.py). A reader thread
     turns the app's messages into the job queue and the cancel flag; EOF ends the loop."""
     import socket
 
+    global _FORKED_WARM
+    _FORKED_WARM = True
     conn = _Conn(socket.socket(fileno=fd))
     jobs: queue.Queue = queue.Queue()
     cancel = threading.Event()
