@@ -15,6 +15,10 @@ Rows and how each is measured:
   command's modules, numba's kernels loaded from disk, the arm stage's libraries), grid (the
   scenario's grid with the arm's cells, mask read from disk), planner (ESACO's `runtime_s`) and
   the arm stage (IK, timing, collision, energy, and the board's motion).
+- the same `esaco plan` with a warm server running (`esaco serve --detach`, started for the row
+  in a folder of its own and stopped after it): the client's wall time, the run being made in a
+  fork of the server; and the app's first plan with that server (its planning process is then a
+  fork too). Every other row runs with ESACO_SERVER=off, whatever the machine runs.
 - planner rows, in one warm process: ESACO's own `runtime_s` (median over seeds), beside A* on
   the same grid (scipy's Dijkstra, `astar`) and OMPL's RRTConnect with path simplification
   (`ompl-rrtconnect`, the same exact checker).
@@ -59,9 +63,41 @@ def med(xs) -> float:
 # ------------------------------------------------------------------ whole processes
 
 
-def process_times(cmd: list[str], runs: int) -> dict:
+def bench_env(**extra: str) -> dict:
+    """The environment of every measured process: no warm server (`esaco serve`) unless a row
+    asks for one (`extra`)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ESACO_SERVER="off")
+    env.update(extra)
+    return env
+
+
+class WarmServer:
+    """`esaco serve --detach` in a folder of its own, for the rows measured with a server."""
+
+    def __enter__(self) -> dict:
+        import tempfile
+
+        self.dir = tempfile.mkdtemp(prefix="esaco-bench-")
+        self.env = bench_env(ESACO_SERVER="on", ESACO_SERVER_DIR=self.dir)
+        p = subprocess.run(
+            [*ESACO, "serve", "--detach", "--idle", "900"],
+            cwd=ROOT,
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+        if p.returncode != 0:
+            raise SystemExit(f"esaco serve failed: {p.stderr.strip()[-300:]}")
+        return self.env
+
+    def __exit__(self, *exc) -> None:
+        subprocess.run([*ESACO, "serve", "--stop"], cwd=ROOT, env=self.env, capture_output=True)
+
+
+def process_times(cmd: list[str], runs: int, env: dict | None = None) -> dict:
     """Wall and CPU (user + system of the child) of `runs` runs after one unmeasured run."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = env or bench_env()
     subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False)
     walls, cpus = [], []
     for _ in range(runs):
@@ -114,7 +150,7 @@ print(json.dumps(out))
 
 
 def breakdown(what: str, scenario: Path, runs: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = bench_env()
 
     def cmd():
         return [PY, "-c", PROBE, what, str(scenario), repr(time.monotonic())]
@@ -221,8 +257,8 @@ print(json.dumps(out))
 """
 
 
-def app_rows(runs: int) -> dict | str:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+def app_rows(runs: int, env: dict | None = None) -> dict | str:
+    env = env or bench_env()
     cmd = [PY, "-c", APP_PROBE, str(PAPER), str(runs)]
     subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
@@ -267,6 +303,9 @@ def main() -> int:
     ref_proc = f"python -c pass {pass_['wall']:.3f} s; import numpy {numpy_['wall']:.3f} s"
     check = process_times([*ESACO, "check", str(PAPER)], args.runs)
     plan = process_times([*ESACO, "plan", str(PAPER)], args.runs)
+    with WarmServer() as served_env:
+        plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
+        app_served = None if args.quick else app_rows(3, served_env)
     bc = breakdown("check", PAPER, args.runs)
     bp = breakdown("plan", PAPER, args.runs)
     rows.append(
@@ -275,6 +314,14 @@ def main() -> int:
             f"{plan['wall']:.2f} s (cpu {plan['cpu']:.2f} s)",
             "≤ 1.0 s",
             ref_proc,
+        )
+    )
+    rows.append(
+        (
+            "`esaco plan` paper scene, whole process, wall, warm server running (`esaco serve`)",
+            f"{plan_served['wall']:.2f} s (cpu {plan_served['cpu']:.2f} s)",
+            "≤ 1.0 s",
+            "the client's cpu; the run is in a fork of the server",
         )
     )
     rows.append(
@@ -308,7 +355,16 @@ def main() -> int:
                 "medians of runtime_s",
             )
         )
-    else:
+    if isinstance(app_served, dict):
+        rows.append(
+            (
+                "first plan after `esaco-tui` opens (key to row), warm server running",
+                f"{app_served['first_row']:.2f} s",
+                "≤ 1.0 s",
+                f"app open {app_served['open']:.2f} s; ESACO {med(app_served['runtime_s']):.4f} s",
+            )
+        )
+    if not isinstance(app, dict):
         why = "skipped (--quick)" if args.quick else f"not measured: {app}"
         rows.append(
             ("first plan after `esaco-tui` opens (key to row in Table 4)", why, "≤ 1.0 s", "")
