@@ -227,7 +227,7 @@ def plan_motion(source: str, algorithm: str | None = None, seed: int | None = No
         motion, why = pipeline.sendable(pr)
         if motion is None:
             raise Refused(f"{source}: {why}")
-        return s, motion
+        return s, motion, pr.trajectory
     try:
         text = sys.stdin.readline() if source == "-" else open(source).readline()
     except OSError as e:
@@ -260,16 +260,37 @@ def plan_motion(source: str, algorithm: str | None = None, seed: int | None = No
     motion, why, _ = pipeline.motion_for(s, traj)
     if motion is None:
         raise Refused(f"{source}: {why}")
-    return s, motion
+    return s, motion, traj
+
+
+def motion_from_pose(board, scenario, motion, trajectory):
+    """The motion to arm and stream on `board`: `motion` when the board's pose is unknown (the
+    pulses start at the motion's first sample) or already there; else the same trajectory with
+    its approach planned and verified from where the board stands, so that ARM moves nothing
+    (its straight ramp would be unchecked). Raises `Refused` when no such motion passes."""
+    import numpy as np
+
+    from core import pipeline
+    from hil.board import known_pose, motion_samples, ramps_to
+
+    pose = known_pose(board)
+    if not ramps_to(pose, motion_samples(motion)[1][0]):
+        return motion
+    where = ", ".join(f"{v:.1f}" for v in pose)
+    again, why, _ = pipeline.motion_for(scenario, trajectory, current=np.radians(pose))
+    if again is None:
+        raise Refused(f"the board stands at ({where}) deg: from there {why}")
+    print(f"the board stands at ({where}) deg: approach planned and verified from there")
+    return again
 
 
 def cmd_stream(args) -> int:
     from hil.board import motion_samples, stream_motion, synthetic_trajectory
 
-    scenario = motion = None
+    scenario = motion = planned = None
     if args.plan:
         try:
-            scenario, motion = plan_motion(args.plan, args.algorithm, args.seed)
+            scenario, motion, planned = plan_motion(args.plan, args.algorithm, args.seed)
         except BadPlanInput as e:
             if str(e):  # (a scenario's own errors are printed by load_scenario, one per line)
                 print(f"esaco hil: {e}", file=sys.stderr)
@@ -306,6 +327,13 @@ def cmd_stream(args) -> int:
     line = _ProgressLine()
 
     def go(rig, b):
+        nonlocal motion, t, q
+        if motion is not None:
+            try:
+                motion = motion_from_pose(b, scenario, motion, planned)
+            except Refused as e:
+                return _fail(str(e))
+            t, q = motion_samples(motion)
         with _stop_on_signals(b):
             try:
                 b.arm(q[0], 45.0)

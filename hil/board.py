@@ -167,6 +167,29 @@ def motion_samples(motion) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(motion.trajectory.t, float), np.degrees(motion.trajectory.q)
 
 
+STATUS_POSE_KNOWN = 0x04  # STATUS flags bit 2 (PROTOCOL.md section 4): the board knows its pose
+
+
+def known_pose(board) -> np.ndarray | None:
+    """The board's commanded pose (6 joints, degrees) when it knows it (armed since boot and not
+    DISARMed: STATUS flags bit 2), else None. An ARM ramps from this pose in a straight line
+    (PROTOCOL.md section 6), so a motion armed elsewhere would move the arm along a line no
+    check has passed: a verified motion must start here (`core.pipeline.motion_for(...,
+    current=...)` plans and verifies the approach from it)."""
+    st = board.status()
+    if not st.flags & STATUS_POSE_KNOWN:
+        return None
+    return np.asarray(st.q_ddeg[:6], float) / 10.0
+
+
+def ramps_to(pose_deg, q_deg) -> bool:
+    """Whether arming at `q_deg` moves the board from `pose_deg` (a known pose; None: unknown,
+    the pulses then start at `q_deg`): they differ in the board's deci-degrees."""
+    if pose_deg is None:
+        return False
+    return to_ddeg(np.asarray(q_deg, float)[:6]) != to_ddeg(np.asarray(pose_deg, float)[:6])
+
+
 REST_S = 0.2  # the board rests this long between the parts of a motion (approach, path, return)
 
 

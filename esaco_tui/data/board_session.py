@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SIM = "sim"
+STATUS_POSE_KNOWN = 0x04  # STATUS flags bit 2 (firmware/PROTOCOL.md section 4)
 
 
 class BoardSessionError(RuntimeError):
@@ -38,6 +39,7 @@ class Telemetry:
     timeouts: int
     uptime_ms: int
     at: float  # monotonic time of the reading
+    pose_known: bool = False  # the board knows its pose: an ARM ramps from `q_deg` (unchecked)
 
 
 def list_targets() -> list[tuple[str, str]]:
@@ -147,7 +149,17 @@ class BoardSession:
                 timeouts=s.timeouts,
                 uptime_ms=st.uptime_ms,
                 at=time.monotonic(),
+                pose_known=bool(st.flags & STATUS_POSE_KNOWN),
             )
+
+    def known_pose(self) -> np.ndarray | None:
+        """The board's commanded pose (6 joints, degrees) when it knows it, else None
+        (hil.board.known_pose: an ARM elsewhere would ramp from it along an unchecked line)."""
+        from hil.board import known_pose
+
+        with self._lock:
+            b = self._need()
+            return self._call("STATUS failed", known_pose, b)
 
     def stop(self) -> None:
         b = self._need()

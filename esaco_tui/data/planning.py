@@ -68,6 +68,17 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
         if kind == "warm":
             out.put(("warm", ident, _warm(*args)))
             continue
+        if kind == "motion":  # a run's trajectory verified from another pose (the board's)
+            from core import pipeline
+
+            scenario, trajectory, current = args
+            try:
+                motion, why, _s = pipeline.motion_for(scenario, trajectory, current=current)
+                out.put(("done", ident, pickle.dumps((motion, why))))
+            except Exception as e:  # noqa: BLE001 - reported to the app, never fatal
+                text = f"the motion stage raised {type(e).__name__}: {e}"
+                out.put(("raised", ident, (text, traceback.format_exc())))
+            continue
         scenario, algorithm, seed = args
         progress = _Progress(out, ident)
 
@@ -360,6 +371,17 @@ class PlanningProcess:
         what, payload = self._call("plan", (scenario, algorithm, seed), relay, cancelled)
         if what == "cancelled":
             raise Cancelled()
+        if what == "raised":
+            raise PlannerRaised(payload[0])
+        return pickle.loads(payload)
+
+    def motion_from(self, scenario, trajectory, current_rad, cancelled=lambda: False):
+        """(Motion or None, why not): `trajectory` (a run's planned ArmTrajectory) with its
+        approach planned and verified from `current_rad` (where the board stands), by the same
+        pipeline stage as every motion (core.pipeline.motion_for). Raises `PlannerRaised` or
+        `PlanningError` like `plan`."""
+        args = (scenario, trajectory, tuple(float(v) for v in current_rad))
+        what, payload = self._call("motion", args, lambda what, p: None, cancelled)
         if what == "raised":
             raise PlannerRaised(payload[0])
         return pickle.loads(payload)

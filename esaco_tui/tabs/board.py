@@ -21,6 +21,7 @@ from textual.worker import get_current_worker
 
 from esaco_tui.data import recording
 from esaco_tui.data.board_session import BoardSession, BoardSessionError
+from esaco_tui.data.planning import PlannerRaised, PlanningError
 from esaco_tui.data.runs import Run, describe, refusal, samples_deg
 from esaco_tui.messages import BoardEvent, Recorded, SendProgressed, TelemetryRead
 from esaco_tui.tabs import while_shown
@@ -28,7 +29,6 @@ from esaco_tui.widgets.board_panel import BoardPanel
 
 TELEMETRY_PERIOD_S = 0.1
 GRIPPER_DEG = 45.0  # the gripper's angle while a motion runs (the plans do not move it)
-AT_START_DEG = 0.5  # the board is at a motion's start when every joint is this close to it
 LOST_AFTER = 3  # telemetry failures in a row that mean the board is gone
 
 
@@ -222,14 +222,22 @@ class BoardTab(Vertical):
         return np.zeros(6)
 
     def _arm(self, home_deg: np.ndarray) -> None:  # a thread worker
+        # Where the board knows its pose (armed before, stopped part-way), an ARM elsewhere would
+        # ramp there in a straight line no check has passed: arm where it stands instead; a send
+        # then plans and verifies the approach from there.
+        from hil.board import ramps_to
+
         try:
-            self.session.arm(home_deg, GRIPPER_DEG)
+            pose = self.session.known_pose()
+            at = home_deg if pose is None or not ramps_to(pose, home_deg) else pose
+            self.session.arm(at, GRIPPER_DEG)
         except BoardSessionError as e:
             self.post_message(BoardEvent(str(e), error=True))
             return
-        where = ", ".join(f"{v:.0f}" for v in home_deg)
+        where = ", ".join(f"{v:.0f}" for v in at)
+        said = "at home" if at is home_deg else "where it stands"
         self.post_message(
-            BoardEvent(f"armed at home ({where}°, gripper {GRIPPER_DEG:.0f}°)", stopped=False)
+            BoardEvent(f"armed {said} ({where}°, gripper {GRIPPER_DEG:.0f}°)", stopped=False)
         )
 
     @on(Button.Pressed, "#send")
@@ -247,15 +255,9 @@ class BoardTab(Vertical):
         if any(w.group == "board-send" and w.is_running for w in self.app.workers):
             self.notify("a trajectory is still being sent (f9 stops the board)", severity="warning")
             return
-        t, q = samples_deg(self.chosen.motion)
         tm = self.telemetry
-        if tm is not None and np.max(np.abs(np.asarray(tm.q_deg[:6]) - q[0])) > AT_START_DEG:
-            # the motion was verified from its first sample on: the arm must be there
-            self._log(
-                f"not sent: the board is not where {self.chosen.label}'s motion starts "
-                "(Arm puts it there)",
-                error=True,
-            )
+        if tm is not None and not tm.pose_known:
+            self._log("not sent: the board is not armed (Arm first)", error=True)
             return
         self._log(f"sending {describe(self.chosen)}")
         self._work(self._send, self.chosen, group="board-send")
@@ -267,8 +269,13 @@ class BoardTab(Vertical):
                 rec.sent(run.scenario, run.result, run.label)
             except recording.RecordingUnavailable as e:
                 self.post_message(Recorded(error=f"recording failed: {e}", board_lost=True))
-        t, q = samples_deg(run.motion)
         worker = get_current_worker()
+        try:
+            motion = self._motion_from_the_board(run)
+        except BoardSessionError as e:
+            self.post_message(BoardEvent(str(e), error=True, send_failed=True))
+            return
+        t, q = samples_deg(motion)
         try:
             rep = self.session.send(
                 t,
@@ -291,6 +298,32 @@ class BoardTab(Vertical):
                 f"NAKs {rep.naks}, link quality {rep.link_quality:.0%}); the board runs its queue"
             )
         )
+
+    def _motion_from_the_board(self, run: Run):
+        """The motion to stream: the run's own when the board stands at its start; else the
+        run's trajectory with the approach planned and verified from where the board stands
+        (in the planning process, by core.pipeline.motion_for), so ARM never ramps and nothing
+        unchecked moves. Raises BoardSessionError with the reason when none passes."""
+        from hil.board import ramps_to
+
+        pose = self.session.known_pose()
+        if pose is None:
+            raise BoardSessionError("not sent: the board is not armed (Arm first)")
+        if not ramps_to(pose, samples_deg(run.motion)[1][0]):
+            return run.motion
+        where = ", ".join(f"{v:.1f}" for v in pose)
+        try:
+            motion, why = self.app.planning.motion_from(
+                run.scenario, run.result.trajectory, np.radians(pose)
+            )
+        except (PlannerRaised, PlanningError) as e:
+            raise BoardSessionError(f"not sent: {e}") from None
+        if motion is None:
+            raise BoardSessionError(f"not sent: from where the board stands ({where}°), {why}")
+        self.post_message(
+            BoardEvent(f"the board stands at ({where})°: approach planned and verified from there")
+        )
+        return motion
 
     @on(SendProgressed)
     @while_shown

@@ -150,3 +150,32 @@ def test_the_check_fails_for_a_motion_executed_slower_than_verified_or_through_a
     dropped = Q.copy()
     dropped[:, 1] -= np.radians(30)
     assert not check_executed(s, m, T, dropped, FRAME_S).collision_free
+
+
+def test_a_board_that_knows_its_pose_gets_the_approach_from_there_and_arm_moves_nothing(sim_rig):
+    # ARM ramps from a pose the board knows in a straight line nobody checked (PROTOCOL.md
+    # section 6). `esaco hil stream --plan` therefore plans and verifies the approach from where
+    # the board stands, arms there (no ramp), and the executed motion passes the whole check.
+    from esaco_tui.cli_hil import motion_from_pose
+    from hil.board import known_pose, ramps_to
+
+    s = sc.load(REPO / "scenarios" / "paper-3-obstacles.toml")
+    pr = pipeline.run(s, "esaco", 1)
+    board = sim_rig.connect()
+    try:
+        assert known_pose(board) is None  # after boot: the pulses would start at the ARM pose
+        assert motion_from_pose(board, s, pr.motion, pr.trajectory) is pr.motion
+        _, q = motion_samples(pr.motion)
+        stood = q[pr.motion.path][len(q[pr.motion.path]) // 2]  # stopped half-way along the path
+        board.arm(stood, GRIP)
+        pose = known_pose(board)
+        assert pose is not None and not ramps_to(pose, stood)
+        assert ramps_to(pose, q[0])  # the motion as planned would ramp from here to its start
+        m = motion_from_pose(board, s, pr.motion, pr.trajectory)
+        _, q2 = motion_samples(m)
+        assert not ramps_to(pose, q2[0])
+        assert np.allclose(m.trajectory.q[m.path], pr.motion.trajectory.q[pr.motion.path])
+        ex = execute(sim_rig, board, s, m)
+        assert ex.ok, ex.lines()
+    finally:
+        board.close()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import shutil
 
 import pytest
-from textual.widgets import DataTable, Input, SelectionList
+from textual.widgets import DataTable, Input, Log, SelectionList
 
 from esaco_tui.app import EsacoApp
 from esaco_tui.data.document import ScenarioDocument
@@ -78,6 +78,29 @@ def test_connect_sim_send_telemetry_moves_and_stop_freezes_it(paper_copy):
             assert board.telemetry.q_deg == frozen  # STOP froze the arm
             assert board.telemetry.last_error == "STOP_BYTE"
             assert app.is_running
+            # Arm after the STOP: the board knows where it stands, and an ARM at home would ramp
+            # there along a line no check passed; it is armed where it stands, nothing moves...
+            assert board.telemetry.pose_known
+            await pilot.click("#arm")
+            await wait_for(pilot, lambda: board.telemetry.state == "IDLE", 10, "armed again")
+            assert board.telemetry.q_deg[:6] == frozen[:6]
+            log = app.query_one("#board-log", Log)
+            assert any("armed where it stands" in line for line in log.lines)
+            # ... and the send plans and verifies the approach from there, then moves
+            queued = board.telemetry.segments_queued
+            await pilot.click("#send")
+            await wait_for(
+                pilot,
+                lambda: any("approach planned and verified from there" in x for x in log.lines),
+                60,
+                "the approach from the stopped pose",
+            )
+            await wait_for(pilot, lambda: board.telemetry.state == "MOVING", 10, "MOVING again")
+            await wait_for(
+                pilot, lambda: board.telemetry.segments_queued > queued, 10, "segments queued"
+            )
+            await pilot.press("f9")
+            await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED again")
             await pilot.click("#disconnect")
             await wait_for(pilot, lambda: not board.session.connected, 10, "disconnect")
 
