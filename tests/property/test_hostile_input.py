@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from core import scenario as sc
 from esaco_tui.cli import main
+from tests.scenario_text import toml_of
 
 KEYS = [
     "format", "name", "units", "workspace.min", "workspace.max", "workspace.resolution",
@@ -80,17 +81,7 @@ def hostile_docs(draw) -> str:
     if draw(st.booleans()):
         items["planner.ants"] = draw(st.sampled_from(["1000000", "10000", "1000000000"]))
         items["planner.iterations"] = draw(st.sampled_from(["1000000", "100000", "1000000000"]))
-    tables: dict[str, list[str]] = {}
-    top = []
-    for k, v in items.items():
-        if "." in k:
-            t, key = k.split(".", 1)
-            tables.setdefault(t, []).append(f"{key} = {v}")
-        else:
-            top.append(f"{k} = {v}")
-    out = "\n".join(top) + "\n"
-    for t, lines in tables.items():
-        out += f"\n{'[[obstacles]]' if t == 'obstacles' else f'[{t}]'}\n" + "\n".join(lines) + "\n"
+    out = toml_of(items)
     if draw(st.booleans()):  # a dotted key as deep as a file allows
         out += "\n[part]\n" + ".".join(["a"] * draw(st.sampled_from([33, 100_000]))) + " = 1\n"
     return out

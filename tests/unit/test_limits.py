@@ -14,6 +14,7 @@ import pytest
 
 from core import scenario as sc
 from esaco_tui.cli import main
+from tests.scenario_text import toml_of
 
 BASE = {
     "format": '"esaco-scenario/1"',
@@ -31,18 +32,7 @@ def doc(extra_tables: str = "", box: str = BOX, **values: str) -> str:
     """A scenario text: the paper scene's keys, with `values` ("table.key" spelled table__key)."""
     items = dict(BASE)
     items.update({k.replace("__", "."): v for k, v in values.items()})
-    tables: dict[str, list[str]] = {}
-    top = []
-    for k, v in items.items():
-        if "." in k:
-            t, key = k.split(".", 1)
-            tables.setdefault(t, []).append(f"{key} = {v}")
-        else:
-            top.append(f"{k} = {v}")
-    out = "\n".join(top) + "\n"
-    for t, lines in tables.items():
-        out += f"\n[{t}]\n" + "\n".join(lines) + "\n"
-    return out + "\n" + box + extra_tables
+    return toml_of(items) + "\n" + box + extra_tables
 
 
 def run_cli(capsys, *argv: str) -> tuple[int, list[str]]:

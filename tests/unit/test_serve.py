@@ -134,7 +134,9 @@ def test_another_import_environment_is_not_served(server):
     assert served(server) == before
 
 
-def test_ctrl_c_stops_the_served_run_and_says_so(server):
+def long_served_plan(server, act):
+    """Start a long `esaco plan` through the server, wait for its child, call `act(client,
+    child_pid)`, and return (exit status, stdout, stderr) of the client."""
     client = subprocess.Popen(
         [*ESACO, "plan", str(PAPER), "--runs", "1000"],
         cwd=ROOT,
@@ -148,39 +150,33 @@ def test_ctrl_c_stops_the_served_run_and_says_so(server):
         while not status(server)["children"]:
             assert time.monotonic() < deadline and client.poll() is None
             time.sleep(0.2)
-        child = status(server)["children"][0]
-        client.send_signal(signal.SIGINT)
+        act(client, status(server)["children"][0])
         out, err = client.communicate(timeout=120)
     finally:
         client.kill()
-    assert client.returncode == 130, err
+    return client.returncode, out, err
+
+
+def test_ctrl_c_stops_the_served_run_and_says_so(server):
+    seen = []
+
+    def interrupt(client, child):
+        seen.append(child)
+        client.send_signal(signal.SIGINT)
+
+    code, out, err = long_served_plan(server, interrupt)
+    assert code == 130, err
     assert err.strip().splitlines()[-1] == "esaco: interrupted"
     assert "successes" not in out  # stopped long before its 1000 runs
     deadline = time.monotonic() + 60
-    while child in status(server)["children"]:
+    while seen[0] in status(server)["children"]:
         assert time.monotonic() < deadline, "the served run outlived its Ctrl-C"
         time.sleep(0.2)
 
 
 def test_a_worker_killed_by_a_signal_is_reported_by_its_status(server):
-    client = subprocess.Popen(
-        [*ESACO, "plan", str(PAPER), "--runs", "1000"],
-        cwd=ROOT,
-        env=server,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        deadline = time.monotonic() + 120
-        while not status(server)["children"]:
-            assert time.monotonic() < deadline and client.poll() is None
-            time.sleep(0.2)
-        os.kill(status(server)["children"][0], signal.SIGKILL)
-        _out, err = client.communicate(timeout=120)
-    finally:
-        client.kill()
-    assert client.returncode == 128 + signal.SIGKILL
+    code, _out, _err = long_served_plan(server, lambda client, child: os.kill(child, 9))
+    assert code == 128 + signal.SIGKILL
     assert status(server) is not None  # the server itself lives on
 
 
