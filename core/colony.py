@@ -24,8 +24,6 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from core.geometry_jit import segment_free
-
 N_MOVES = 26
 
 # The parallel loop's threading layer: a fork-safe one (TBB if installed, else numba's own
@@ -50,12 +48,22 @@ def _mix(z):
 
 
 @njit(cache=True, inline="always")
+def _next(z):
+    """One step of SplitMix64 on the state z: (new state, uniform [0, 1)). Scalars only, so the
+    hot loops keep the state in a register (an array argument would be reference-counted at
+    every call)."""
+    z = z + _GOLDEN
+    return z, np.float64(_mix(z) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
 def _rand(rng):
     """Uniform [0, 1) from a SplitMix64 stream (state in rng[0]). SplitMix64 is a tiny, well-tested
     generator; numba's np.random has one stream per thread, which would make results depend on
     how ants are spread over threads."""
-    rng[0] = rng[0] + _GOLDEN
-    return np.float64(_mix(rng[0]) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    z, u = _next(rng[0])
+    rng[0] = z
+    return u
 
 
 @njit(cache=True)
@@ -65,12 +73,64 @@ def stream_seed(seed, index):
     return _mix(_mix(np.uint64(seed) + _GOLDEN) ^ _mix(np.uint64(index) * _GOLDEN + _MIX1))
 
 
+# A decision by rejection: this many draws from all valid moves before the exact scan of the
+# allowed ones decides (`_walk`), and this many uniform proposals for one heuristic draw before
+# its exact roulette does (`_walk`).
+TRIES = 8
+PROPOSALS = 16
+
+
+@njit(cache=True, nogil=True)
+def heuristic_rows(nbr, delta, eta_cell, eta_dir):
+    """Per cell, for the rejection sampler of `_walk`: (valid, htot, hmax) with bit d of valid[i]
+    set when move d of cell i is valid, htot[i] the sum of eta^beta = eta_cell[j] * eta_dir[d]
+    over the cell's valid moves (in move order) and hmax[i] its largest term. A function of the
+    problem alone (grid, goal, heuristic, beta): the planner keeps it with the grid
+    (`core.planners.heuristic_table`). Raises if the grid's moves are not cell + delta[d]."""
+    n = nbr.shape[0]
+    valid = np.zeros(n, np.int32)
+    htot = np.zeros(n)
+    hmax = np.zeros(n)
+    for i in range(n):
+        v = 0
+        total = 0.0
+        top = 0.0
+        for d in range(N_MOVES):
+            j = nbr[i, d]
+            if j >= 0:
+                if j != i + delta[d]:
+                    raise ValueError("a grid move is not cell + delta[d]")
+                v |= 1 << d
+                h = eta_cell[j] * eta_dir[d]
+                total += h
+                if h > top:
+                    top = h
+        valid[i] = v
+        htot[i] = total
+        hmax[i] = top
+    return valid, htot, hmax
+
+
+@njit(cache=True, inline="always")
+def _clamp(t, tau_min, tau_max):
+    if t < tau_min:
+        return tau_min
+    if t > tau_max:
+        return tau_max
+    return t
+
+
 @njit(cache=True)
 def _walk(
     nbr,
+    valid,
+    delta,
+    htot,
+    hmax,
     eta_cell,
     eta_dir,
     tau,
+    dep,
     base,
     g,
     tau_min,
@@ -90,84 +150,192 @@ def _walk(
 ):
     """One ant from start to goal. Fills cells[:L] and dirs[:L-1]; returns L (0 if it failed).
 
-    `eta_cell` and `eta_dir` arrive already raised to the power beta (their product is eta^beta).
+    `eta_cell` and `eta_dir` arrive already raised to the power beta (their product is eta^beta);
+    `valid`, `htot`, `hmax` are `heuristic_rows` of them and `delta[d]` is the index offset of
+    move d (the move d from cell i, when valid, goes to i + delta[d]).
 
     Eq. 11 (ACO) or Eq. 14 (EACO, `use_omega`): for each decision omega0 ~ U[0, 1]; omega0 <= omega
     chooses by the heuristic alone, otherwise by pheromone and heuristic. Moves to cells already
     visited by this ant are not allowed (tabu). At a dead end the ant steps back (the cell it leaves
     stays tabu) or, with `die`, gives up.
+
+    How a decision is made. Its distribution is the roulette over the allowed moves with weights
+    w_d = tau_d^alpha * eta_d^beta (eta_d^beta alone by the heuristic): the distribution over all
+    valid moves conditioned on the move's cell not being tabu. So a move is drawn from the valid
+    moves and kept when its cell is not tabu (rejection; only the drawn cell's mark is read); after
+    TRIES tabu draws (mostly a dead end) the exact scan of the allowed moves decides, the roulette
+    as it was always made. Both ways give that same distribution.
+
+    The draw from the valid moves reads no more than it must. Bit d of `dep[cur]` is set when move
+    d of the cell has been deposited on; every other move has the pheromone c0 = tau0 * g
+    (clamped), and a deposit only adds to tau0, so w_d = c0^alpha * eta_d^beta + x_d with the
+    excess x_d = (tau_d^alpha - c0^alpha) * eta_d^beta >= 0 on the deposited moves alone (a tabu
+    one's excess is left out: it would be rejected). With probability c0^alpha * htot / (c0^alpha *
+    htot + sum x) the draw is the heuristic's draw, eta_d^beta / htot, else a deposited move by
+    its excess. The heuristic's draw is itself by rejection: a move d uniform over the 26, kept
+    when it is valid and u * hmax < eta_d^beta (hmax the cell's largest weight), so it reads one
+    weight; after PROPOSALS proposals (next to the goal the weights differ a lot) its exact
+    roulette over the valid moves decides. By the heuristic alone only the heuristic's draw is
+    made. Every step is exact, so the decision has Eq. 11's (Eq. 14's) distribution; what changes
+    is which uniforms of the ant's stream are used (tests/unit/test_colony.py).
+
+    Written as one function on purpose: numba reference-counts the array arguments of every call,
+    even an inlined one, which cost more than a decision itself.
     """
+    ex_d = np.empty(N_MOVES, np.int64)
+    ex_cum = np.empty(N_MOVES, np.float64)
     cand_d = np.empty(N_MOVES, np.int64)
-    cand_j = np.empty(N_MOVES, np.int64)
     w = np.empty(N_MOVES, np.float64)
+    # The pheromone of a move no ant has deposited on, as Eq. 11 reads it (tau0 * g, clamped).
+    c0 = _clamp(base * g, tau_min, tau_max)
+    c0a = c0 if alpha == 1.0 else c0**alpha
+    z = rng[0]
     cells[0] = start
     stamp[start] = mark
     n_cells = 1
     steps = 0
     while cells[n_cells - 1] != goal:
         cur = cells[n_cells - 1]
-        heuristic_only = use_omega and _rand(rng) <= omega
-        n = 0
-        total = 0.0
-        for d in range(N_MOVES):
-            j = nbr[cur, d]
-            if j < 0 or stamp[j] == mark:
-                continue
-            h = eta_cell[j] * eta_dir[d]
-            if heuristic_only:
-                wt = h
-            else:
-                raw = tau[cur, d]
-                if raw == 0.0:
-                    raw = base
-                t = raw * g
-                if t < tau_min:
-                    t = tau_min
-                elif t > tau_max:
-                    t = tau_max
-                wt = (t if alpha == 1.0 else t**alpha) * h
-            cand_d[n] = d
-            cand_j[n] = j
-            w[n] = wt
-            total += wt
-            n += 1
-        if n == 0:
+        heuristic_only = False
+        if use_omega:
+            z, u = _next(z)
+            heuristic_only = u <= omega
+        vm = np.int64(valid[cur])
+        ht = htot[cur]
+        hm = hmax[cur]
+        # The excess of the deposited, allowed moves (running sums, in move order).
+        n_ex = 0
+        ex = 0.0
+        if not heuristic_only:
+            m = np.int64(dep[cur])
+            e = 0
+            while m != 0:
+                if m & 1:
+                    j = cur + delta[e]
+                    if stamp[j] != mark:
+                        t = tau[cur, e]
+                        if t == 0.0:
+                            t = base
+                        t = _clamp(t * g, tau_min, tau_max)
+                        x = ((t if alpha == 1.0 else t**alpha) - c0a) * (eta_cell[j] * eta_dir[e])
+                        if x < 0.0:  # below tau0 * g: no deposit makes that; scan exactly
+                            ex = np.inf
+                        ex += x
+                        ex_d[n_ex] = e
+                        ex_cum[n_ex] = ex
+                        n_ex += 1
+                m = m >> 1
+                e += 1
+        plain = c0a * ht
+        total = plain + ex
+        d = -1
+        if ht > 0.0 and ht < np.inf and total < np.inf:
+            for _ in range(TRIES):
+                c = -1
+                if n_ex > 0:
+                    z, u = _next(z)
+                    r = u * total
+                    if r >= plain:
+                        r -= plain
+                        for k in range(n_ex):
+                            if ex_cum[k] > r:
+                                c = ex_d[k]
+                                break
+                        if c < 0:
+                            continue  # r within rounding of the total: draw again
+                if c < 0:  # the heuristic's draw
+                    for _p in range(PROPOSALS):
+                        z, u = _next(z)
+                        q = int(u * N_MOVES)
+                        if q < N_MOVES and (vm >> q) & 1:
+                            z, u = _next(z)
+                            if u * hm < eta_cell[cur + delta[q]] * eta_dir[q]:
+                                c = q
+                                break
+                    if c < 0:
+                        z, u = _next(z)
+                        r = u * ht
+                        acc = 0.0
+                        for q in range(N_MOVES):
+                            if (vm >> q) & 1:
+                                acc += eta_cell[cur + delta[q]] * eta_dir[q]
+                                c = q  # the last valid move, if r is within rounding of ht
+                                if acc > r:
+                                    break
+                if stamp[cur + delta[c]] != mark:
+                    d = c
+                    break
+        if d < 0:
+            # The exact roulette over the allowed moves (Eq. 11 / 14 weights of the valid moves
+            # to cells not visited yet).
+            n = 0
+            tot = 0.0
+            for q in range(N_MOVES):
+                j = nbr[cur, q]
+                if j < 0 or stamp[j] == mark:
+                    continue
+                h = eta_cell[j] * eta_dir[q]
+                if heuristic_only:
+                    wt = h
+                else:
+                    t = tau[cur, q]
+                    if t == 0.0:
+                        t = base
+                    t = _clamp(t * g, tau_min, tau_max)
+                    wt = (t if alpha == 1.0 else t**alpha) * h
+                cand_d[n] = q
+                w[n] = wt
+                tot += wt
+                n += 1
+            if n > 0:
+                pick = n - 1
+                if tot > 0.0 and np.isfinite(tot):
+                    z, u = _next(z)
+                    r = u * tot
+                    acc = 0.0
+                    for t_i in range(n):
+                        acc += w[t_i]
+                        if acc >= r:
+                            pick = t_i
+                            break
+                else:
+                    z, u = _next(z)
+                    pick = int(u * n)
+                    if pick >= n:
+                        pick = n - 1
+                d = cand_d[pick]
+        if d < 0:
             if die:
+                rng[0] = z
                 return 0
             n_cells -= 1  # step back; the dead-end cell stays tabu
             if n_cells == 0:
+                rng[0] = z
                 return 0
             continue
-        pick = n - 1
-        if total > 0.0 and np.isfinite(total):
-            r = _rand(rng) * total
-            acc = 0.0
-            for t_i in range(n):
-                acc += w[t_i]
-                if acc >= r:
-                    pick = t_i
-                    break
-        else:
-            pick = int(_rand(rng) * n)
-            if pick >= n:
-                pick = n - 1
-        dirs[n_cells - 1] = cand_d[pick]
-        cells[n_cells] = cand_j[pick]
-        stamp[cand_j[pick]] = mark
+        j = cur + delta[d]
+        dirs[n_cells - 1] = d
+        cells[n_cells] = j
+        stamp[j] = mark
         n_cells += 1
         steps += 1
         if steps > max_steps:
+            rng[0] = z
             return 0
+    rng[0] = z
     return n_cells
 
 
 @njit(cache=True)
-def _remove_loops(nbr, cells, dirs, n_cells, pos, pmark, mark, out_cells, out_dirs):
+def _remove_loops(valid, delta, cells, dirs, n_cells, pos, mark, out_cells, out_dirs):
     """ESACO's in-search smoothing, first half: from each cell of the walk, jump to the farthest
-    later cell of the walk that is one valid move away (this removes loops and detours)."""
+    later cell of the walk that is one valid move away (this removes loops and detours).
+
+    pos[c] holds (mark << 32) | (position of c on the walk) for the cells of this walk (one
+    array read tells both whether a neighbour is on the walk and where)."""
+    key = np.int64(mark) << 32
     for i in range(n_cells):
-        pos[cells[i]] = i
-        pmark[cells[i]] = mark
+        pos[cells[i]] = key | i
     out_cells[0] = cells[0]
     m = 1
     i = 0
@@ -175,11 +343,13 @@ def _remove_loops(nbr, cells, dirs, n_cells, pos, pmark, mark, out_cells, out_di
         cur = cells[i]
         best = i + 1
         best_d = dirs[i]
+        vm = np.int64(valid[cur])
         for d in range(N_MOVES):
-            j = nbr[cur, d]
-            if j >= 0 and pmark[j] == mark and pos[j] > best:
-                best = pos[j]
-                best_d = d
+            if (vm >> d) & 1:
+                v = pos[cur + delta[d]]
+                if v - key > best and v - key < (np.int64(1) << 32):
+                    best = v - key
+                    best_d = d
         out_dirs[m - 1] = best_d
         out_cells[m] = cells[best]
         m += 1
@@ -190,23 +360,60 @@ def _remove_loops(nbr, cells, dirs, n_cells, pos, pmark, mark, out_cells, out_di
 @njit(cache=True)
 def sight_length(coords, cells, m, boxes, tol):
     """ESACO's in-search smoothing, second half: the length of the walk once needless fold points
-    are dropped (greedy line of sight between grid vertices, exact against the inflated boxes)."""
+    are dropped (greedy line of sight between grid vertices, exact against the inflated boxes).
+
+    The sight test is `geometry_jit.segment_free(coords[a], coords[b], boxes, tol)`, the same slab
+    arithmetic written out on scalars here: array views per segment and per box, and calls with
+    array arguments, cost more than the test."""
     a = 0
     total = 0.0
     while a < m - 1:
+        ca = cells[a]
         j = a + 1
-        while j + 1 < m and segment_free(coords[cells[a]], coords[cells[j + 1]], boxes, tol):
+        while j + 1 < m:
+            cb = cells[j + 1]
+            free = True
+            for b in range(boxes.shape[0]):
+                t0 = 0.0
+                t1 = 1.0
+                hit = True
+                for ax in range(3):
+                    lo = boxes[b, ax] - tol
+                    hi = boxes[b, 3 + ax] + tol
+                    pa = coords[ca, ax]
+                    dd = coords[cb, ax] - pa
+                    if abs(dd) < 1e-300:
+                        if pa < lo or pa > hi:
+                            hit = False
+                            break
+                    else:
+                        ta = (lo - pa) / dd
+                        tb = (hi - pa) / dd
+                        if ta > tb:
+                            ta, tb = tb, ta
+                        if ta > t0:
+                            t0 = ta
+                        if tb < t1:
+                            t1 = tb
+                        if t0 > t1:
+                            hit = False
+                            break
+                if hit:
+                    free = False
+                    break
+            if not free:
+                break
             j += 1
-        dx = coords[cells[j], 0] - coords[cells[a], 0]
-        dy = coords[cells[j], 1] - coords[cells[a], 1]
-        dz = coords[cells[j], 2] - coords[cells[a], 2]
+        dx = coords[cells[j], 0] - coords[ca, 0]
+        dy = coords[cells[j], 1] - coords[ca, 1]
+        dz = coords[cells[j], 2] - coords[ca, 2]
         total += np.sqrt(dx * dx + dy * dy + dz * dz)
         a = j
     return total
 
 
 @njit(cache=True)
-def _deposit(nbr, tau, base, g, tau_max, start, dirs, n_moves, amount):
+def _deposit(nbr, tau, dep, base, g, tau_max, start, dirs, n_moves, amount):
     cur = start
     raw = amount / g
     cap = tau_max / g
@@ -217,6 +424,7 @@ def _deposit(nbr, tau, base, g, tau_max, start, dirs, n_moves, amount):
             old = base
         v = old + raw
         tau[cur, d] = v if v < cap else cap
+        dep[cur] |= np.int32(1 << np.int64(d))
         cur = nbr[cur, d]
 
 
@@ -228,12 +436,17 @@ def walk_ants(
     seed,
     nbr,
     step_len,
+    valid,
+    delta,
+    htot,
+    hmax,
     eta_cell,
     eta_dir,
     coords,
     boxes,
     tol,
     tau,
+    dep,
     base,
     g,
     tau_min,
@@ -248,7 +461,6 @@ def walk_ants(
     smooth,
     stamp,
     pos,
-    pmark,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -261,7 +473,7 @@ def walk_ants(
 
     Each ant draws from its own random stream, seeded from (seed, iteration, ant), and uses its
     own tabu mark, so ants can walk on several threads (this function releases the GIL) and the
-    result is the same bit for bit whatever the number of threads. The buffers (stamp, pos, pmark,
+    result is the same bit for bit whatever the number of threads. The buffers (stamp, pos,
     walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and ant_len
     are written only at rows k0..k1-1.
     """
@@ -271,9 +483,14 @@ def walk_ants(
         rng[0] = stream_seed(seed, mark)
         L = _walk(
             nbr,
+            valid,
+            delta,
+            htot,
+            hmax,
             eta_cell,
             eta_dir,
             tau,
+            dep,
             base,
             g,
             tau_min,
@@ -297,7 +514,7 @@ def walk_ants(
             continue
         if smooth:
             m = _remove_loops(
-                nbr, walk_cells, walk_dirs, L, pos, pmark, mark, sm_cells, ant_dirs[k]
+                valid, delta, walk_cells, walk_dirs, L, pos, mark, sm_cells, ant_dirs[k]
             )
             ant_len[k] = sight_length(coords, sm_cells, m, boxes, tol)
             ant_moves[k] = m - 1
@@ -314,6 +531,7 @@ def walk_ants(
 def update_pheromone(
     nbr,
     tau,
+    dep,
     state,
     tau_max,
     start,
@@ -361,10 +579,10 @@ def update_pheromone(
     for k in range(ants):
         if ant_moves[k] > 0:
             amount = (deposit_q - theta2) / ant_len[k]
-            _deposit(nbr, tau, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
+            _deposit(nbr, tau, dep, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
     if elite > 0 and state[3] > 0:
         amount = elite * (deposit_q - theta2) / state[2]
-        _deposit(nbr, tau, base, g, tau_max, start, best_dirs, int(state[3]), amount)
+        _deposit(nbr, tau, dep, base, g, tau_max, start, best_dirs, int(state[3]), amount)
     state[0] = g
     state[1] = base
     return it_best
@@ -377,12 +595,17 @@ def run_iterations(
     seed,
     nbr,
     step_len,
+    valid,
+    delta,
+    htot,
+    hmax,
     eta_cell,
     eta_dir,
     coords,
     boxes,
     tol,
     tau,
+    dep,
     state,
     tau_min,
     tau_max,
@@ -397,7 +620,6 @@ def run_iterations(
     bounds,
     stamp,
     pos,
-    pmark,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -419,7 +641,7 @@ def run_iterations(
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
     The ants of an iteration are split into chunks `bounds[t]:bounds[t+1]`; chunk t walks with
-    its own buffers (row t of stamp, pos, pmark, walk_cells, walk_dirs, sm_cells) and the chunks
+    its own buffers (row t of stamp, pos, walk_cells, walk_dirs, sm_cells) and the chunks
     run in parallel (`prange`). Every ant draws from its own stream and writes only its own rows,
     so the run is the same bit for bit whatever the number of chunks and threads. After the walks,
     `update_pheromone` takes the ants in index order. `convergence[it]` gets the best length so
@@ -440,12 +662,17 @@ def run_iterations(
                 seed,
                 nbr,
                 step_len,
+                valid,
+                delta,
+                htot,
+                hmax,
                 eta_cell,
                 eta_dir,
                 coords,
                 boxes,
                 tol,
                 tau,
+                dep,
                 base,
                 g,
                 tau_min,
@@ -460,7 +687,6 @@ def run_iterations(
                 smooth,
                 stamp[t],
                 pos[t],
-                pmark[t],
                 walk_cells[t],
                 walk_dirs[t],
                 sm_cells[t],
@@ -486,6 +712,7 @@ def run_iterations(
         update_pheromone(
             nbr,
             tau,
+            dep,
             state,
             tau_max,
             start,
@@ -511,6 +738,75 @@ def cells_of(nbr, start, dirs, n_moves):
     for i in range(n_moves):
         cur = nbr[cur, dirs[i]]
         out[i + 1] = cur
+    return out
+
+
+@njit(cache=True)
+def decision_counts(
+    draws,
+    seed,
+    nbr,
+    valid,
+    delta,
+    htot,
+    hmax,
+    eta_cell,
+    eta_dir,
+    tau,
+    dep,
+    base,
+    g,
+    tau_min,
+    tau_max,
+    alpha,
+    heuristic_only,
+    cur,
+    tabu,
+):
+    """How often each move is chosen in `draws` decisions at `cur` with the cells `tabu` visited
+    (index 26 of the result: a dead end), each made by `_walk` itself (one step: max_steps = 0),
+    for the tests of the sampler against the exact distribution. `heuristic_only` decides by the
+    heuristic alone (omega = 1), else by pheromone and heuristic (Eq. 11)."""
+    n = nbr.shape[0]
+    out = np.zeros(N_MOVES + 1, np.int64)
+    rng = np.empty(1, np.uint64)
+    rng[0] = stream_seed(seed, 1)
+    stamp = np.zeros(n, np.int64)
+    cells = np.zeros(2, np.int64)
+    dirs = np.zeros(1, np.int8)
+    for k in range(draws):
+        mark = k + 1
+        for c in tabu:
+            stamp[c] = mark
+        dirs[0] = -1
+        _walk(
+            nbr,
+            valid,
+            delta,
+            htot,
+            hmax,
+            eta_cell,
+            eta_dir,
+            tau,
+            dep,
+            base,
+            g,
+            tau_min,
+            tau_max,
+            cur,
+            -1,
+            alpha,
+            1.0,
+            heuristic_only,
+            True,
+            stamp,
+            mark,
+            cells,
+            dirs,
+            0,
+            rng,
+        )
+        out[dirs[0] if dirs[0] >= 0 else N_MOVES] += 1
     return out
 
 

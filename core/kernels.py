@@ -15,6 +15,7 @@ from collections.abc import Callable
 # The kernels called from Python (the others are compiled into these): what `warm_up` loads.
 ENTRY = (
     "core.colony.run_iterations",
+    "core.colony.heuristic_rows",
     "core.colony.cells_of",
     "core.grid_jit.reachable",
     "core.geometry_jit.segment_free",

@@ -250,6 +250,50 @@ def colony_threads(chunks: int):
             numba.set_num_threads(before)
 
 
+# How many heuristic tables a grid keeps (one per goal, heuristic and beta; 28 bytes a cell).
+HEURISTIC_TABLES = 2
+_HEURISTIC_LOCK = threading.Lock()
+
+
+def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> tuple:
+    """The colony's heuristic for this grid, goal, heuristic and beta: (valid, delta, htot, hmax,
+    eta_cell, eta_dir), eta^beta = eta_cell[j] * eta_dir[d] for the move d to cell j = i +
+    delta[d], and per cell the bits of its valid moves, the sum and the largest of their weights
+    (`colony.heuristic_rows`). It depends on nothing else (the grid's cells, moves and spacing,
+    the goal cell, the heuristic's kind and beta), so it is computed once and kept with the grid,
+    keyed by the rest; the arrays are read-only."""
+    from core import colony
+    from core.grid import DIRECTIONS
+
+    key = (int(goal_cell), str(heuristic), float(beta).hex())
+    with _HEURISTIC_LOCK:
+        tables = grid.__dict__.setdefault("_heuristic", {})
+        if key in tables:
+            return tables[key]
+    if heuristic == "goal":
+        # eta_ij = 1 / d_jE: distance from the candidate cell to the goal (DESIGN 6.2).
+        d = np.linalg.norm(grid.coords - grid.coords[goal_cell], axis=1)
+        eta_cell = 1.0 / np.maximum(d, 1e-3 * grid.resolution)
+        eta_dir = np.ones(colony.N_MOVES)
+    else:
+        # eta_ij = 1 / d_ij, the paper's literal heuristic (the length of the move).
+        eta_cell = np.ones(grid.n_cells)
+        eta_dir = 1.0 / grid.step_length
+    eta_cell = eta_cell**beta
+    eta_dir = eta_dir**beta
+    _, ny, nz = grid.shape
+    delta = DIRECTIONS @ np.array([ny * nz, nz, 1], dtype=np.int64)
+    valid, htot, hmax = colony.heuristic_rows(grid.neighbors, delta, eta_cell, eta_dir)
+    table = (valid, delta, htot, hmax, eta_cell, eta_dir)
+    for arr in table:
+        arr.setflags(write=False)
+    with _HEURISTIC_LOCK:
+        while len(tables) >= HEURISTIC_TABLES:
+            tables.pop(next(iter(tables)))
+        tables[key] = table
+    return table
+
+
 class AntColonyPlanner:
     """ACO (Eqs. 11-13), EACO (Eqs. 14-16) and ESACO (EACO + smoothing, Eqs. 17-19)."""
 
@@ -290,27 +334,17 @@ class AntColonyPlanner:
                 time.perf_counter() - t0,
             )
         n = grid.n_cells
-        goal_xyz = grid.coords[problem.goal_cell]
-        if cfg.heuristic == "goal":
-            # eta_ij = 1 / d_jE: distance from the candidate cell to the goal (DESIGN 6.2).
-            d = np.linalg.norm(grid.coords - goal_xyz, axis=1)
-            eta_cell = 1.0 / np.maximum(d, 1e-3 * grid.resolution)
-            eta_dir = np.ones(colony.N_MOVES)
-        else:
-            # eta_ij = 1 / d_ij, the paper's literal heuristic (the length of the move).
-            eta_cell = np.ones(n)
-            eta_dir = 1.0 / grid.step_length
-        eta_cell = eta_cell**cfg.beta
-        eta_dir = eta_dir**cfg.beta
+        # eta^beta of every move of every cell: a function of the problem, kept with the grid.
+        heur = heuristic_table(grid, problem.goal_cell, cfg.heuristic, cfg.beta)
         # Raw pheromone; 0 means "never deposited on" and reads state[1] = TAU0 (core.colony).
         tau = np.zeros((n, colony.N_MOVES))
+        dep = np.zeros(n, np.int32)  # bit d set: move d of the cell has been deposited on
         state = np.array([1.0, TAU0, math.inf, 0.0, 0.0])
         chunks = max(1, min(self.threads, cfg.ants))
         # Per-chunk buffers: tabu stamps, positions on the walk, the walk and its loop-free copy
         # (zeros: mapped as the ants touch them).
         stamp = np.zeros((chunks, n), np.int64)
         pos = np.zeros((chunks, n), np.int64)
-        pmark = np.zeros((chunks, n), np.int64)
         walk_cells = np.zeros((chunks, n + 1), np.int64)
         walk_dirs = np.zeros((chunks, n + 1), np.int8)
         sm_cells = np.zeros((chunks, n + 1), np.int64)
@@ -357,12 +391,12 @@ class AntColonyPlanner:
                     seed,
                     grid.neighbors,
                     step_u,
-                    eta_cell,
-                    eta_dir,
+                    *heur,
                     coords_u,
                     boxes_u,
                     tol_u,
                     tau,
+                    dep,
                     state,
                     TAU_MIN,
                     TAU_MAX,
@@ -377,7 +411,6 @@ class AntColonyPlanner:
                     bounds,
                     stamp,
                     pos,
-                    pmark,
                     walk_cells,
                     walk_dirs,
                     sm_cells,

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from core import colony, planners
 from core import scenario as sc
@@ -35,3 +36,164 @@ def test_the_path_does_not_depend_on_the_number_of_threads():
         three = planners.AntColonyPlanner(name, threads=3).solve(problem, 11)
         assert one.waypoints.tobytes() == two.waypoints.tobytes() == three.waypoints.tobytes()
         assert one.convergence.tobytes() == two.convergence.tobytes()
+
+
+# ------------------------------------------------------------------ the decision sampler
+
+
+@pytest.fixture(scope="module")
+def paper_point():
+    s = sc.load(ROOT / "scenarios" / "paper-3-obstacles.toml")
+    return s, planners.make_problem(s, arm=False)
+
+
+def exact_probabilities(problem, heur, tau, base, g, alpha, heuristic_only, cur, stamp, mark):
+    """Eq. 11 / 14 written out in numpy: tau^alpha * eta^beta over the allowed moves."""
+    valid, delta, _, _, eta_cell, eta_dir = heur
+    nbr = problem.grid.neighbors[cur]
+    p = np.zeros(colony.N_MOVES)
+    for d in range(colony.N_MOVES):
+        j = nbr[d]
+        if j < 0 or stamp[j] == mark:
+            continue
+        raw = tau[cur, d] if tau[cur, d] != 0.0 else base
+        t = min(max(raw * g, planners.TAU_MIN), planners.TAU_MAX)
+        p[d] = eta_cell[j] * eta_dir[d] * (1.0 if heuristic_only else t**alpha)
+    return p / p.sum() if p.sum() > 0 else p
+
+
+def sample(problem, heur, tau, dep, base, g, alpha, heuristic_only, cur, stamp, mark, draws):
+    """`draws` decisions of `_walk` at `cur`, the cells stamped with `mark` tabu."""
+    tabu = np.flatnonzero(stamp == mark).astype(np.int64)
+    return colony.decision_counts(
+        draws,
+        3,
+        problem.grid.neighbors,
+        *heur,
+        tau,
+        dep,
+        base,
+        g,
+        planners.TAU_MIN,
+        planners.TAU_MAX,
+        alpha,
+        heuristic_only,
+        cur,
+        tabu,
+    )
+
+
+def cell_at(problem, cm):
+    return problem.grid.attach(np.asarray(cm, dtype=np.float64) / 100, "cell")
+
+
+@pytest.mark.parametrize(
+    "where, deposits, tabu, alpha, heuristic_only",
+    [
+        ((12, 16, 3), {}, [], 1.0, False),  # no deposit: the heuristic's row
+        ((12, 16, 3), {4: 30.0, 17: 5.0, 22: 0.5}, [0, 9, 13], 1.0, False),
+        ((12, 16, 3), {4: 30.0, 17: 5.0}, [0, 9, 13], 1.0, True),  # omega: heuristic alone
+        ((12, 16, 3), {4: 30.0, 17: 5.0, 22: 0.5}, [1, 2, 5], 1.7, False),
+        # below tau0 * g (no deposit makes that; the exact scan decides)
+        ((12, 16, 3), {4: 30.0, 22: 0.02}, [0, 9, 13], 1.0, False),
+        ((21, 9, 12), {12: 2.0}, [], 1.0, False),  # next to the goal: the envelope rejects a lot
+        ((12, 16, 3), {4: 300.0}, [d for d in range(26) if d not in (4, 11)], 1.0, False),
+    ],
+)
+def test_a_decision_has_the_distribution_of_the_roulette_over_the_allowed_moves(
+    paper_point, where, deposits, tabu, alpha, heuristic_only
+):
+    s, problem = paper_point
+    heur = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
+    n = problem.grid.n_cells
+    cur = cell_at(problem, where)
+    tau = np.zeros((n, colony.N_MOVES))
+    dep = np.zeros(n, np.int32)
+    base, g = 1.0, 0.7**6
+    for d, v in deposits.items():
+        assert problem.grid.neighbors[cur, d] >= 0
+        tau[cur, d] = v / g  # raw pheromone: v once evaporation is applied
+        dep[cur] |= np.int32(1 << d)
+    stamp = np.zeros(n, np.int64)
+    mark = 5
+    for d in tabu:
+        j = problem.grid.neighbors[cur, d]
+        if j >= 0:
+            stamp[j] = mark
+    p = exact_probabilities(problem, heur, tau, base, g, alpha, heuristic_only, cur, stamp, mark)
+    draws = 200_000
+    counts = sample(
+        problem, heur, tau, dep, base, g, alpha, heuristic_only, cur, stamp, mark, draws
+    )
+    assert counts[colony.N_MOVES] == 0  # never a dead end where a move is allowed
+    freq = counts[: colony.N_MOVES] / draws
+    assert np.all(freq[p == 0] == 0)  # never a tabu or invalid move
+    # Every move within 5 standard deviations of its exact probability (a fixed seed: the
+    # bound is generous, a wrong weight or a lost normalisation moves a frequency by far more).
+    sd = np.sqrt(p * (1 - p) / draws)
+    assert np.all(np.abs(freq - p) <= 5 * sd + 1e-12), np.abs(freq - p) / np.maximum(sd, 1e-12)
+    chi2 = (((counts[: colony.N_MOVES] - draws * p) ** 2)[p > 0] / (draws * p[p > 0])).sum()
+    assert chi2 < 3 * (p > 0).sum() + 30
+
+
+def test_the_sampler_tells_a_shifted_distribution_apart(paper_point):
+    """The statistical test above can fail: against weights off by 20 % on one move it does."""
+    s, problem = paper_point
+    heur = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
+    n = problem.grid.n_cells
+    cur = cell_at(problem, (12, 16, 3))
+    tau = np.zeros((n, colony.N_MOVES))
+    dep = np.zeros(n, np.int32)
+    stamp = np.zeros(n, np.int64)
+    p = exact_probabilities(problem, heur, tau, 1.0, 1.0, 1.0, False, cur, stamp, 5)
+    q = p.copy()
+    q[int(np.argmax(p))] *= 1.2
+    q /= q.sum()
+    draws = 200_000
+    counts = sample(problem, heur, tau, dep, 1.0, 1.0, 1.0, False, cur, stamp, 5, draws)
+    freq = counts[: colony.N_MOVES] / draws
+    sd = np.sqrt(q * (1 - q) / draws)
+    assert not np.all(np.abs(freq - q) <= 5 * sd + 1e-12)
+
+
+def test_a_dead_end_is_reported(paper_point):
+    s, problem = paper_point
+    heur = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
+    n = problem.grid.n_cells
+    cur = cell_at(problem, (12, 16, 3))
+    stamp = np.zeros(n, np.int64)
+    nb = problem.grid.neighbors[cur]
+    stamp[nb[nb >= 0]] = 5
+    counts = sample(
+        problem,
+        heur,
+        np.zeros((n, 26)),
+        np.zeros(n, np.int32),
+        1.0,
+        1.0,
+        1.0,
+        False,
+        cur,
+        stamp,
+        5,
+        100,
+    )
+    assert counts[colony.N_MOVES] == 100
+
+
+def test_a_kept_heuristic_table_and_a_new_one_give_the_same_path(paper_point):
+    s, problem = paper_point
+    kept = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
+    assert planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta) is kept
+    cached = planners.AntColonyPlanner("esaco").solve(problem, 4)
+    problem.grid.__dict__.pop("_heuristic")  # what a new process has: no table yet
+    fresh = planners.AntColonyPlanner("esaco").solve(problem, 4)
+    again = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
+    assert again is not kept
+    for a, b in zip(kept, again):
+        assert a.tobytes() == b.tobytes()
+    assert cached.waypoints.tobytes() == fresh.waypoints.tobytes()
+    assert cached.path.tobytes() == fresh.path.tobytes()
+    # Another goal or beta is another table, not the kept one.
+    other = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", 2.0)
+    assert other[2].tobytes() != again[2].tobytes()

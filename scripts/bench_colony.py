@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""Where ESACO's `runtime_s` goes: the planner's CPU time per run split into its parts.
+
+    .venv/bin/python scripts/bench_colony.py                  # seeds 1-9, point and arm, 1 cm
+    .venv/bin/python scripts/bench_colony.py --fine           # and 0.25 cm (point and arm)
+    .venv/bin/python scripts/bench_colony.py --json out.json  # the raw figures as well
+
+In one warm process (kernels loaded, grids built before the first timed run), each seed's
+`AntColonyPlanner.solve` on the paper scene (m = 30, N = 50) is timed in CPU time of the whole
+process (`time.process_time`: every thread, so waiting on a busy machine does not count), and its
+parts are timed around their calls: the compiled loop (`colony.run_iterations`), the final path
+(`smoothing.taut_final`), the exact check of it (`finish`); the rest is set-up and bookkeeping.
+Also printed: wall time (`runtime_s`), the median path length and the successes. Medians over the
+seeds. Run it from a checkout (PYTHONPATH) to compare two trees in the same minutes; nothing is
+asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+# ESACO_TREE: time another checkout's code (A/B in the same minutes) with this script.
+ROOT = Path(os.environ.get("ESACO_TREE") or Path(__file__).resolve().parents[1])
+sys.path.insert(0, str(ROOT))
+
+from core import colony, planners, smoothing, taut  # noqa: E402
+from core import scenario as sc  # noqa: E402
+
+PARTS = ("loop", "final", "corridors", "check")
+
+
+class Timer:
+    """CPU time spent inside a wrapped function, summed per run."""
+
+    def __init__(self) -> None:
+        self.acc = dict.fromkeys(PARTS, 0.0)
+
+    def wrap(self, part: str, fn):
+        def inner(*a, **k):
+            c0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.acc[part] += time.process_time() - c0
+
+        return inner
+
+
+def scene(name: str, cm: float) -> sc.Scenario:
+    s = sc.load(ROOT / "scenarios" / f"{name}.toml")
+    if cm != 1.0:
+        s = dataclasses.replace(s, workspace=dataclasses.replace(s.workspace, resolution=cm / 100))
+    return s
+
+
+def measure(s: sc.Scenario, arm: bool, seeds, timer: Timer) -> dict:
+    problem = planners.make_problem(s, arm=arm)
+    planner = planners.get_planner("esaco")
+    planner.solve(problem, 0, s.planner)  # anything per problem is paid before the clock
+    rows = []
+    for seed in seeds:
+        timer.acc = dict.fromkeys(PARTS, 0.0)
+        c0 = time.process_time()
+        r = planner.solve(problem, seed, s.planner)
+        cpu = time.process_time() - c0
+        row = {"cpu": cpu, "wall": r.runtime_s, "ok": r.success, "length": r.path_length * 100}
+        row.update(timer.acc)
+        row["rest"] = cpu - sum(timer.acc.values())
+        rows.append(row)
+    med = {k: statistics.median(r[k] for r in rows) for k in ("cpu", "wall", *PARTS, "rest")}
+    ok = [r["length"] for r in rows if r["ok"]]
+    med["length"] = statistics.median(ok) if ok else float("nan")
+    med["ok"] = f"{len(ok)}/{len(rows)}"
+    med["cells"] = problem.grid.n_cells
+    return med
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=9, help="seeds 1..N (default 9)")
+    ap.add_argument("--scene", default="paper-3-obstacles")
+    ap.add_argument("--fine", action="store_true", help="also at 0.25 cm")
+    ap.add_argument("--no-arm", action="store_true", help="the gripper point only")
+    ap.add_argument("--json", help="write the medians here too")
+    args = ap.parse_args()
+    planners.warm_up()
+    timer = Timer()
+    colony.run_iterations = timer.wrap("loop", colony.run_iterations)
+    smoothing.taut_final = timer.wrap("final", smoothing.taut_final)
+    planners.finish = timer.wrap("check", planners.finish)
+    taut.Corridors.offer = timer.wrap("corridors", taut.Corridors.offer)
+    seeds = range(1, args.seeds + 1)
+    a = os.getloadavg()
+    print(
+        f"tree {ROOT}; load average {a[0]:.2f} {a[1]:.2f} {a[2]:.2f}; "
+        f"threads {planners.default_threads()}; {time.strftime('%H:%M:%S')}"
+    )
+    print(
+        "| scene | res / cm | cells | cpu / ms | wall / ms | loop | final | corridors | check | rest "
+        "| length / cm | ok |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    out = {}
+    for cm in (1.0, 0.25) if args.fine else (1.0,):
+        for arm in (False,) if args.no_arm else (False, True):
+            m = measure(scene(args.scene, cm), arm, seeds, timer)
+            what = "arm" if arm else "point"
+            out[f"{what}@{cm}"] = m
+            print(
+                f"| {args.scene} {what} | {cm:g} | {m['cells']:,} | {m['cpu'] * 1e3:.1f} | "
+                f"{m['wall'] * 1e3:.1f} | {m['loop'] * 1e3:.1f} | {m['final'] * 1e3:.1f} | "
+                f"{m['corridors'] * 1e3:.1f} | {m['check'] * 1e3:.1f} | {m['rest'] * 1e3:.1f} | {m['length']:.2f} | {m['ok']} |",
+                flush=True,
+            )
+    a = os.getloadavg()
+    print(f"load average at end {a[0]:.2f} {a[1]:.2f} {a[2]:.2f}; {time.strftime('%H:%M:%S')}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
