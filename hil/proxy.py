@@ -5,18 +5,29 @@ packets; frames of chosen types dropped, e.g. the board's boot HELLO).
 The proxy makes a pty of its own for the host (`proxy.port`) and opens the board's port only when
 the host opens that pty, so the board's DTR reset on open (real or emulated) happens just as it
 would without the proxy, and closes it when the host closes. Same seed, same faults.
+
+The proxy stands for the wire, so it runs in a process of its own (`python -m hil.proxy`, at the
+lowest real-time priority where the OS allows it): in the host's process it would share that
+process's GIL, and every garbage collection, numpy call or descheduled thread of the host would
+hold the wire still, a latency no USB cable adds. `FaultProxy` starts and drives that process
+through one line of control on its stdin (`faults JSON`, `stats`, `priority`, `quit`).
 """
 
 from __future__ import annotations
 
+import json
 import os
+import queue
 import random
 import select
+import subprocess
+import sys
 import threading
 import time
 import tty
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import serial
 
@@ -140,22 +151,30 @@ def _frame_type(body: bytes) -> int | None:
     return None
 
 
-class FaultProxy:
-    """Use as a context manager; open `proxy.port` where the board's port would be opened."""
+def _faults_to_json(f: Faults) -> dict:
+    d = asdict(f)
+    d["drop_types"] = sorted(f.drop_types)
+    return d
 
-    def __init__(
-        self,
-        board_port: str,
-        *,
-        seed: int = 0,
-        to_board: Faults = Faults(),
-        to_host: Faults = Faults(),
-        baud: int = BAUD,
-    ) -> None:
-        self.board_port = board_port
-        self.baud = baud
+
+def _faults_from_json(d: dict) -> Faults:
+    return Faults(**{**d, "drop_types": frozenset(d.get("drop_types", ()))})
+
+
+def _stats_from_json(d: dict) -> ProxyStats:
+    return ProxyStats(DirectionStats(**d["to_board"]), DirectionStats(**d["to_host"]))
+
+
+class _Wire:
+    """The proxy itself: runs in the proxy's own process (`serve`)."""
+
+    def __init__(self, config: dict) -> None:
+        self.board_port = config["board_port"]
+        self.baud = config["baud"]
         self.stats = ProxyStats()
-        rng = random.Random(seed)
+        rng = random.Random(config["seed"])
+        to_board = _faults_from_json(config["to_board"])
+        to_host = _faults_from_json(config["to_host"])
         self._down = _Direction(to_board, random.Random(rng.random()), self.stats.to_board)
         self._up = _Direction(to_host, random.Random(rng.random()), self.stats.to_host)
         self._master, slave = os.openpty()
@@ -165,16 +184,7 @@ class FaultProxy:
         os.set_blocking(self._master, False)
         self._board: serial.Serial | None = None
         self.error: str | None = None
-        self._running = True
-        self._thread = threading.Thread(target=self._run, name="fault-proxy", daemon=True)
-        self._thread.start()
-
-    def set_faults(self, *, to_board: Faults | None = None, to_host: Faults | None = None) -> None:
-        """Change the faults in mid-session (e.g. start dropping the boot HELLO now)."""
-        if to_board is not None:
-            self._down.faults = to_board
-        if to_host is not None:
-            self._up.faults = to_host
+        self._control = b""
 
     def _open_board(self) -> None:
         self._board = serial.Serial(self.board_port, self.baud, timeout=0)
@@ -186,59 +196,225 @@ class FaultProxy:
             self._board.close()
             self._board = None
 
-    def _run(self) -> None:
-        from hil.link import raise_thread_priority
+    def _answer(self, line: str) -> None:
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
 
-        raise_thread_priority()  # the proxy stands for the wire: it must not lag on a busy host
+    def _on_control(self) -> bool:
+        """Handle the control lines waiting on stdin; False once told to quit (or stdin closed:
+        the process that started the proxy is gone)."""
+        chunk = os.read(0, 65536)
+        if not chunk:
+            return False
+        self._control += chunk
+        while b"\n" in self._control:
+            raw, self._control = self._control.split(b"\n", 1)
+            word, _, arg = raw.decode().strip().partition(" ")
+            if word == "faults":
+                d = json.loads(arg)
+                if d.get("to_board") is not None:
+                    self._down.faults = _faults_from_json(d["to_board"])
+                if d.get("to_host") is not None:
+                    self._up.faults = _faults_from_json(d["to_host"])
+                self._answer("OK")
+            elif word == "stats":
+                self._answer("STATS " + json.dumps(asdict(self.stats)))
+            elif word == "priority":
+                policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+                self._answer(f"PRIORITY {policy} {os.sched_getparam(0)[0]}")
+            elif word == "quit":
+                self._answer("STATS " + json.dumps(asdict(self.stats)))
+                return False
+            else:
+                self._answer(f"ERR unknown command {word!r}")
+        return True
+
+    def run(self) -> None:
         poller = select.poll()
         poller.register(self._master, select.POLLIN)
         host_open = False
-        try:
-            while self._running:
-                now = time.monotonic()
-                waits = [r for r in (self._down.next_release(), self._up.next_release()) if r]
-                timeout_ms = 2 if not waits else max(0, min(2, int((min(waits) - now) * 1000)))
-                fds = [self._master] + ([self._board.fileno()] if self._board else [])
-                ready, _, _ = select.select(fds, [], [], timeout_ms / 1000)
-                events = dict(poller.poll(0))
-                now_open = not (events.get(self._master, 0) & select.POLLHUP)
-                if now_open and not host_open:
-                    self._open_board()
-                elif host_open and not now_open:
-                    self._close_board()
-                host_open = now_open
-                now = time.monotonic()
-                if host_open and self._master in ready:
-                    try:
-                        self._down.push(os.read(self._master, 4096), now)
-                    except BlockingIOError:
-                        pass
-                if self._board is not None and self._board.fileno() in ready:
-                    self._up.push(self._board.read(4096), now)
-                if self._board is not None:
-                    data = self._down.due(now)
-                    if data:
-                        self._board.write(data)
-                else:
-                    self._down.queue.clear()  # nowhere to go (and no busy wait on it)
-                data = self._up.due(now)
-                if data and host_open:
-                    try:
-                        os.write(self._master, data)
-                    except (BlockingIOError, OSError):
-                        pass
-        except (OSError, ValueError, serial.SerialException) as e:
-            self.error = f"proxy: the board port {self.board_port} failed: {e}"
-        finally:
+        while True:
+            now = time.monotonic()
+            waits = [r for r in (self._down.next_release(), self._up.next_release()) if r]
+            timeout_ms = 2 if not waits else max(0, min(2, int((min(waits) - now) * 1000)))
+            fds = [0, self._master]
+            if self._board is not None and self.error is None:
+                fds.append(self._board.fileno())
+            ready, _, _ = select.select(fds, [], [], timeout_ms / 1000)
+            if 0 in ready and not self._on_control():
+                break
+            if self.error is not None:
+                continue  # the board port failed: only the control channel is served
+            try:
+                host_open = self._forward(poller, ready, host_open)
+            except (OSError, ValueError, serial.SerialException) as e:
+                self.error = f"proxy: the board port {self.board_port} failed: {e}"
+                self._answer("ERROR " + self.error)
+                self._close_board()
+        self._close_board()
+        os.close(self._master)
+
+    def _forward(self, poller, ready, host_open: bool) -> bool:
+        events = dict(poller.poll(0))
+        now_open = not (events.get(self._master, 0) & select.POLLHUP)
+        if now_open and not host_open:
+            self._open_board()
+        elif host_open and not now_open:
             self._close_board()
+        host_open = now_open
+        now = time.monotonic()
+        if host_open and self._master in ready:
+            try:
+                self._down.push(os.read(self._master, 4096), now)
+            except BlockingIOError:
+                pass
+        if self._board is not None and self._board.fileno() in ready:
+            self._up.push(self._board.read(4096), now)
+        if self._board is not None:
+            data = self._down.due(now)
+            if data:
+                self._board.write(data)
+        else:
+            self._down.queue.clear()  # nowhere to go (and no busy wait on it)
+        data = self._up.due(now)
+        if data and host_open:
+            try:
+                os.write(self._master, data)
+            except (BlockingIOError, OSError):
+                pass
+        return host_open
+
+
+def serve(config: dict) -> None:
+    """The proxy process: raise its own priority, make the pty, say `PTY path`, forward."""
+    from hil.link import raise_thread_priority
+
+    # the wire must not lag on a busy host: real time where allowed (one thread: the process)
+    raise_thread_priority()
+    wire = _Wire(config)
+    wire._answer(f"PTY {wire.port}")
+    wire.run()
+
+
+class FaultProxy:
+    """Use as a context manager; open `proxy.port` where the board's port would be opened. The
+    proxy runs in its own process; `stats` asks it for its counters (after `close`, the last)."""
+
+    def __init__(
+        self,
+        board_port: str,
+        *,
+        seed: int = 0,
+        to_board: Faults = Faults(),
+        to_host: Faults = Faults(),
+        baud: int = BAUD,
+        start_timeout_s: float = 10.0,
+    ) -> None:
+        self.board_port = board_port
+        self.baud = baud
+        self.error: str | None = None
+        self._final: ProxyStats | None = None
+        config = {
+            "board_port": board_port,
+            "seed": seed,
+            "baud": baud,
+            "to_board": _faults_to_json(to_board),
+            "to_host": _faults_to_json(to_host),
+        }
+        env = dict(os.environ)
+        repo = str(Path(__file__).resolve().parents[1])
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [repo, env.get("PYTHONPATH")]))
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "hil.proxy", json.dumps(config)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+            env=env,
+        )
+        self._lines: queue.Queue[str] = queue.Queue()
+        self._lock = threading.Lock()
+        threading.Thread(target=self._read_stdout, name="fault-proxy-ctl", daemon=True).start()
+        line = self._next_line(start_timeout_s)
+        if not line.startswith("PTY "):
+            self.close()
+            raise RuntimeError(f"the fault proxy did not start: {line or 'it exited'}")
+        self.port = line.split(" ", 1)[1]
+
+    def _read_stdout(self) -> None:
+        for line in self._proc.stdout:
+            line = line.strip()
+            if line.startswith("ERROR "):
+                self.error = line[6:]
+            else:
+                self._lines.put(line)
+        self._lines.put("")
+
+    def _next_line(self, timeout_s: float) -> str:
+        try:
+            line = self._lines.get(timeout=timeout_s)
+        except queue.Empty:
+            return ""
+        if not line:
+            self._lines.put("")  # stay at end of file
+        return line
+
+    def _command(self, line: str, timeout_s: float = 5.0) -> str:
+        with self._lock:
+            if self._proc.poll() is not None:
+                raise RuntimeError("the fault proxy is not running")
+            self._proc.stdin.write(line + "\n")
+            self._proc.stdin.flush()
+            answer = self._next_line(timeout_s)
+        if not answer or answer.startswith("ERR"):
+            raise RuntimeError(f"fault proxy: {line.split()[0]!r} -> {answer or 'no answer'}")
+        return answer
+
+    @property
+    def stats(self) -> ProxyStats:
+        if self._final is not None:
+            return self._final
+        return _stats_from_json(json.loads(self._command("stats").split(" ", 1)[1]))
+
+    def priority(self) -> tuple[int, int]:
+        """The proxy process's scheduling policy and priority (os.SCHED_*, sched_priority)."""
+        _, policy, prio = self._command("priority").split()
+        return int(policy), int(prio)
+
+    @property
+    def pid(self) -> int:
+        return self._proc.pid
+
+    def set_faults(self, *, to_board: Faults | None = None, to_host: Faults | None = None) -> None:
+        """Change the faults in mid-session (e.g. start dropping the boot HELLO now); in force
+        when this returns."""
+        d = {
+            "to_board": _faults_to_json(to_board) if to_board is not None else None,
+            "to_host": _faults_to_json(to_host) if to_host is not None else None,
+        }
+        self._command("faults " + json.dumps(d))
 
     def close(self) -> None:
-        self._running = False
-        self._thread.join(timeout=2)
-        os.close(self._master)
+        if self._proc.poll() is None:
+            try:
+                answer = self._command("quit")
+                self._final = _stats_from_json(json.loads(answer.split(" ", 1)[1]))
+                self._proc.wait(timeout=3)
+            except (OSError, RuntimeError, ValueError, subprocess.TimeoutExpired):
+                self._proc.kill()
+                self._proc.wait()
+        for f in (self._proc.stdin, self._proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
 
     def __enter__(self) -> FaultProxy:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+if __name__ == "__main__":
+    serve(json.loads(sys.argv[1]))

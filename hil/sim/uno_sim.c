@@ -55,6 +55,7 @@
                                           * clock never gains more than 2 ms on the wall clock
                                           * after the launcher was kept off the CPU (a busy host) */
 #define RXQ_SIZE 65536
+#define WALL_MARK_CYCLES 160000u          /* a W line every 10 ms of emulated time */
 
 /* ATmega328P data-space addresses */
 #define PIN_ADDR(port) (0x23 + 3 * ((port) - 'B'))
@@ -603,6 +604,7 @@ int main(int argc, char **argv)
 
 	uint64_t wall0 = now_us();
 	avr_cycle_count_t cyc0 = avr->cycle;
+	avr_cycle_count_t next_wall_mark = 0;
 	for (;;) {
 		avr_cycle_count_t until = avr->cycle + SLICE_CYCLES;
 		while (avr->cycle < until) {
@@ -615,6 +617,13 @@ int main(int argc, char **argv)
 					(unsigned long long)avr->cycle);
 				return 3;
 			}
+		}
+		if (avr->cycle >= next_wall_mark) {
+			/* the wall clock beside the cycle count: where the emulated chip stood when, so
+			 * a gap in its byte log can be told apart from a slip of the emulator */
+			fprintf(events, "W %llu %llu\n", (unsigned long long)avr->cycle,
+				(unsigned long long)now_us());
+			next_wall_mark = avr->cycle + WALL_MARK_CYCLES;
 		}
 		int timeout_ms = 0;
 		if (pace) {

@@ -3,6 +3,9 @@ duplicates and delays on top of drops and flips."""
 
 from __future__ import annotations
 
+import itertools
+import os
+import resource
 import time
 
 import numpy as np
@@ -81,3 +84,33 @@ def test_segments_survive_duplicates_delays_drops_and_flips_once_each_in_order(r
     assert st.segments_executed - before.segments_executed == rep.segments
     assert st.segment_id == rep.last_id and st.state_name == "IDLE"
     assert st.q_ddeg[:6] == tuple(round(v * 10) for v in q[-1])
+
+
+def _realtime_allowed() -> bool:
+    return os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
+
+
+def test_the_proxy_is_a_real_time_process_of_its_own_that_forwards_while_the_host_holds_its_gil(
+    echo_elf,
+):
+    # The proxy stands for the wire: no stall of the host process (a garbage collection, a long
+    # C call, a descheduled thread holding the GIL) may hold it still. Bytes written to it must
+    # reach the chip while this process holds its GIL.
+    with sim.SimulatedUno(echo_elf, PINS) as uno, FaultProxy(uno.port, seed=1) as proxy:
+        assert proxy.pid != os.getpid()
+        policy, prio = proxy.priority()
+        if _realtime_allowed():
+            assert policy == os.SCHED_RR and prio >= 1
+        with serial.Serial(proxy.port, 250000, timeout=0.3) as s:
+            s.read_until(b"\n")
+            before = uno.cycle()
+            s.write(b"\x55" * 8)
+            sum(itertools.repeat(1, 100_000_000))  # one C call: the GIL is never let go
+            after = uno.cycle()
+            got = s.read(8)
+        ev = uno.sync_events()
+    held = (after - before) / sim.F_CPU_HZ
+    arrived = [c for c, b in ev.rx if c >= before and b == 0x55]
+    assert held > 0.25  # the GIL was held long enough for an in-process proxy to fail this
+    assert len(arrived) == 8 and got == b"\x55" * 8
+    assert (arrived[0] - before) / sim.F_CPU_HZ < 0.1  # not after the GIL was released
