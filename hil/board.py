@@ -202,6 +202,11 @@ def stream_motion(board, motion, gripper_deg: float = 45.0, *, rest_s: float = R
     motion's first sample. With `telemetry` (a list), STATUS is polled while the board moves and
     (host seconds, six angles in degrees) appended: a real board's view of what it executed.
     `on_part(name)` is called just before each part is sent."""
+    with realtime_thread():  # the rests and the polling between parts too: the arm may move
+        return _stream_motion(board, motion, gripper_deg, rest_s, telemetry, progress, on_part)
+
+
+def _stream_motion(board, motion, gripper_deg, rest_s, telemetry, progress, on_part):
     import dataclasses
 
     t, q = motion_samples(motion)

@@ -26,6 +26,7 @@ and asks for STATUS to tell).
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
@@ -43,8 +44,13 @@ ACK_DUP_SEQ = 0x01
 DISARMED = p.STATE["DISARMED"]
 
 RTO_MIN_S = 0.03  # never resend sooner: the board answers within ~1 ms, a loaded host later
-RTO_MAX_S = 0.08  # never wait longer: the board holds after 250 ms without a good frame, so
-# even two lost resends in a row leave it time
+RTO_MAX_S = 0.05  # never wait longer, however many timeouts in a row: while the host waits for
+# an answer (its credit used up) the resends are all the board hears, and it holds after 250 ms
+# without a good frame. A serial line loses frames independently (no congestion to back off
+# from), so the back-off stops at 50 ms: five resends inside the 250 ms, each lost with the
+# frame's own odds (~25 % for a SEGMENT at 1 % byte loss). At 80 ms there were three, and four
+# damaged writes in a row (0.4 % of the chains) made the board hold: measured gaps of 140-195 ms
+# between good frames at the chip at 1 % byte loss, one short resend from a hold.
 THREAD_NICE = -5  # the link's threads, where the OS allows it (root or CAP_SYS_NICE)
 
 
@@ -118,12 +124,28 @@ def raise_thread_priority(nice: int = THREAD_NICE, *, realtime: bool = True) -> 
         return "normal"
 
 
+_gc_lock = threading.Lock()
+_gc_sections = 0  # realtime sections open in this process (any thread)
+
+
 class realtime_thread:
     """Run a block with the calling thread at the link's priority (`raise_thread_priority`),
     then put its scheduling back: for the thread that feeds a stream, which mostly waits on
-    the link and must not sit descheduled holding the GIL the link's threads need."""
+    the link and must not sit descheduled holding the GIL the link's threads need.
+
+    While any such block runs, the objects that existed when the first one began are frozen out
+    of the garbage collector (`gc.freeze`): a full collection walks every object of the process
+    while holding the GIL, and with the planner's heap loaded that took 170-760 ms (measured in
+    the test process on a busy machine), which stalls the link's threads as long and the board
+    holds for host silence after 250 ms. Collections of what the block itself allocates go on
+    as usual (refcounting frees the rest); the frozen objects go back on the last exit."""
 
     def __enter__(self) -> realtime_thread:
+        global _gc_sections
+        with _gc_lock:
+            if _gc_sections == 0:
+                gc.freeze()
+            _gc_sections += 1
         self.saved = None
         if hasattr(os, "sched_getscheduler"):
             try:
@@ -138,6 +160,11 @@ class realtime_thread:
         return self
 
     def __exit__(self, *exc) -> None:
+        global _gc_sections
+        with _gc_lock:
+            _gc_sections -= 1
+            if _gc_sections == 0:
+                gc.unfreeze()
         if self.saved is None:
             return
         policy, param, nice = self.saved

@@ -3,15 +3,18 @@ cancel and progress, and no port write under the link's lock."""
 
 from __future__ import annotations
 
+import gc
 import threading
 
 import numpy as np
 import pytest
 
+from hil import measure
 from hil.board import ramp_trajectory
-from hil.link import Link, LinkError, LinkStalled, Rejected
+from hil.link import Link, LinkError, LinkStalled, Rejected, realtime_thread
 from hil.proxy import FaultProxy, Faults
 from hil.rig import Rig
+from hil.sim import F_CPU_HZ
 
 pytestmark = pytest.mark.hil
 
@@ -132,3 +135,61 @@ def test_the_link_never_writes_to_the_port_while_holding_its_lock(sim_board):
     board.link.sync()
     board.stop()
     assert len(owned) > 20 and not any(owned)
+
+
+def test_a_realtime_section_keeps_the_heap_that_was_there_out_of_the_collector():
+    # a full collection walks every tracked object while holding the GIL: inside a realtime
+    # section (a stream, a keep-alive) the objects from before it are frozen, in any thread,
+    # however the sections nest, and given back when the last one ends
+    base = gc.get_freeze_count()
+    heap = [[i] for i in range(200_000)]
+    inner = []
+
+    def other_thread():
+        with realtime_thread():
+            inner.append(gc.get_freeze_count())
+
+    with realtime_thread():
+        frozen = gc.get_freeze_count()
+        with realtime_thread():
+            nested = gc.get_freeze_count()
+        t = threading.Thread(target=other_thread)
+        t.start()
+        t.join()
+        after_nested = gc.get_freeze_count()
+    assert frozen >= base + len(heap)
+    assert nested >= frozen and after_nested >= frozen and inner[0] >= frozen
+    assert gc.get_freeze_count() == base
+    del heap
+
+
+def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_hold(
+    firmware_image,
+):
+    # The board holds after 250 ms without a good frame. While the host hears nothing back it
+    # keeps resending, never more than 50 ms apart (no back-off beyond it on a serial line),
+    # so the board, which hears every resend, keeps moving. Gaps measured at the chip (cycles).
+    t, q = ramp_trajectory(3.0, 0.2)
+    with Rig("sim") as rig, FaultProxy(rig.port, seed=6) as px:
+        board = rig.connect(px.port)
+        try:
+            board.arm(q[0], GRIP)
+            board.stream(t, q, GRIP, wait=False)
+            since = rig.cycle()
+            px.set_faults(to_host=Faults(frame_drop=1.0))  # the board hears, the host does not
+            with pytest.raises(LinkStalled):
+                board.link.request_status(timeout_s=0.45)
+            until = rig.cycle()
+            px.set_faults(to_host=Faults())
+            st = board.status()
+            cycles = [c for c, _ in measure.rx_frames(rig.uno, since) if c <= until]
+        finally:
+            board.close()
+    gaps = np.diff(cycles) / F_CPU_HZ
+    print(f"{len(cycles)} frames at the chip in {(until - since) / F_CPU_HZ:.2f} s of lost "
+          f"answers; longest gap {gaps.max() * 1000:.1f} ms")  # fmt: skip
+    assert len(cycles) >= 10
+    # 50 ms of back-off ceiling plus the reader's 5 ms poll and some scheduling: four resends or
+    # more in every 250 ms (the 80 ms ceiling this replaces gave gaps of 83-84 ms: three)
+    assert gaps.max() <= 0.070
+    assert st.state_name == "MOVING" and st.error_name != "TIMEOUT_HOLD"
