@@ -275,6 +275,7 @@ def test_arm_from_a_far_pose_ramps_within_every_speed_limit(sim_rig, board):
     board.arm(far, 80.0)  # the board knows its pose: it ramps, and arm() waits for IDLE
     st = board.status()
     assert st.state_name == "IDLE" and st.segments_executed == 0  # the ramp is no segment
+    uno.run_for(0.05)  # the last widths go out at the next 20 ms servo frame, after the IDLE
     frames = measure.servo_frames(uno, since=since)
     ang = frames.angles_deg()
     step = np.abs(np.diff(ang, axis=0)).max(axis=0)  # the largest change in one 20 ms frame
