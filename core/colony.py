@@ -9,11 +9,14 @@ honour cancel. See docs/algorithm.md for every equation and how the paper is rea
 
 Pheromone lives on directed edges `(cell, move)`. Evaporation is applied lazily through one global
 factor `g` (tau_effective = tau_raw * g), so an iteration costs what its ants touch, not the size of
-the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and deposited. The
-raw table starts as zeros, meaning "never deposited on": such an edge reads `base`, the raw value
-every edge started with (TAU0, scaled with the table when it is renormalised). Zeros cost nothing
-until touched (the pages are mapped on first write), so a fine grid's table is not filled up
-front; the values read are the same as from a table filled with TAU0.
+the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and deposited. An edge
+never deposited on reads `base`, the raw value every edge started with (TAU0, scaled with the table
+when it is renormalised). Only cells with a deposit have a row of raw values (`tau[row]`, rows
+given out in the order of first deposits, `dep` holds each cell's row and which of its moves were
+deposited on); the table starts as zeros, which read as `base` too. Zeros cost nothing until
+touched (pages are mapped on first write) and the rows in use are packed, so a fine grid's table
+is neither filled up front nor touched all over; the values read are the same as from an (N, 26)
+table filled with TAU0.
 """
 
 from __future__ import annotations
@@ -25,6 +28,10 @@ import numpy as np
 from numba import njit, prange
 
 N_MOVES = 26
+# `dep[i]` (int64): bit d set when move d of cell i has been deposited on, and from bit ROW_SHIFT
+# up the cell's row of `tau` plus one (0: no row yet).
+ROW_SHIFT = 32
+MOVE_BITS = (1 << N_MOVES) - 1
 
 # The parallel loop's threading layer: a fork-safe one (TBB if installed, else numba's own
 # workqueue; GNU OpenMP, numba's other default, hangs in a child forked after it ran, and
@@ -82,15 +89,14 @@ PROPOSALS = 16
 
 @njit(cache=True, nogil=True)
 def heuristic_rows(nbr, delta, eta_cell, eta_dir):
-    """Per cell, for the rejection sampler of `_walk`: (valid, htot, hmax) with bit d of valid[i]
-    set when move d of cell i is valid, htot[i] the sum of eta^beta = eta_cell[j] * eta_dir[d]
-    over the cell's valid moves (in move order) and hmax[i] its largest term. A function of the
-    problem alone (grid, goal, heuristic, beta): the planner keeps it with the grid
-    (`core.planners.heuristic_table`). Raises if the grid's moves are not cell + delta[d]."""
+    """(N, 4) float64, per cell i what `_walk` reads of the heuristic, in one cache line:
+    [eta_cell[i], htot, hmax, valid] with htot the sum of eta^beta = eta_cell[j] * eta_dir[d]
+    over the cell's valid moves (in move order), hmax its largest term and `valid` the bits of the
+    valid moves (an integer below 2^26, exact in a float). A function of the problem alone (grid,
+    goal, heuristic, beta): the planner keeps it with the grid (`core.planners.heuristic_table`).
+    Raises if the grid's moves are not cell + delta[d]."""
     n = nbr.shape[0]
-    valid = np.zeros(n, np.int32)
-    htot = np.zeros(n)
-    hmax = np.zeros(n)
+    out = np.zeros((n, 4))
     for i in range(n):
         v = 0
         total = 0.0
@@ -105,10 +111,11 @@ def heuristic_rows(nbr, delta, eta_cell, eta_dir):
                 total += h
                 if h > top:
                     top = h
-        valid[i] = v
-        htot[i] = total
-        hmax[i] = top
-    return valid, htot, hmax
+        out[i, 0] = eta_cell[i]
+        out[i, 1] = total
+        out[i, 2] = top
+        out[i, 3] = v
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -123,11 +130,8 @@ def _clamp(t, tau_min, tau_max):
 @njit(cache=True)
 def _walk(
     nbr,
-    valid,
+    hrow,
     delta,
-    htot,
-    hmax,
-    eta_cell,
     eta_dir,
     tau,
     dep,
@@ -150,9 +154,13 @@ def _walk(
 ):
     """One ant from start to goal. Fills cells[:L] and dirs[:L-1]; returns L (0 if it failed).
 
-    `eta_cell` and `eta_dir` arrive already raised to the power beta (their product is eta^beta);
-    `valid`, `htot`, `hmax` are `heuristic_rows` of them and `delta[d]` is the index offset of
-    move d (the move d from cell i, when valid, goes to i + delta[d]).
+    `hrow` is `heuristic_rows` (eta_cell, htot, hmax and the valid moves of each cell), eta_cell
+    and `eta_dir` already raised to the power beta (their product is eta^beta); `delta[d]` is the
+    index offset of move d (the move d from cell i, when valid, goes to i + delta[d]).
+
+    `stamp[c]` is (mark << 32) | (position of c on the walk) for the cells this ant has visited
+    (tabu), and below mark << 32 for the others (earlier ants' marks are smaller); the position
+    lets `_remove_loops` find walk cells without another array.
 
     Eq. 11 (ACO) or Eq. 14 (EACO, `use_omega`): for each decision omega0 ~ U[0, 1]; omega0 <= omega
     chooses by the heuristic alone, otherwise by pheromone and heuristic. Moves to cells already
@@ -190,8 +198,9 @@ def _walk(
     c0 = _clamp(base * g, tau_min, tau_max)
     c0a = c0 if alpha == 1.0 else c0**alpha
     z = rng[0]
+    key = np.int64(mark) << 32
     cells[0] = start
-    stamp[start] = mark
+    stamp[start] = key
     n_cells = 1
     steps = 0
     while cells[n_cells - 1] != goal:
@@ -200,24 +209,26 @@ def _walk(
         if use_omega:
             z, u = _next(z)
             heuristic_only = u <= omega
-        vm = np.int64(valid[cur])
-        ht = htot[cur]
-        hm = hmax[cur]
+        vm = np.int64(hrow[cur, 3])
+        ht = hrow[cur, 1]
+        hm = hrow[cur, 2]
         # The excess of the deposited, allowed moves (running sums, in move order).
         n_ex = 0
         ex = 0.0
+        dv = dep[cur]
+        row = (dv >> ROW_SHIFT) - 1  # the cell's row of tau; -1: never deposited on
         if not heuristic_only:
-            m = np.int64(dep[cur])
+            m = dv & MOVE_BITS
             e = 0
             while m != 0:
                 if m & 1:
                     j = cur + delta[e]
-                    if stamp[j] != mark:
-                        t = tau[cur, e]
+                    if stamp[j] < key:
+                        t = tau[row, e]
                         if t == 0.0:
                             t = base
                         t = _clamp(t * g, tau_min, tau_max)
-                        x = ((t if alpha == 1.0 else t**alpha) - c0a) * (eta_cell[j] * eta_dir[e])
+                        x = ((t if alpha == 1.0 else t**alpha) - c0a) * (hrow[j, 0] * eta_dir[e])
                         if x < 0.0:  # below tau0 * g: no deposit makes that; scan exactly
                             ex = np.inf
                         ex += x
@@ -249,7 +260,7 @@ def _walk(
                         q = int(u * N_MOVES)
                         if q < N_MOVES and (vm >> q) & 1:
                             z, u = _next(z)
-                            if u * hm < eta_cell[cur + delta[q]] * eta_dir[q]:
+                            if u * hm < hrow[cur + delta[q], 0] * eta_dir[q]:
                                 c = q
                                 break
                     if c < 0:
@@ -258,11 +269,11 @@ def _walk(
                         acc = 0.0
                         for q in range(N_MOVES):
                             if (vm >> q) & 1:
-                                acc += eta_cell[cur + delta[q]] * eta_dir[q]
+                                acc += hrow[cur + delta[q], 0] * eta_dir[q]
                                 c = q  # the last valid move, if r is within rounding of ht
                                 if acc > r:
                                     break
-                if stamp[cur + delta[c]] != mark:
+                if stamp[cur + delta[c]] < key:
                     d = c
                     break
         if d < 0:
@@ -272,13 +283,13 @@ def _walk(
             tot = 0.0
             for q in range(N_MOVES):
                 j = nbr[cur, q]
-                if j < 0 or stamp[j] == mark:
+                if j < 0 or stamp[j] >= key:
                     continue
-                h = eta_cell[j] * eta_dir[q]
+                h = hrow[j, 0] * eta_dir[q]
                 if heuristic_only:
                     wt = h
                 else:
-                    t = tau[cur, q]
+                    t = tau[row, q] if row >= 0 else 0.0
                     if t == 0.0:
                         t = base
                     t = _clamp(t * g, tau_min, tau_max)
@@ -316,7 +327,7 @@ def _walk(
         j = cur + delta[d]
         dirs[n_cells - 1] = d
         cells[n_cells] = j
-        stamp[j] = mark
+        stamp[j] = key | n_cells
         n_cells += 1
         steps += 1
         if steps > max_steps:
@@ -327,15 +338,13 @@ def _walk(
 
 
 @njit(cache=True)
-def _remove_loops(valid, delta, cells, dirs, n_cells, pos, mark, out_cells, out_dirs):
+def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, mark, out_cells, out_dirs):
     """ESACO's in-search smoothing, first half: from each cell of the walk, jump to the farthest
     later cell of the walk that is one valid move away (this removes loops and detours).
 
-    pos[c] holds (mark << 32) | (position of c on the walk) for the cells of this walk (one
-    array read tells both whether a neighbour is on the walk and where)."""
+    The walk's own stamps tell where a cell is on it (`_walk`); a cell the ant stepped back from
+    keeps a stale position, so a position counts only where the walk has that cell."""
     key = np.int64(mark) << 32
-    for i in range(n_cells):
-        pos[cells[i]] = key | i
     out_cells[0] = cells[0]
     m = 1
     i = 0
@@ -343,12 +352,13 @@ def _remove_loops(valid, delta, cells, dirs, n_cells, pos, mark, out_cells, out_
         cur = cells[i]
         best = i + 1
         best_d = dirs[i]
-        vm = np.int64(valid[cur])
+        vm = np.int64(hrow[cur, 3])
         for d in range(N_MOVES):
             if (vm >> d) & 1:
-                v = pos[cur + delta[d]]
-                if v - key > best and v - key < (np.int64(1) << 32):
-                    best = v - key
+                j = cur + delta[d]
+                p = stamp[j] - key
+                if p > best and p < n_cells and cells[p] == j:
+                    best = p
                     best_d = d
         out_dirs[m - 1] = best_d
         out_cells[m] = cells[best]
@@ -413,19 +423,29 @@ def sight_length(coords, cells, m, boxes, tol):
 
 
 @njit(cache=True)
-def _deposit(nbr, tau, dep, base, g, tau_max, start, dirs, n_moves, amount):
+def _deposit(nbr, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amount):
+    """Deposit `amount` (raw: amount / g) on the moves `dirs` from `start`. A cell gets its row of
+    `tau` on its first deposit (rows in the order of deposits, `used` of them so far), so the
+    rows a run touches are packed at the top of the table; returns the new `used`."""
     cur = start
     raw = amount / g
     cap = tau_max / g
     for i in range(n_moves):
         d = dirs[i]
-        old = tau[cur, d]
+        v = dep[cur]
+        row = (v >> ROW_SHIFT) - 1
+        if row < 0:
+            row = used
+            used += 1
+            v |= (row + 1) << ROW_SHIFT
+        old = tau[row, d]
         if old == 0.0:
             old = base
-        v = old + raw
-        tau[cur, d] = v if v < cap else cap
-        dep[cur] |= np.int32(1 << np.int64(d))
+        x = old + raw
+        tau[row, d] = x if x < cap else cap
+        dep[cur] = v | (np.int64(1) << np.int64(d))
         cur = nbr[cur, d]
+    return used
 
 
 @njit(cache=True, nogil=True)
@@ -436,11 +456,8 @@ def walk_ants(
     seed,
     nbr,
     step_len,
-    valid,
+    hrow,
     delta,
-    htot,
-    hmax,
-    eta_cell,
     eta_dir,
     coords,
     boxes,
@@ -460,7 +477,6 @@ def walk_ants(
     die,
     smooth,
     stamp,
-    pos,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -473,7 +489,7 @@ def walk_ants(
 
     Each ant draws from its own random stream, seeded from (seed, iteration, ant), and uses its
     own tabu mark, so ants can walk on several threads (this function releases the GIL) and the
-    result is the same bit for bit whatever the number of threads. The buffers (stamp, pos,
+    result is the same bit for bit whatever the number of threads. The buffers (stamp,
     walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and ant_len
     are written only at rows k0..k1-1.
     """
@@ -483,11 +499,8 @@ def walk_ants(
         rng[0] = stream_seed(seed, mark)
         L = _walk(
             nbr,
-            valid,
+            hrow,
             delta,
-            htot,
-            hmax,
-            eta_cell,
             eta_dir,
             tau,
             dep,
@@ -514,7 +527,7 @@ def walk_ants(
             continue
         if smooth:
             m = _remove_loops(
-                valid, delta, walk_cells, walk_dirs, L, pos, mark, sm_cells, ant_dirs[k]
+                hrow, delta, walk_cells, walk_dirs, L, stamp, mark, sm_cells, ant_dirs[k]
             )
             ant_len[k] = sight_length(coords, sm_cells, m, boxes, tol)
             ant_moves[k] = m - 1
@@ -547,8 +560,9 @@ def update_pheromone(
 ):
     """After all ants of an iteration have walked: keep the best path so far, evaporate, deposit.
 
-    `state` is a float64 array [g, base, best_len, best_moves, n_arrived] (base: the raw value of
-    an edge never deposited on, see the module's docstring); `best_dirs` holds the
+    `state` is a float64 array [g, base, best_len, best_moves, n_arrived, rows] (base: the raw
+    value of an edge never deposited on, see the module's docstring; rows: how many rows of `tau`
+    cells have taken, `dep`); `best_dirs` holds the
     moves of the best path so far (elitism: it is kept across iterations and, with `elite` > 0,
     deposits again every iteration). Deposit per ant: (deposit_q - theta2) / L_k on its edges,
     where ACO passes deposit_q = Q, theta2 = 0 (Eq. 13) and EACO passes deposit_q = (1 - rho) Q,
@@ -570,8 +584,9 @@ def update_pheromone(
     # Evaporation everywhere (lazily, through g), then the deposits of this iteration's ants.
     g = state[0] * (1.0 - rho)
     base = state[1]
+    used = int(state[5])
     if g < 1e-150:
-        for i in range(tau.shape[0]):
+        for i in range(used):
             for d in range(N_MOVES):
                 tau[i, d] *= g  # zeros (never deposited on) stay zeros and read base
         base *= g
@@ -579,12 +594,17 @@ def update_pheromone(
     for k in range(ants):
         if ant_moves[k] > 0:
             amount = (deposit_q - theta2) / ant_len[k]
-            _deposit(nbr, tau, dep, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount)
+            used = _deposit(
+                nbr, tau, dep, used, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount
+            )
     if elite > 0 and state[3] > 0:
         amount = elite * (deposit_q - theta2) / state[2]
-        _deposit(nbr, tau, dep, base, g, tau_max, start, best_dirs, int(state[3]), amount)
+        used = _deposit(
+            nbr, tau, dep, used, base, g, tau_max, start, best_dirs, int(state[3]), amount
+        )
     state[0] = g
     state[1] = base
+    state[5] = used
     return it_best
 
 
@@ -595,11 +615,8 @@ def run_iterations(
     seed,
     nbr,
     step_len,
-    valid,
+    hrow,
     delta,
-    htot,
-    hmax,
-    eta_cell,
     eta_dir,
     coords,
     boxes,
@@ -619,7 +636,6 @@ def run_iterations(
     smooth,
     bounds,
     stamp,
-    pos,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -641,7 +657,7 @@ def run_iterations(
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
     The ants of an iteration are split into chunks `bounds[t]:bounds[t+1]`; chunk t walks with
-    its own buffers (row t of stamp, pos, walk_cells, walk_dirs, sm_cells) and the chunks
+    its own buffers (row t of stamp, walk_cells, walk_dirs, sm_cells) and the chunks
     run in parallel (`prange`). Every ant draws from its own stream and writes only its own rows,
     so the run is the same bit for bit whatever the number of chunks and threads. After the walks,
     `update_pheromone` takes the ants in index order. `convergence[it]` gets the best length so
@@ -662,11 +678,8 @@ def run_iterations(
                 seed,
                 nbr,
                 step_len,
-                valid,
+                hrow,
                 delta,
-                htot,
-                hmax,
-                eta_cell,
                 eta_dir,
                 coords,
                 boxes,
@@ -686,7 +699,6 @@ def run_iterations(
                 die,
                 smooth,
                 stamp[t],
-                pos[t],
                 walk_cells[t],
                 walk_dirs[t],
                 sm_cells[t],
@@ -746,11 +758,8 @@ def decision_counts(
     draws,
     seed,
     nbr,
-    valid,
+    hrow,
     delta,
-    htot,
-    hmax,
-    eta_cell,
     eta_dir,
     tau,
     dep,
@@ -777,15 +786,12 @@ def decision_counts(
     for k in range(draws):
         mark = k + 1
         for c in tabu:
-            stamp[c] = mark
+            stamp[c] = np.int64(mark) << 32
         dirs[0] = -1
         _walk(
             nbr,
-            valid,
+            hrow,
             delta,
-            htot,
-            hmax,
-            eta_cell,
             eta_dir,
             tau,
             dep,

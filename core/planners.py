@@ -250,16 +250,16 @@ def colony_threads(chunks: int):
             numba.set_num_threads(before)
 
 
-# How many heuristic tables a grid keeps (one per goal, heuristic and beta; 28 bytes a cell).
+# How many heuristic tables a grid keeps (one per goal, heuristic and beta; 32 bytes a cell).
 HEURISTIC_TABLES = 2
 _HEURISTIC_LOCK = threading.Lock()
 
 
 def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> tuple:
-    """The colony's heuristic for this grid, goal, heuristic and beta: (valid, delta, htot, hmax,
-    eta_cell, eta_dir), eta^beta = eta_cell[j] * eta_dir[d] for the move d to cell j = i +
-    delta[d], and per cell the bits of its valid moves, the sum and the largest of their weights
-    (`colony.heuristic_rows`). It depends on nothing else (the grid's cells, moves and spacing,
+    """The colony's heuristic for this grid, goal, heuristic and beta: (hrow, delta, eta_dir),
+    eta^beta = eta_cell[j] * eta_dir[d] for the move d to cell j = i + delta[d], and per cell i
+    hrow[i] = (eta_cell[i], the sum and the largest of its valid moves' weights, the bits of its
+    valid moves) (`colony.heuristic_rows`). It depends on nothing else (the grid's cells, moves and spacing,
     the goal cell, the heuristic's kind and beta), so it is computed once and kept with the grid,
     keyed by the rest; the arrays are read-only."""
     from core import colony
@@ -283,8 +283,8 @@ def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> 
     eta_dir = eta_dir**beta
     _, ny, nz = grid.shape
     delta = DIRECTIONS @ np.array([ny * nz, nz, 1], dtype=np.int64)
-    valid, htot, hmax = colony.heuristic_rows(grid.neighbors, delta, eta_cell, eta_dir)
-    table = (valid, delta, htot, hmax, eta_cell, eta_dir)
+    hrow = colony.heuristic_rows(grid.neighbors, delta, eta_cell, eta_dir)
+    table = (hrow, delta, eta_dir)
     for arr in table:
         arr.setflags(write=False)
     with _HEURISTIC_LOCK:
@@ -336,15 +336,15 @@ class AntColonyPlanner:
         n = grid.n_cells
         # eta^beta of every move of every cell: a function of the problem, kept with the grid.
         heur = heuristic_table(grid, problem.goal_cell, cfg.heuristic, cfg.beta)
-        # Raw pheromone; 0 means "never deposited on" and reads state[1] = TAU0 (core.colony).
+        # Raw pheromone, a row per cell deposited on; 0 reads state[1] = TAU0 (core.colony).
         tau = np.zeros((n, colony.N_MOVES))
-        dep = np.zeros(n, np.int32)  # bit d set: move d of the cell has been deposited on
-        state = np.array([1.0, TAU0, math.inf, 0.0, 0.0])
+        # Per cell: the moves deposited on and the cell's row of tau (core.colony, `dep`).
+        dep = np.zeros(n, np.int64)
+        state = np.array([1.0, TAU0, math.inf, 0.0, 0.0, 0.0])
         chunks = max(1, min(self.threads, cfg.ants))
-        # Per-chunk buffers: tabu stamps, positions on the walk, the walk and its loop-free copy
+        # Per-chunk buffers: tabu stamps (with the positions on the walk), the walk and its loop-free copy
         # (zeros: mapped as the ants touch them).
         stamp = np.zeros((chunks, n), np.int64)
-        pos = np.zeros((chunks, n), np.int64)
         walk_cells = np.zeros((chunks, n + 1), np.int64)
         walk_dirs = np.zeros((chunks, n + 1), np.int8)
         sm_cells = np.zeros((chunks, n + 1), np.int64)
@@ -410,7 +410,6 @@ class AntColonyPlanner:
                     self.smooth,
                     bounds,
                     stamp,
-                    pos,
                     walk_cells,
                     walk_dirs,
                     sm_cells,

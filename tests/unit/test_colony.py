@@ -49,14 +49,15 @@ def paper_point():
 
 def exact_probabilities(problem, heur, tau, base, g, alpha, heuristic_only, cur, stamp, mark):
     """Eq. 11 / 14 written out in numpy: tau^alpha * eta^beta over the allowed moves."""
-    valid, delta, _, _, eta_cell, eta_dir = heur
+    hrow, _, eta_dir = heur
+    eta_cell = hrow[:, 0]
     nbr = problem.grid.neighbors[cur]
     p = np.zeros(colony.N_MOVES)
     for d in range(colony.N_MOVES):
         j = nbr[d]
         if j < 0 or stamp[j] == mark:
             continue
-        raw = tau[cur, d] if tau[cur, d] != 0.0 else base
+        raw = tau[0, d] if tau[0, d] != 0.0 else base  # row 0: the tested cell's
         t = min(max(raw * g, planners.TAU_MIN), planners.TAU_MAX)
         p[d] = eta_cell[j] * eta_dir[d] * (1.0 if heuristic_only else t**alpha)
     return p / p.sum() if p.sum() > 0 else p
@@ -107,13 +108,13 @@ def test_a_decision_has_the_distribution_of_the_roulette_over_the_allowed_moves(
     heur = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", s.planner.beta)
     n = problem.grid.n_cells
     cur = cell_at(problem, where)
-    tau = np.zeros((n, colony.N_MOVES))
-    dep = np.zeros(n, np.int32)
+    tau = np.zeros((n, colony.N_MOVES))  # row 0 is the cell's (its first deposit)
+    dep = np.zeros(n, np.int64)
     base, g = 1.0, 0.7**6
     for d, v in deposits.items():
         assert problem.grid.neighbors[cur, d] >= 0
-        tau[cur, d] = v / g  # raw pheromone: v once evaporation is applied
-        dep[cur] |= np.int32(1 << d)
+        tau[0, d] = v / g  # raw pheromone: v once evaporation is applied
+        dep[cur] |= (1 << d) | (1 << colony.ROW_SHIFT)
     stamp = np.zeros(n, np.int64)
     mark = 5
     for d in tabu:
@@ -143,7 +144,7 @@ def test_the_sampler_tells_a_shifted_distribution_apart(paper_point):
     n = problem.grid.n_cells
     cur = cell_at(problem, (12, 16, 3))
     tau = np.zeros((n, colony.N_MOVES))
-    dep = np.zeros(n, np.int32)
+    dep = np.zeros(n, np.int64)
     stamp = np.zeros(n, np.int64)
     p = exact_probabilities(problem, heur, tau, 1.0, 1.0, 1.0, False, cur, stamp, 5)
     q = p.copy()
@@ -168,7 +169,7 @@ def test_a_dead_end_is_reported(paper_point):
         problem,
         heur,
         np.zeros((n, 26)),
-        np.zeros(n, np.int32),
+        np.zeros(n, np.int64),
         1.0,
         1.0,
         1.0,
@@ -196,4 +197,68 @@ def test_a_kept_heuristic_table_and_a_new_one_give_the_same_path(paper_point):
     assert cached.path.tobytes() == fresh.path.tobytes()
     # Another goal or beta is another table, not the kept one.
     other = planners.heuristic_table(problem.grid, problem.goal_cell, "goal", 2.0)
-    assert other[2].tobytes() != again[2].tobytes()
+    assert other[0].tobytes() != again[0].tobytes()
+
+
+def test_the_packed_pheromone_rows_read_as_a_full_table_updated_by_eq_12_and_15(paper_point):
+    """`update_pheromone` keeps a row of raw pheromone only for the cells deposited on, with one
+    global evaporation factor; read back through `dep`, it must equal an (N, 26) table of tau0
+    evaporated on every edge and deposited on as Eq. 15 reads (docs/algorithm.md)."""
+    s, problem = paper_point
+    grid = problem.grid
+    n = grid.n_cells
+    ants, rho, q, theta2 = 4, 0.3, 70.0, 36.0
+    rng = np.random.default_rng(2)
+    tau = np.zeros((n, colony.N_MOVES))
+    dep = np.zeros(n, np.int64)
+    state = np.array([1.0, planners.TAU0, np.inf, 0.0, 0.0, 0.0])
+    best = np.zeros(n + 1, np.int8)
+    full = np.full((n, colony.N_MOVES), planners.TAU0)  # effective pheromone, every edge
+    for _ in range(12):
+        ant_dirs = np.zeros((ants, n + 1), np.int8)
+        moves = np.zeros(ants, np.int64)
+        lengths = rng.uniform(20, 40, ants)
+        for k in range(ants):  # a random walk of valid moves from the start
+            cur = problem.start_cell
+            for i in range(rng.integers(3, 30)):
+                ok = np.flatnonzero(grid.neighbors[cur] >= 0)
+                d = int(rng.choice(ok))
+                ant_dirs[k, i] = d
+                cur = grid.neighbors[cur, d]
+                moves[k] = i + 1
+        colony.update_pheromone(
+            grid.neighbors,
+            tau,
+            dep,
+            state,
+            planners.TAU_MAX,
+            problem.start_cell,
+            ants,
+            rho,
+            q,
+            theta2,
+            1.0,
+            ant_dirs,
+            moves,
+            lengths,
+            best,
+        )
+        full *= 1 - rho
+        deposits = [(ant_dirs[k], moves[k], (q - theta2) / lengths[k]) for k in range(ants)]
+        deposits.append((best, int(state[3]), (q - theta2) / state[2]))  # the elite ant
+        for dirs, m, amount in deposits:
+            cur = problem.start_cell
+            for d in dirs[:m]:
+                full[cur, d] = min(full[cur, d] + amount, planners.TAU_MAX)
+                cur = grid.neighbors[cur, d]
+    g, base = state[0], state[1]
+    rows = (dep >> colony.ROW_SHIFT) - 1
+    assert len(np.unique(rows[rows >= 0])) == int(state[5]) == (rows >= 0).sum()
+    read = np.full((n, colony.N_MOVES), base * g)
+    has = np.flatnonzero(rows >= 0)
+    raw = tau[rows[has]]
+    read[has] = np.where(raw == 0.0, base, raw) * g
+    np.testing.assert_allclose(read, full, rtol=1e-12)
+    # The move bits say exactly which edges were deposited on.
+    bits = (dep[:, None] >> np.arange(colony.N_MOVES)) & 1
+    assert np.array_equal(bits.astype(bool), ~np.isclose(full, base * g, rtol=1e-12, atol=0))
