@@ -57,11 +57,17 @@ class Problem:
         """Grid cells -> points, with the exact start and goal at the ends."""
         pts = self.grid.coords[cell_path]
         out = [pts]
-        if not np.allclose(pts[0], self.start, atol=1e-12):
+        if not _close(pts[0], self.start):
             out.insert(0, self.start[None, :])
-        if not np.allclose(pts[-1], self.goal, atol=1e-12):
+        if not _close(pts[-1], self.goal):
             out.append(self.goal[None, :])
         return np.vstack(out)
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """`np.allclose(a, b, atol=1e-12)` for two finite 3-vectors, the same test (|a - b| <= atol +
+    rtol * |b|, rtol 1e-5) without numpy's per-call cost (it runs a dozen times per plan)."""
+    return all(abs(x - y) <= 1e-12 + 1e-5 * abs(y) for x, y in zip(a.tolist(), b.tolist()))
 
 
 @dataclass(frozen=True, eq=False)

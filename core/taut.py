@@ -544,13 +544,17 @@ class Corridors:
 
     def offer(self, ant_len: np.ndarray, ant_moves: np.ndarray, ant_dirs: np.ndarray) -> None:
         sig = ant_signatures(*self.args, ant_dirs, ant_moves)
-        for code in np.unique(sig[sig != 0]):
-            ks = np.flatnonzero(sig == code)
-            k = int(ks[np.argmin(ant_len[ks])])
-            length = float(ant_len[k])
-            old = self.paths.get(int(code))
-            if old is None or length < old[0]:
-                self.paths[int(code)] = (length, ant_dirs[k, : ant_moves[k]].tobytes())
+        # The shortest ant of each signature (the lowest index on ties), in plain Python: a few
+        # dozen ants, where numpy's per-call cost was most of the time.
+        shortest: dict[int, int] = {}
+        lengths = ant_len.tolist()
+        for k, code in enumerate(sig.tolist()):
+            if code != 0 and (code not in shortest or lengths[k] < lengths[shortest[code]]):
+                shortest[code] = k
+        for code, k in shortest.items():
+            old = self.paths.get(code)
+            if old is None or lengths[k] < old[0]:
+                self.paths[code] = (lengths[k], ant_dirs[k, : ant_moves[k]].tobytes())
 
     def best(self, k: int) -> list[np.ndarray]:
         """The moves (int8 arrays) of the k shortest corridors' paths, shortest first."""
