@@ -7,8 +7,9 @@
 
 In one warm process (kernels loaded, grids built before the first timed run), each seed's
 `AntColonyPlanner.solve` on the paper scene (m = 30, N = 50) is timed in CPU time of the whole
-process (`time.process_time`: every thread, so waiting on a busy machine does not count), and its
-parts are timed around their calls: the compiled loop (`colony.run_iterations`), the final path
+process (`time.process_time`: every thread, so waiting on a busy machine does not count; with
+`--reps R` each seed runs R times and its run of least CPU time counts, the one least disturbed by
+other work sharing the caches and cores), and its parts are timed around their calls: the compiled loop (`colony.run_iterations`), the final path
 (`smoothing.taut_final`), the exact check of it (`finish`); the rest is set-up and bookkeeping.
 Also printed: wall time (`runtime_s`), the median path length and the successes. Medians over the
 seeds. Run it from a checkout (PYTHONPATH) to compare two trees in the same minutes; nothing is
@@ -60,20 +61,24 @@ def scene(name: str, cm: float) -> sc.Scenario:
     return s
 
 
-def measure(s: sc.Scenario, arm: bool, seeds, timer: Timer) -> dict:
+def measure(s: sc.Scenario, arm: bool, seeds, timer: Timer, reps: int = 1) -> dict:
     problem = planners.make_problem(s, arm=arm)
     planner = planners.get_planner("esaco")
     planner.solve(problem, 0, s.planner)  # anything per problem is paid before the clock
-    rows = []
-    for seed in seeds:
-        timer.acc = dict.fromkeys(PARTS, 0.0)
-        c0 = time.process_time()
-        r = planner.solve(problem, seed, s.planner)
-        cpu = time.process_time() - c0
-        row = {"cpu": cpu, "wall": r.runtime_s, "ok": r.success, "length": r.path_length * 100}
-        row.update(timer.acc)
-        row["rest"] = cpu - sum(timer.acc.values())
-        rows.append(row)
+    runs: dict[int, list[dict]] = {seed: [] for seed in seeds}
+    for _ in range(reps):  # seeds in turn, so a burst of load hits every seed alike
+        for seed in seeds:
+            timer.acc = dict.fromkeys(PARTS, 0.0)
+            c0 = time.process_time()
+            r = planner.solve(problem, seed, s.planner)
+            cpu = time.process_time() - c0
+            row = {"cpu": cpu, "wall": r.runtime_s, "ok": r.success, "length": r.path_length * 100}
+            row.update(timer.acc)
+            row["rest"] = cpu - sum(timer.acc.values())
+            runs[seed].append(row)
+    # Per seed the run of least CPU time (the one least disturbed by other work on the machine),
+    # then the median over seeds.
+    rows = [min(rs, key=lambda r: r["cpu"]) for rs in runs.values()]
     med = {k: statistics.median(r[k] for r in rows) for k in ("cpu", "wall", *PARTS, "rest")}
     ok = [r["length"] for r in rows if r["ok"]]
     med["length"] = statistics.median(ok) if ok else float("nan")
@@ -88,6 +93,7 @@ def main() -> int:
     ap.add_argument("--scene", default="paper-3-obstacles")
     ap.add_argument("--fine", action="store_true", help="also at 0.25 cm")
     ap.add_argument("--no-arm", action="store_true", help="the gripper point only")
+    ap.add_argument("--reps", type=int, default=1, help="runs per seed; the least CPU counts")
     ap.add_argument("--json", help="write the medians here too")
     args = ap.parse_args()
     planners.warm_up()
@@ -110,7 +116,7 @@ def main() -> int:
     out = {}
     for cm in (1.0, 0.25) if args.fine else (1.0,):
         for arm in (False,) if args.no_arm else (False, True):
-            m = measure(scene(args.scene, cm), arm, seeds, timer)
+            m = measure(scene(args.scene, cm), arm, seeds, timer, args.reps)
             what = "arm" if arm else "point"
             out[f"{what}@{cm}"] = m
             print(
