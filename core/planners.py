@@ -300,6 +300,20 @@ def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> 
     return table
 
 
+def grid_coords_in(grid: Grid, unit: float) -> np.ndarray:
+    """The grid's cell coordinates in `unit` (grid.coords / unit), computed once per grid and
+    unit and kept with the grid (read-only): on a fine grid it is a 25 MB array per run."""
+    with _HEURISTIC_LOCK:
+        kept = grid.__dict__.setdefault("_coords_in", {})
+        if unit in kept:
+            return kept[unit]
+    out = grid.coords / unit
+    out.setflags(write=False)
+    with _HEURISTIC_LOCK:
+        kept[unit] = out
+    return out
+
+
 class AntColonyPlanner:
     """ACO (Eqs. 11-13), EACO (Eqs. 14-16) and ESACO (EACO + smoothing, Eqs. 17-19)."""
 
@@ -370,7 +384,7 @@ class AntColonyPlanner:
         # Lengths inside the colony are in centimetres, the paper's unit, so Q and theta keep the
         # meaning of its section 4.1 whatever the file's units; they are converted back below.
         unit = 0.01
-        coords_u = grid.coords / unit
+        coords_u = grid_coords_in(grid, unit)
         boxes_u = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64) / unit
         step_u = grid.step_length / unit
         conv_u = np.full(cfg.iterations, math.inf)
