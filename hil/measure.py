@@ -166,3 +166,15 @@ def longest_constant_run_s(frames: ServoFrames, channel: int, tol_us: float = JI
             run_start = i
     longest = max(longest, frames.start[len(w) - 1] - frames.start[run_start])
     return float(longest / F_CPU_HZ)
+
+
+def longest_host_silence_s(uno: SimulatedUno, since: int = 0, until: int | None = None):
+    """The longest time the chip went without a good frame (what its 250 ms silence hold counts),
+    in emulated seconds, and the cycle it began at: from the byte log, so it is the board's view,
+    whatever the host, the proxy or the emulator's pacing did."""
+    cycles = [c for c, _ in rx_frames(uno, since) if until is None or c <= until]
+    if len(cycles) < 2:
+        return 0.0, since
+    gaps = np.diff(cycles)
+    i = int(np.argmax(gaps))
+    return float(gaps[i] / F_CPU_HZ), int(cycles[i])

@@ -229,9 +229,11 @@ def test_through_the_proxy_500_segments_run_exactly_once_in_order_without_stalli
             ],
         )
         stall = measure.longest_constant_run_s(moving, 0)
+        silence, _ = measure.longest_host_silence_s(rig.uno, start)
         print(
             f"tracking through the proxy {tr.rms_deg:.3f} deg RMS, lag {tr.lag_s * 1000:.0f} ms;"
-            f" longest stall of q1 {stall * 1000:.0f} ms"
+            f" longest stall of q1 {stall * 1000:.0f} ms; longest the chip went without a good"
+            f" frame {silence * 1000:.0f} ms"
         )
         # in order and once each: the pulses follow the trajectory as sent
         assert tr.rms_deg <= 0.5 and tr.lag_s <= 0.020
