@@ -247,6 +247,7 @@ class Link:
         self._statuses: dict[int, tuple[int, p.Status]] = {}  # expected_seq -> (frame n, STATUS)
         self._uptime_ms: int | None = None
         self._board_seq: int | None = None  # the board's own number on its last frame
+        self._bytes_since_rx = 0  # bytes written since the board's last good frame
         self._wire_clear_at = 0.0  # when the last byte written will have left the wire
         self._last_rx = time.monotonic()  # last good frame from the board
         self._last_bytes = time.monotonic()  # last byte of any kind
@@ -290,6 +291,7 @@ class Link:
             raise self._error from None
         now = time.monotonic()
         self._wire_clear_at = max(now, self._wire_clear_at) + len(data) / self._bytes_per_s
+        self._bytes_since_rx += len(data)
 
     def _write_loop(self) -> None:
         raise_thread_priority()
@@ -802,13 +804,20 @@ class Link:
             # the board numbers its own frames from 0 at boot and never resends one, and the
             # wire keeps their order: a number that goes back means it started again
             last, self._board_seq = self._board_seq, frame.seq
+            # ...unless 128 or more of its frames may have been lost since the last one heard
+            # (the numbers wrap at 256): the board answers at most one frame per frame it
+            # receives, and a frame is at least 6 bytes, so the bytes written since tell. Past
+            # that, a SYNC and a STATUS (its uptime) tell a restart from a long loss
+            may_have_missed = self._bytes_since_rx // 6
+            self._bytes_since_rx = 0
             if (
                 last is not None
                 and 1 <= (last - frame.seq) % 256 <= 127
                 and self.session_open
                 and not (isinstance(msg, p.Hello) and msg.reason == 0)
             ):
-                self._restarted(None, "its frame numbers starting again")
+                if may_have_missed < 128:
+                    self._restarted(None, "its frame numbers starting again")
                 self._desync(now)
             state = getattr(msg, "state", None)
             if state is not None:

@@ -163,12 +163,15 @@ def test_a_realtime_section_keeps_the_heap_that_was_there_out_of_the_collector()
     del heap
 
 
+@pytest.mark.parametrize("lost_s", [0.45, 0.9, 1.2])
 def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_hold(
-    firmware_image,
+    firmware_image, lost_s
 ):
     # The board holds after 250 ms without a good frame. While the host hears nothing back it
     # keeps resending, never more than 50 ms apart (no back-off beyond it on a serial line),
     # so the board, which hears every resend, keeps moving. Gaps measured at the chip (cycles).
+    # At 0.9 s and 1.2 s more of the board's answers are lost than its frame numbers can count (256):
+    # that is no restart (the uptime in STATUS tells), and the link works on.
     t, q = ramp_trajectory(3.0, 0.2)
     with Rig("sim") as rig, FaultProxy(rig.port, seed=6) as px:
         board = rig.connect(px.port)
@@ -178,7 +181,7 @@ def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_
             since = rig.cycle()
             px.set_faults(to_host=Faults(frame_drop=1.0))  # the board hears, the host does not
             with pytest.raises(LinkStalled):
-                board.link.request_status(timeout_s=0.45)
+                board.link.request_status(timeout_s=lost_s)
             until = rig.cycle()
             px.set_faults(to_host=Faults())
             st = board.status()
