@@ -262,3 +262,37 @@ def test_the_packed_pheromone_rows_read_as_a_full_table_updated_by_eq_12_and_15(
     # The move bits say exactly which edges were deposited on.
     bits = (dep[:, None] >> np.arange(colony.N_MOVES)) & 1
     assert np.array_equal(bits.astype(bool), ~np.isclose(full, base * g, rtol=1e-12, atol=0))
+
+
+def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_point):
+    """`sight_length` (its own scalar slab test) against the greedy line of sight written with
+    `geometry_jit.segment_free`, on random walks among the paper's boxes and random boxes that
+    touch, graze and miss the walks."""
+    from core.geometry_jit import segment_free
+
+    s, problem = paper_point
+    grid = problem.grid
+    coords = grid.coords / 0.01
+    rng = np.random.default_rng(5)
+    tol = problem.checker.tol / 0.01
+    for trial in range(60):
+        boxes = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64) / 0.01
+        if trial % 2:  # random boxes, some on grid planes exactly
+            lo = rng.integers(0, 20, (4, 3)).astype(float) + rng.choice([0.0, 0.5, 1e-9], (4, 3))
+            boxes = np.hstack([lo, lo + rng.integers(1, 6, (4, 3))])
+        cells = [problem.start_cell]
+        for _ in range(int(rng.integers(2, 40))):
+            nb = grid.neighbors[cells[-1]]
+            cells.append(int(rng.choice(nb[nb >= 0])))
+        cells = np.array(cells, dtype=np.int64)
+        a, want = 0, 0.0
+        while a < len(cells) - 1:
+            j = a + 1
+            while j + 1 < len(cells) and segment_free(
+                coords[cells[a]], coords[cells[j + 1]], boxes, tol
+            ):
+                j += 1
+            want += float(np.linalg.norm(coords[cells[j]] - coords[cells[a]]))
+            a = j
+        got = colony.sight_length(coords, cells, len(cells), boxes, tol)
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12), trial
