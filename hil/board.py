@@ -8,6 +8,7 @@ motion command is refused on the host until `arm` succeeds again.
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Callable
@@ -264,6 +265,19 @@ def ramp_trajectory(duration_s: float = 3.0, dt_s: float = 0.04) -> tuple[np.nda
     return t, q
 
 
+def _realtime(method):
+    """Run a Board call that waits on the link in a realtime section (`realtime_thread`): a
+    caller at the normal priority holding the GIL while the busy machine keeps it off the CPU
+    would hold the link's real-time threads with it (priority inversion through the GIL)."""
+
+    @functools.wraps(method)
+    def wrapped(*args, **kwargs):
+        with realtime_thread():
+            return method(*args, **kwargs)
+
+    return wrapped
+
+
 ProgressFn = Callable[[StreamProgress], None]
 IDLE, MOVING, HOLD = p.STATE["IDLE"], p.STATE["MOVING"], p.STATE["HOLD"]
 
@@ -350,6 +364,7 @@ class Board:
             except LinkError:
                 pass  # the port is gone: nothing more can be sent
 
+    @_realtime
     def arm(
         self,
         q_deg,
@@ -531,6 +546,7 @@ class Board:
         self.silence_holds += 1
         return True
 
+    @_realtime
     def wait_idle(
         self,
         timeout_s: float = 30.0,
@@ -575,6 +591,7 @@ class Board:
                 st = self.status()
             return st
 
+    @_realtime
     def status(self) -> p.Status:
         try:
             st = self.link.request_status()
@@ -585,11 +602,13 @@ class Board:
             self._may_move = False
         return st
 
+    @_realtime
     def hold(self) -> None:
         self._require_armed()
         self._command(p.Hold())
         self._held = True
 
+    @_realtime
     def resume(self) -> None:
         self._require_armed()
         self._command(p.Resume())
@@ -600,6 +619,7 @@ class Board:
         self._command(p.Disarm())
         self.armed = False
 
+    @_realtime
     def stop(self) -> None:
         """The real-time STOP byte (three times), written at once past anything queued; the
         board latches until re-armed."""

@@ -180,7 +180,7 @@ def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_
             board.stream(t, q, GRIP, wait=False)
             since = rig.cycle()
             px.set_faults(to_host=Faults(frame_drop=1.0))  # the board hears, the host does not
-            with pytest.raises(LinkStalled):
+            with pytest.raises(LinkStalled), realtime_thread():  # as inside Board's calls
                 board.link.request_status(timeout_s=lost_s)
             until = rig.cycle()
             px.set_faults(to_host=Faults())

@@ -109,8 +109,8 @@ def test_the_proxy_is_a_real_time_process_of_its_own_that_forwards_while_the_hos
             after = uno.cycle()
             got = s.read(8)
         ev = uno.sync_events()
-    held = (after - before) / sim.F_CPU_HZ
+    held = (after - before) / sim.F_CPU_HZ  # emulated: less than wall time when it slips
     arrived = [c for c, b in ev.rx if c >= before and b == 0x55]
-    assert held > 0.25  # the GIL was held long enough for an in-process proxy to fail this
+    assert held > 0.05  # long enough to tell (an in-process proxy forwards at `after`)
     assert len(arrived) == 8 and got == b"\x55" * 8
-    assert (arrived[0] - before) / sim.F_CPU_HZ < 0.1  # not after the GIL was released
+    assert arrived[0] - before < (after - before) / 2  # while the GIL was held, not after
