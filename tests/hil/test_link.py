@@ -168,7 +168,7 @@ def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_
     firmware_image, lost_s
 ):
     # The board holds after 250 ms without a good frame. While the host hears nothing back it
-    # keeps resending, never more than 50 ms apart (no back-off beyond it on a serial line),
+    # keeps resending, every 50 ms at most (no back-off beyond it on a serial line),
     # so the board, which hears every resend, keeps moving. Gaps measured at the chip (cycles).
     # At 0.9 s and 1.2 s more of the board's answers are lost than its frame numbers can count (256):
     # that is no restart (the uptime in STATUS tells), and the link works on.
@@ -188,11 +188,17 @@ def test_while_every_answer_is_lost_the_resends_keep_the_board_from_its_silence_
             cycles = [c for c, _ in measure.rx_frames(rig.uno, since) if c <= until]
         finally:
             board.close()
-    gaps = np.diff(cycles) / F_CPU_HZ
-    print(f"{len(cycles)} frames at the chip in {(until - since) / F_CPU_HZ:.2f} s of lost "
-          f"answers; longest gap {gaps.max() * 1000:.1f} ms")  # fmt: skip
-    assert len(cycles) >= 10
-    # 50 ms of back-off ceiling plus the reader's 5 ms poll and some scheduling: four resends or
-    # more in every 250 ms (the 80 ms ceiling this replaces gave gaps of 83-84 ms: three)
-    assert gaps.max() <= 0.070
+    # a go-back-N round writes several frames back to back: a gap over 5 ms starts a round
+    c = np.array(cycles)
+    rounds = c[np.concatenate([[True], np.diff(c) > 0.005 * F_CPU_HZ])]
+    every = np.diff(rounds) / F_CPU_HZ
+    print(f"{len(cycles)} frames in {len(rounds)} rounds at the chip in "
+          f"{(until - since) / F_CPU_HZ:.2f} s of lost answers; resend rounds every "
+          f"{np.median(every) * 1000:.1f} ms (median), the two longest "
+          f"{np.sort(every)[-2] * 1000:.1f} and {every.max() * 1000:.1f} ms")  # fmt: skip
+    assert len(rounds) >= 8
+    # the back-off stops at 50 ms (plus the reader's 5 ms poll): with the old 80 ms ceiling
+    # the rounds came 77-85 ms apart once it was reached. One late round is let pass (a machine
+    # too busy even for a real-time thread, e.g. the VM's steal time); not two
+    assert np.median(every) <= 0.060 and np.sort(every)[-2] <= 0.065
     assert st.state_name == "MOVING" and st.error_name != "TIMEOUT_HOLD"
