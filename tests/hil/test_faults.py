@@ -280,13 +280,21 @@ def test_arm_from_a_far_pose_ramps_within_every_speed_limit(sim_rig, board):
     ang = frames.angles_deg()
     step = np.abs(np.diff(ang, axis=0)).max(axis=0)  # the largest change in one 20 ms frame
     vmax = np.array([j.max_speed_deg_s for j in p.load_limits()])
-    # per joint: its speed limit over one frame, plus the pulse resolution (0.5 us jitter)
-    tol = 1.0 / np.array([j.us_per_deg for j in p.load_limits()])
+    # What a measured change of width can carry beyond the commanded one: each width is rounded
+    # to Timer1's 0.5 us tick (0.25 us each way) and its edges deviate by up to 0.5 us from the
+    # aligned compare (hil.measure), in both frames of a difference: 2 * (0.25 + 0.5) = 1.5 us.
+    # (1.0 us, the edge jitter alone, failed about 1 run in 10: q6 changed by up to 1.3 us more
+    # than its limit allows in one frame.)
+    tol = 1.5 / np.array([j.us_per_deg for j in p.load_limits()])
+    window = np.abs(ang[5:] - ang[:-5]).max(axis=0)  # over 100 ms the same error is 5x smaller
     print(
         "\nlargest change per 20 ms frame, deg: "
         + ", ".join(f"{s:.2f}/{v * 0.02:.2f}" for s, v in zip(step, vmax, strict=True))
+        + "; per 100 ms: "
+        + ", ".join(f"{s:.2f}/{v * 0.1:.2f}" for s, v in zip(window, vmax, strict=True))
     )
     assert np.all(step <= vmax * 0.02 + tol)
+    assert np.all(window <= vmax * 0.1 + tol)
     assert np.allclose(ang[-1], [*far, 80.0], atol=0.3)
     # a jump would be one frame; the ramp takes as long as the slowest joint needs (q1, q6)
     moving = np.any(np.abs(np.diff(ang, axis=0)) > tol, axis=1).sum()
