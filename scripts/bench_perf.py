@@ -19,7 +19,8 @@ Rows and how each is measured:
   in a folder of its own and stopped after it): the client's wall time, the run being made in a
   fork of the server; and the app's first plan with that server (its planning process is then a
   fork too). Every other row runs with ESACO_SERVER=off, whatever the machine runs.
-- planner rows, in one warm process: ESACO's own `runtime_s` (median over seeds), beside A* on
+- planner rows, in one warm process: ESACO's own `runtime_s` (median over seeds of each seed's
+  least of REPS = 3 runs), beside A* on
   the same grid (scipy's Dijkstra, `astar`) and OMPL's RRTConnect with path simplification
   (`ompl-rrtconnect`, the same exact checker).
 - grid rows: the grid build (free cells, moves, exact tests near the boxes) and the walk from the
@@ -48,6 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
 LARGE = ROOT / "scenarios" / "large-cell.toml"
 PY = sys.executable
+REPS = 3  # runs of each seed in the planner rows; the least is kept
 ESACO = [PY, "-m", "esaco_tui.cli"]
 
 
@@ -173,14 +175,22 @@ def planner_times(s, algorithm: str, seeds, arm: bool) -> dict:
 
     problem = planners.make_problem(s, arm=arm)
     planner = planners.get_planner(algorithm)
-    res, cpu = [], []
+    res, cpu, wall = [], [], []
     for seed in seeds:
-        c0 = time.process_time()  # all threads of this process: robust to waiting on a busy host
-        res.append(planner.solve(problem, seed, s.planner))
-        cpu.append(time.process_time() - c0)
+        # each seed REPS times, its least time kept (as timeit does): this VM's steal time swings
+        # single runs by up to 2x; the same seed gives the same path every time
+        best_wall = best_cpu = float("inf")
+        for _ in range(REPS):
+            c0 = time.process_time()  # all threads of this process: robust to a busy host
+            r = planner.solve(problem, seed, s.planner)
+            best_cpu = min(best_cpu, time.process_time() - c0)
+            best_wall = min(best_wall, r.runtime_s)
+        res.append(r)
+        cpu.append(best_cpu)
+        wall.append(best_wall)
     ok = [r for r in res if r.success]
     return {
-        "time": med([r.runtime_s for r in res]),
+        "time": med(wall),
         "cpu": med(cpu),
         "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
         "ok": f"{len(ok)}/{len(res)}",
