@@ -18,7 +18,9 @@ NUMBA_*/PYTHON* variables), `esaco plan` plans in its own process as before: the
 makes things faster. `ESACO_SERVER=off` (or `--no-server`) never uses one.
 
 The socket lives in a folder only its user can open (`$XDG_RUNTIME_DIR/esaco`, else
-`/tmp/esaco-UID`, mode 0700; `ESACO_SERVER_DIR` overrides), named after a key of everything the
+`/tmp/esaco-UID`, mode 0700; `ESACO_SERVER_DIR` overrides; a client talks only to a socket
+whose folder and file are its user's and that folder closed to others, and to a server that
+SO_PEERCRED says runs as its user), named after a key of everything the
 warm state depends on: the interpreter, the source files of core/, esaco_tui/ and hil/ (path,
 size, modification time), and the environment variables read at import. A server whose key no
 longer matches the sources is not found, and exits at its next request or idle check.
@@ -36,6 +38,8 @@ import json
 import os
 import signal
 import socket
+import stat
+import struct
 import sys
 import time
 from pathlib import Path
@@ -96,6 +100,43 @@ def disabled() -> bool:
     return os.environ.get("ESACO_SERVER", "").lower() in ("off", "0", "no", "false")
 
 
+def trusted(path: Path) -> bool:
+    """Whether a socket at `path` may be talked to: it and its folder belong to this user, and
+    the folder lets no one else in (a client hands over its environment and its terminal)."""
+    try:
+        d, f = os.stat(path.parent), os.lstat(path)
+    except OSError:
+        return False
+    me = os.getuid()
+    return d.st_uid == me and not d.st_mode & 0o077 and f.st_uid == me and stat.S_ISSOCK(f.st_mode)
+
+
+def peer_is_me(sock: socket.socket) -> bool:
+    """The process at the other end runs as this user (SO_PEERCRED, Linux)."""
+    try:
+        creds = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
+    except (AttributeError, OSError):
+        return False
+    return struct.unpack("3i", creds)[1] == os.getuid()
+
+
+def _connect(path: Path, timeout_s: float) -> socket.socket | None:
+    """A connection to the server at `path`, only if it is trusted and runs as this user."""
+    if not trusted(path):
+        return None
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(timeout_s)
+    try:
+        sock.connect(str(path))
+    except OSError:
+        sock.close()
+        return None
+    if not peer_is_me(sock):
+        sock.close()
+        return None
+    return sock
+
+
 # ------------------------------------------------------------------ client
 
 
@@ -114,13 +155,10 @@ def try_serve(argv: list[str]) -> int | None:
     """Run `esaco ARGV` in a warm server if one answers; its exit status, or None (run here)."""
     if not argv or argv[0] not in SERVED or disabled() or "--no-server" in argv:
         return None
-    path = socket_path()
-    if not path.exists():
+    sock = _connect(socket_path(), CONNECT_TIMEOUT_S)
+    if sock is None:
         return None
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock.settimeout(CONNECT_TIMEOUT_S)
     try:
-        sock.connect(str(path))
         header = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)})
         socket.send_fds(sock, [header.encode() + b"\n"], [0, 1, 2])
         buf = bytearray()
@@ -160,11 +198,10 @@ def try_serve(argv: list[str]) -> int | None:
 
 def control(command: str) -> dict | None:
     """Ask the server for these sources `status` or `stop`; its answer, or None if none runs."""
-    path = socket_path()
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock.settimeout(5.0)
+    sock = _connect(socket_path(), 5.0)
+    if sock is None:
+        return None
     try:
-        sock.connect(str(path))
         sock.sendall(json.dumps({"control": command}).encode() + b"\n")
         return _recv_line(sock, bytearray())
     except (OSError, ValueError):
@@ -364,6 +401,9 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
             except InterruptedError:
                 continue
             last = time.monotonic()
+            if not peer_is_me(conn):  # the folder is 0700: this is defence in depth
+                conn.close()
+                continue
             try:
                 got = _receive(conn)
             except (OSError, ValueError):
@@ -459,14 +499,11 @@ def worker(plugins: tuple[str, ...]) -> tuple[socket.socket, int] | None:
     (the app's end of its socket, its pid), or None when no server answers."""
     if disabled():
         return None
-    path = socket_path()
-    if not path.exists():
+    sock = _connect(socket_path(), CONNECT_TIMEOUT_S * 4)
+    if sock is None:
         return None
     mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock.settimeout(CONNECT_TIMEOUT_S * 4)
     try:
-        sock.connect(str(path))
         header = json.dumps({"worker": list(plugins), "cwd": os.getcwd(), "env": dict(os.environ)})
         socket.send_fds(sock, [header.encode() + b"\n"], [theirs.fileno()])
         first = _recv_line(sock, bytearray())

@@ -234,3 +234,21 @@ def test_the_apps_planning_process_is_forked_warm_and_plans_the_same(server, mon
     assert a.success and b.success
     assert a.path_length == b.path_length
     assert (a.path == b.path).all()
+
+
+def test_a_socket_folder_others_can_enter_is_not_trusted(server):
+    # a client hands over its environment and its terminal: only to a server in a folder that
+    # is this user's alone (and, checked after connecting, running as this user)
+    folder = Path(server["ESACO_SERVER_DIR"])
+    before = served(server)
+    folder.chmod(0o755)
+    try:
+        p = esaco(server, "plan", PAPER, "--json", "--iterations", "5")
+        assert p.returncode == 0, p.stderr
+        assert status(server) is None  # nor does --status talk to it
+    finally:
+        folder.chmod(0o700)
+    assert served(server) == before  # it planned in its own process
+    sock = next(folder.glob("serve-*.sock"))
+    assert serve.trusted(sock)
+    assert not serve.trusted(folder / "missing.sock")
