@@ -100,6 +100,11 @@ def disabled() -> bool:
     return os.environ.get("ESACO_SERVER", "").lower() in ("off", "0", "no", "false")
 
 
+def _private(st: os.stat_result) -> bool:
+    """Owned by this user, and no one else may enter or read it."""
+    return st.st_uid == os.getuid() and not st.st_mode & 0o077
+
+
 def trusted(path: Path) -> bool:
     """Whether a socket at `path` may be talked to: it and its folder belong to this user, and
     the folder lets no one else in (a client hands over its environment and its terminal)."""
@@ -107,8 +112,7 @@ def trusted(path: Path) -> bool:
         d, f = os.stat(path.parent), os.lstat(path)
     except OSError:
         return False
-    me = os.getuid()
-    return d.st_uid == me and not d.st_mode & 0o077 and f.st_uid == me and stat.S_ISSOCK(f.st_mode)
+    return _private(d) and f.st_uid == os.getuid() and stat.S_ISSOCK(f.st_mode)
 
 
 def peer_is_me(sock: socket.socket) -> bool:
@@ -151,6 +155,17 @@ def _recv_line(sock: socket.socket, buf: bytearray) -> dict | None:
     return json.loads(line)
 
 
+def _request(sock: socket.socket, what: dict, fds: list[int], buf: bytearray) -> dict | None:
+    """Send a command or worker request (with this process's folder and environment, `fds`
+    attached) and return the server's first answer, or None (a stale socket, a server gone)."""
+    header = json.dumps({**what, "cwd": os.getcwd(), "env": dict(os.environ)})
+    try:
+        socket.send_fds(sock, [header.encode() + b"\n"], fds)
+        return _recv_line(sock, buf)
+    except (OSError, ValueError):
+        return None
+
+
 def try_serve(argv: list[str]) -> int | None:
     """Run `esaco ARGV` in a warm server if one answers; its exit status, or None (run here)."""
     if not argv or argv[0] not in SERVED or disabled() or "--no-server" in argv:
@@ -158,14 +173,8 @@ def try_serve(argv: list[str]) -> int | None:
     sock = _connect(socket_path(), CONNECT_TIMEOUT_S)
     if sock is None:
         return None
-    try:
-        header = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)})
-        socket.send_fds(sock, [header.encode() + b"\n"], [0, 1, 2])
-        buf = bytearray()
-        first = _recv_line(sock, buf)
-    except (OSError, ValueError):
-        sock.close()
-        return None  # a stale socket or a server gone: plan here, as without one
+    buf = bytearray()
+    first = _request(sock, {"argv": argv}, [0, 1, 2], buf)
     if first is None or "pid" not in first:
         sock.close()
         return None  # refused (stale key, busy, shutting down) before anything ran
@@ -180,12 +189,9 @@ def try_serve(argv: list[str]) -> int | None:
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         sock.settimeout(None)
-        while True:
-            try:
-                msg = _recv_line(sock, buf)
-                break
-            except InterruptedError:
-                continue
+        msg = _recv_line(sock, buf)  # a forwarded signal does not end the wait (PEP 475)
+    except (OSError, ValueError):
+        msg = None
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -281,23 +287,29 @@ def _warm_up(log) -> None:
     log(f"warm in {time.perf_counter() - t0:.1f} s")
 
 
+def _as_client(listener: socket.socket, req: dict, on_sigint) -> None:
+    """In a forked child: drop the server's socket and signal handlers, take the client's
+    working folder and environment."""
+    listener.close()
+    for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
+        signal.signal(s, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, on_sigint)
+    os.chdir(req["cwd"])
+    os.environ.clear()
+    os.environ.update(req["env"])
+
+
 def _child(conn: socket.socket, listener: socket.socket, req: dict, fds: list[int]) -> None:
     """In the forked child: become the client's `esaco` process, run its command, report."""
-    listener.close()
-    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
-        signal.signal(s, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C -> KeyboardInterrupt
     code = 70
     try:
+        _as_client(listener, req, signal.default_int_handler)  # Ctrl-C -> KeyboardInterrupt
         for target, fd in zip((0, 1, 2), fds, strict=True):
             os.dup2(fd, target)
             os.close(fd)
         sys.stdin = open(0, closefd=False)  # noqa: SIM115 - the client's descriptors, not ours
         sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115
         sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
-        os.chdir(req["cwd"])
-        os.environ.clear()
-        os.environ.update(req["env"])
         sys.argv = ["esaco", *req["argv"]]
         from esaco_tui import cli
 
@@ -333,10 +345,10 @@ def _receive(conn: socket.socket) -> tuple[dict, list[int]] | None:
             break
         buf += chunk
     req = json.loads(bytes(buf).partition(b"\n")[0]) if b"\n" in buf else None
-    if not isinstance(req, dict):
-        req = {"control": None}
-    want = 0 if "control" in req else 1 if "worker" in req else 3
-    if not isinstance(req, dict) or len(fds) != want:
+    want = (
+        -1 if not isinstance(req, dict) else 0 if "control" in req else 1 if "worker" in req else 3
+    )
+    if len(fds) != want:
         for fd in fds:
             os.close(fd)
         return None
@@ -349,7 +361,7 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
     key = server_key()
     path = socket_path(key)
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-    if path.parent.stat().st_uid != os.getuid() or path.parent.stat().st_mode & 0o077:
+    if not _private(path.parent.stat()):
         raise ServeError(f"esaco serve: {path.parent} must belong to you with mode 0700")
     probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
@@ -386,8 +398,7 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
     listener.settimeout(1.0)
     try:
         while not stop:
-            _reap(children)
-            _reap_workers(workers)
+            _reap(children, workers)
             try:
                 conn, _ = listener.accept()
             except TimeoutError:
@@ -397,8 +408,6 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
                 if server_key() != key:
                     log("the sources changed: exiting (start a new server)")
                     break
-                continue
-            except InterruptedError:
                 continue
             last = time.monotonic()
             if not peer_is_me(conn):  # the folder is 0700: this is defence in depth
@@ -459,32 +468,16 @@ def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
                 path.unlink()
         except OSError:
             pass
-        _reap(children, block=True)
+        _reap(children, workers, block=True)
     return 0
-
-
-def _reap_workers(workers: set[int]) -> None:
-    for pid in list(workers):
-        try:
-            done, _status = os.waitpid(pid, os.WNOHANG)
-        except ChildProcessError:
-            done = pid
-        if done:
-            workers.discard(pid)
 
 
 def _worker_child(conn: socket.socket, listener: socket.socket, req: dict, fd: int) -> None:
     """In the forked child: the app's planning process (esaco_tui.data.planning), on `fd`."""
-    listener.close()
     conn.close()
-    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
-        signal.signal(s, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the app's Ctrl-C is the app's, not ours
     code = 0
     try:
-        os.chdir(req["cwd"])
-        os.environ.clear()
-        os.environ.update(req["env"])
+        _as_client(listener, req, signal.SIG_IGN)  # the app's Ctrl-C is the app's, not ours
         from esaco_tui.data import planning
 
         planning.serve_socket(fd, tuple(req["worker"]))
@@ -504,11 +497,7 @@ def worker(plugins: tuple[str, ...]) -> tuple[socket.socket, int] | None:
         return None
     mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
-        header = json.dumps({"worker": list(plugins), "cwd": os.getcwd(), "env": dict(os.environ)})
-        socket.send_fds(sock, [header.encode() + b"\n"], [theirs.fileno()])
-        first = _recv_line(sock, bytearray())
-    except (OSError, ValueError):
-        first = None
+        first = _request(sock, {"worker": list(plugins)}, [theirs.fileno()], bytearray())
     finally:
         sock.close()
         theirs.close()
@@ -518,16 +507,19 @@ def worker(plugins: tuple[str, ...]) -> tuple[socket.socket, int] | None:
     return mine, int(first["pid"])
 
 
-def _reap(children: dict[int, socket.socket], block: bool = False) -> None:
-    """Collect ended children; tell the client of one that died without saying its status."""
-    while children:
+def _reap(children: dict[int, socket.socket], workers: set[int], block: bool = False) -> None:
+    """Collect ended children; tell the client of a command that died without saying its
+    status. App workers report nothing: they are only collected."""
+    while children or workers:
         try:
             pid, status = os.waitpid(-1, 0 if block else os.WNOHANG)
         except ChildProcessError:
             children.clear()
+            workers.clear()
             return
         if pid == 0:
             return
+        workers.discard(pid)
         conn = children.pop(pid, None)
         if conn is None:
             continue

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 SIM = "sim"
-STATUS_POSE_KNOWN = 0x04  # STATUS flags bit 2 (firmware/PROTOCOL.md section 4)
 
 
 class BoardSessionError(RuntimeError):
@@ -129,6 +128,8 @@ class BoardSession:
         )
 
     def poll(self) -> Telemetry:
+        from hil.board import STATUS_POSE_KNOWN
+
         with self._lock:
             b = self._need()
             st = self._call("telemetry failed", b.status)
