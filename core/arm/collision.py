@@ -54,12 +54,16 @@ class ArmCollision:
         lk = arm.links
         g = arm.gripper
         self._obstacle_names = {}
+        self._obstacle_index = {}
+        self._obstacle_list = []
         objs = []
         for name, lo, hi in boxes:
             lo, hi = np.asarray(lo, float), np.asarray(hi, float)
             geom = fcl.Box(*(hi - lo))
             objs.append(fcl.CollisionObject(geom, fcl.Transform(np.eye(3), (lo + hi) / 2)))
             self._obstacle_names[id(geom)] = name
+            self._obstacle_index[id(geom)] = len(self._obstacle_list)
+            self._obstacle_list.append(name)
         self.obstacles = fcl.DynamicAABBTreeCollisionManager()
         self.obstacles.registerObjects(objs)
         self.obstacles.setup()
@@ -84,74 +88,133 @@ class ArmCollision:
         self._geoms = geoms
         self._body_names = {id(v): k for k, v in geoms.items()}
         self._objs = {k: fcl.CollisionObject(v, fcl.Transform()) for k, v in geoms.items()}
+        self._obj_list = [self._objs[k] for k in self.BODIES]
         self.body = fcl.DynamicAABBTreeCollisionManager()
-        self.body.registerObjects(list(self._objs.values()))
+        self.body.registerObjects(self._obj_list)
         self.body.setup()
+        self._request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+        # room for every contact of every envelope with every box: to name a hit (`_hit_of`)
+        self._every = fcl.CollisionRequest(
+            num_max_contacts=max(1, 16 * len(self.BODIES) * len(objs)), enable_contact=False
+        )
+        self._body_index = {id(geoms[k]): i for i, k in enumerate(self.BODIES)}
 
     def poses(self, F: np.ndarray) -> np.ndarray:
         """Rotation and centre of every envelope for frames F (..., 8, 4, 4): (..., 9, 3, 4),
         in the order of `BODIES`. Each segment lies along an axis of a D-H frame, so the
-        envelope's z axis is that frame axis (no cross products; vectorised over configurations).
+        envelope's z axis is that frame axis (no cross products; vectorised over configurations:
+        a few gathers whatever the number of configurations).
         """
         F = np.asarray(F)
         R = F[..., :3, :3]
         o = F[..., :3, 3]
         g = self.arm.gripper
         out = np.empty(F.shape[:-3] + (9, 3, 4))
-
-        def along_x(Ri):  # a rotation whose z axis is Ri's x axis: columns (y, z, x)
-            return np.stack([Ri[..., :, 1], Ri[..., :, 2], Ri[..., :, 0]], axis=-1)
-
-        foot = np.zeros_like(o[..., 0, :])
-        foot[..., 2] = self.arm.links[0].d
-        out[..., 0, :, :3] = np.eye(3)
-        out[..., 0, :, 3] = foot / 2
-        out[..., 1, :, :3] = along_x(R[..., 1, :, :])
-        out[..., 1, :, 3] = (foot + o[..., 1, :]) / 2
-        out[..., 2, :, :3] = along_x(R[..., 2, :, :])
-        out[..., 2, :, 3] = (o[..., 1, :] + o[..., 2, :]) / 2
-        out[..., 3, :, :3] = along_x(R[..., 3, :, :])
-        out[..., 3, :, 3] = (o[..., 2, :] + o[..., 3, :]) / 2
-        out[..., 4, :, :3] = R[..., 3, :, :]
-        out[..., 4, :, 3] = (o[..., 3, :] + o[..., 4, :]) / 2
-        out[..., 5, :, :3] = np.eye(3)
-        out[..., 5, :, 3] = o[..., 4, :]
-        out[..., 6, :, :3] = R[..., 5, :, :]
-        out[..., 6, :, 3] = (o[..., 5, :] + o[..., 6, :]) / 2
+        # Rotations. A segment along frame i's x axis: a rotation whose z axis is that x axis,
+        # columns (y, z, x). The base column and the wrist sphere keep the base's axes.
+        out[..., 1:4, :, :3] = R[..., 1:4, :, :][..., [1, 2, 0]]
+        out[..., [4, 6, 7, 8], :, :3] = R[..., [3, 5, 6, 6], :, :]
+        out[..., [0, 5], :, :3] = np.eye(3)
+        # Centres: the middle of each segment, (p + p') / 2, between the frame origins (the
+        # base column from the floor, frame 0's origin, to the shoulder's foot at height d1); the
+        # wrist sphere at o4 (o4 + o4) / 2 = o4 exactly); the gripper body and the finger rod
+        # along z6 from o6 and back from the TCP o7 (its rounded tip ends exactly at the TCP).
+        ends = np.empty(F.shape[:-3] + (9, 3))
+        ends[..., :8, :] = o
+        ends[..., 8, :] = (0.0, 0.0, self.arm.links[0].d)  # the foot of the shoulder
+        out[..., :7, :, 3] = (
+            ends[..., [0, 8, 1, 2, 3, 4, 5], :] + ends[..., [8, 1, 2, 3, 4, 4, 6], :]
+        ) / 2
         z6 = R[..., 6, :, 2]
-        out[..., 7, :, :3] = R[..., 6, :, :]
-        out[..., 7, :, 3] = o[..., 6, :] + z6 * ((g.length - g.finger_length) / 2)
-        # The finger rod: its rounded tip ends exactly at the TCP.
-        out[..., 8, :, :3] = R[..., 6, :, :]
-        out[..., 8, :, 3] = o[..., 7, :] - z6 * (
-            g.finger_radius + (g.finger_length - g.finger_radius) / 2
+        along = np.array(
+            [
+                (g.length - g.finger_length) / 2,
+                -(g.finger_radius + (g.finger_length - g.finger_radius) / 2),
+            ]
         )
+        out[..., 7:, :, 3] = o[..., [6, 7], :] + z6[..., None, :] * along[:, None]
         return out
 
     def set_poses(self, P: np.ndarray) -> None:
         """Move the envelopes to one configuration's `poses` (9, 3, 4)."""
-        fcl = self._fcl
-        for name, Pk in zip(self.BODIES, P):
-            self._objs[name].setTransform(fcl.Transform(Pk[:, :3], Pk[:, 3]))
+        for obj, Pk in zip(self._obj_list, P):
+            obj.setRotation(Pk[:, :3])
+            obj.setTranslation(Pk[:, 3])
         self.body.update()
 
     def place(self, F: np.ndarray) -> None:
         """Move the envelopes to the frames F (8, 4, 4) of one configuration."""
         self.set_poses(self.poses(F))
 
+    def sweep(self, q, stop: bool = True) -> tuple[np.ndarray, int | None, Hit | None]:
+        """The clearance at each configuration of q (K, 6), in order, as `clearance` gives it
+        (0 where an envelope touches or enters an obstacle): (clearances (K,), the index of the
+        first that touches or None, its `Hit` or None). With `stop` it ends at the first that
+        touches and the clearances stop before it.
+
+        The frames and placements of all K are computed at once (`kinematics.frames`, `poses`);
+        the loop only moves the fcl objects and queries them (collision, then distance: the
+        queries of `place`, `hit` and `distance`). The base column never moves and the wrist
+        sphere never turns (`poses` gives them fixed axes, and the column a fixed centre): both
+        are set with the first configuration only."""
+        P = self.poses(kinematics.frames(self.arm, np.asarray(q, dtype=np.float64).reshape(-1, 6)))
+        dist = np.zeros(len(P))
+        first, first_hit = None, None
+        if not len(P):
+            return dist, first, first_hit
+        self.set_poses(P[0])
+        idx = [1, 2, 3, 4, 6, 7, 8]
+        moving = [self._obj_list[i] for i in idx]
+        wrist = self._obj_list[5]
+        Rm, Tm, Tw = P[:, idx, :, :3], P[:, idx][..., 3], P[:, 5, :, 3]
+        body, obstacles, request, fcl = self.body, self.obstacles, self._request, self._fcl
+        for k in range(len(P)):
+            if k:
+                for obj, Rk, Tk in zip(moving, Rm[k], Tm[k]):
+                    obj.setRotation(Rk)
+                    obj.setTranslation(Tk)
+                wrist.setTranslation(Tw[k])
+                body.update()
+            cd = fcl.CollisionData(request=request)
+            body.collide(obstacles, cd, fcl.defaultCollisionCallback)
+            if cd.result.is_collision:
+                if first is None:
+                    first, first_hit = k, self._hit_of(cd)
+                if stop:
+                    return dist[:k], first, first_hit
+                continue  # clearance 0
+            dd = fcl.DistanceData()
+            body.distance(obstacles, dd, fcl.defaultDistanceCallback)
+            dist[k] = dd.result.min_distance
+        return dist, first, first_hit
+
     def hit(self) -> Hit | None:
         """The first contact in the current placement, or None."""
         fcl = self._fcl
-        cd = fcl.CollisionData(
-            request=fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
-        )
+        cd = fcl.CollisionData(request=self._request)
         self.body.collide(self.obstacles, cd, fcl.defaultCollisionCallback)
         if not cd.result.is_collision:
             return None
-        c = cd.result.contacts[0]
-        a = self._body_names.get(id(c.o1)) or self._body_names.get(id(c.o2), "?")
-        b = self._obstacle_names.get(id(c.o2)) or self._obstacle_names.get(id(c.o1), "?")
-        return Hit(a, b)
+        return self._hit_of(cd)
+
+    def _hit_of(self, cd) -> Hit:
+        """The contact to name for a placement that touches: the first envelope in `BODIES`
+        order (from the base out) that touches an obstacle, and the first such obstacle in the
+        scene's order. fcl's first contact depends on its tree's history (the broad phase
+        rebalances as the arm moves), so with two envelopes touching at once the name would
+        depend on what was checked before; this does not. Only asked where `cd` has a contact."""
+        fcl = self._fcl
+        every = fcl.CollisionData(request=self._every)
+        self.body.collide(self.obstacles, every, fcl.defaultCollisionCallback)
+        pairs = []
+        for c in every.result.contacts or cd.result.contacts:
+            for g1, g2 in ((c.o1, c.o2), (c.o2, c.o1)):
+                if id(g1) in self._body_index and id(g2) in self._obstacle_index:
+                    pairs.append((self._body_index[id(g1)], self._obstacle_index[id(g2)]))
+        if not pairs:
+            return Hit("?", "?")
+        i, j = min(pairs)
+        return Hit(self.BODIES[i], self._obstacle_list[j])
 
     def distance(self) -> tuple[float, str, str]:
         """Minimum distance between the arm and the obstacles (placement must be free)."""

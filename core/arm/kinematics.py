@@ -59,17 +59,52 @@ def tool_transform(arm: ArmPreset) -> np.ndarray:
     return T
 
 
+_DH_TERMS: dict = {}  # the D-H table's constant parts, keyed by every number they are made of
+
+
+def _dh_terms(arm: ArmPreset) -> tuple[np.ndarray, np.ndarray]:
+    """(M (6, 3, 16), the tool transform (4, 4)): joint i's D-H transform, flattened, is
+    (cos q_i, sin q_i, 1) @ M_i.
+
+    Every entry of `dh` is one of those three terms alone (the other two are exact zeros), so
+    the product gives `dh`'s numbers exactly, for all joints and configurations in one call."""
+    key = (arm.d.tobytes(), arm.a.tobytes(), arm.alpha.tobytes(), arm.gripper.length)
+    terms = _DH_TERMS.get(key)
+    if terms is None:
+        M = np.zeros((6, 3, 4, 4))
+        for i, lk in enumerate(arm.links):
+            ca, sa = math.cos(lk.alpha), math.sin(lk.alpha)
+            M[i, 0, 0, 0], M[i, 1, 0, 1], M[i, 1, 0, 2], M[i, 0, 0, 3] = 1.0, -ca, sa, lk.a
+            M[i, 1, 1, 0], M[i, 0, 1, 1], M[i, 0, 1, 2], M[i, 1, 1, 3] = 1.0, ca, -sa, lk.a
+            M[i, 2, 2, 1], M[i, 2, 2, 2], M[i, 2, 2, 3], M[i, 2, 3, 3] = sa, ca, lk.d, 1.0
+        terms = _DH_TERMS[key] = (M.reshape(6, 3, 16), tool_transform(arm))
+    return terms
+
+
 def frames(arm: ArmPreset, q) -> np.ndarray:
-    """All frames 0..6 and the TCP: shape (..., 8, 4, 4) for q of shape (..., 6)."""
+    """All frames 0..6 and the TCP: shape (..., 8, 4, 4) for q of shape (..., 6).
+
+    Vectorised over the configurations: the six D-H transforms of all of them are built in one
+    product (`_dh_terms`) and chained with five stacked matrix products, so a whole sampled path
+    costs little more than one configuration. The numbers are those of multiplying `dh` one
+    joint at a time (tests/arm/test_kinematics.py checks it, bit for bit)."""
     q = np.asarray(q, dtype=np.float64)
-    out = np.empty(q.shape[:-1] + (8, 4, 4))
-    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
-    out[..., 0, :, :] = T
-    for i, lk in enumerate(arm.links):
-        T = T @ dh(q[..., i], lk.d, lk.a, lk.alpha)
-        out[..., i + 1, :, :] = T
-    out[..., 7, :, :] = T @ tool_transform(arm)
-    return out
+    lead = q.shape[:-1]
+    M, tool = _dh_terms(arm)
+    qt = q.reshape(-1, 6).T
+    n = qt.shape[1]
+    cs = np.empty((6, n, 3))
+    cs[..., 0] = np.cos(qt)
+    cs[..., 1] = np.sin(qt)
+    cs[..., 2] = 1.0
+    D = (cs @ M).reshape(6, n, 4, 4)  # joint, configuration, 4 x 4
+    out = np.empty((n, 8, 4, 4))
+    out[:, 0] = np.eye(4)
+    T = out[:, 1] = D[0]  # the base frame is the identity: T_1 = D_1
+    for i in range(1, 6):
+        T = out[:, i + 1] = T @ D[i]
+    out[:, 7] = T @ tool
+    return out.reshape(lead + (8, 4, 4))
 
 
 def fk(arm: ArmPreset, q) -> np.ndarray:

@@ -77,7 +77,10 @@ STEP = math.radians(6.0)  # RRT extension step (largest joint change)
 class _Free:
     """Certified straight joint-space moves: samples close enough that every point of the arm
     moves less than the clearance measured at the samples (the motion bound rho of
-    core.arm.pipeline), so the whole straight move is free, not only its samples."""
+    core.arm.pipeline), so the whole straight move is free, not only its samples.
+
+    One instance serves one `joint_path` call: the clearance of each configuration is measured
+    once (the tree's nodes are the ends of many candidate moves) and kept by its bytes."""
 
     def __init__(self, col, arm):
         from core.arm.pipeline import motion_bound
@@ -85,25 +88,43 @@ class _Free:
         self.col, self.arm = col, arm
         self.rho = motion_bound(arm)
         self.margin = 0.002  # m kept clear at every sample
+        self._seen: dict[bytes, float] = {}
+
+    def clearances(self, qs: np.ndarray) -> np.ndarray:
+        """`ArmCollision.clearance` of each row of qs (K, 6); the new ones placed and queried
+        together (`ArmCollision.sweep`)."""
+        keys = [q.tobytes() for q in qs]
+        new = [i for i, k in enumerate(keys) if k not in self._seen]
+        if new:
+            d, _, _ = self.col.sweep(qs[new], stop=False)
+            self._seen.update(zip((keys[i] for i in new), d.tolist()))
+        return np.array([self._seen[k] for k in keys])
 
     def clearance(self, q) -> float:
-        return self.col.clearance(q)
+        return float(self.clearances(np.asarray(q, float)[None, :])[0])
 
     def edge(self, a, b) -> bool:
+        """Whether the straight move a -> b is certified free. Intervals are halved until each is
+        certified, all those at one depth together: the move is free exactly when halving them
+        one after another finds it free (each interval's fate depends on its ends alone)."""
         a, b = np.asarray(a, float), np.asarray(b, float)
-        todo = [(a, b, self.clearance(a), self.clearance(b))]
-        if min(todo[0][2], todo[0][3]) <= self.margin:
+        da, db = self.clearances(np.stack([a, b]))
+        if min(da, db) <= self.margin:
             return False
-        while todo:
-            qa, qb, da, db = todo.pop()
-            if np.abs(qb - qa) @ self.rho < da + db - 2 * self.margin:
-                continue  # certified: no point of the arm moves far enough to touch
+        qa, qb, da, db = a[None, :], b[None, :], np.array([da]), np.array([db])
+        while True:
+            # per row, as 1-D dot products (`core.arm.pipeline._moves`)
+            moves = np.array([row @ self.rho for row in np.abs(qb - qa)])
+            open_ = ~(moves < da + db - 2 * self.margin)  # not certified: halve
+            if not open_.any():
+                return True
+            qa, qb, da, db = qa[open_], qb[open_], da[open_], db[open_]
             qm = 0.5 * (qa + qb)
-            dm = self.clearance(qm)
-            if dm <= self.margin or np.abs(qb - qa).max() < 1e-6:
+            dm = self.clearances(qm)
+            if np.any(dm <= self.margin) or np.any(np.abs(qb - qa).max(axis=1) < 1e-6):
                 return False
-            todo += [(qa, qm, da, dm), (qm, qb, dm, db)]
-        return True
+            qa, qb = np.concatenate([qa, qm]), np.concatenate([qm, qb])
+            da, db = np.concatenate([da, dm]), np.concatenate([dm, db])
 
 
 def joint_path(arm, col, q0, q1, seed: int = APPROACH_SEED) -> list[np.ndarray] | None:

@@ -211,32 +211,65 @@ def time_along(arm, s: np.ndarray, q: np.ndarray, res: ArmResult):
 
 def _check_path(col, arm, spline, grid, rho):
     """(None or (body, obstacle, s), min clearance) along the curve q(s) over `grid` (`spline`
-    is any callable: toppra's spline for the plan, straight joint lines for the board's motion)."""
+    is any callable that takes an array of s: toppra's spline for the plan, straight joint lines
+    for the board's motion).
+
+    Each grid sample is checked; then every interval whose end clearances do not exceed how far
+    any point of the arm can move across it (sum |dq_i| rho_i) is halved until they do (or
+    MAX_REFINE halvings). The halving goes level by level: the midpoints of all the intervals at
+    one depth are placed at once and queried in one loop (`ArmCollision.sweep`). Which intervals
+    are halved depends only on each interval's ends, so the points checked, and the least
+    clearance, are those of halving one interval after another (`_refine_in_order`); where one
+    touches, that order is replayed to name the same contact."""
     qs = spline(grid)
-    poses = col.poses(kinematics.frames(arm, qs))
-    dist = np.empty(len(grid))
-    for k in range(len(grid)):
-        col.set_poses(poses[k])
-        h = col.hit()
-        if h is not None:
-            return (h.body, h.obstacle, grid[k]), 0.0
-        dist[k] = col.distance()[0]
+    dist, k, h = col.sweep(qs)
+    if h is not None:
+        return (h.body, h.obstacle, grid[k]), 0.0
     best = float(dist.min())
     # Certify each interval: every point moves at most delta between its ends.
     delta = np.abs(np.diff(qs, axis=0)) @ rho
-    todo = [
-        (grid[k], grid[k + 1], dist[k], dist[k + 1], 0)
-        for k in np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
-    ]
+    first = np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
+    a, b, da, db = grid[first], grid[first + 1], dist[first], dist[first + 1]
+    seen: dict[float, float] = {}  # midpoint s -> clearance, for the replay
+    for depth in range(MAX_REFINE + 1):
+        if not len(a):
+            break
+        m = 0.5 * (a + b)
+        dm, k, h = col.sweep(spline(m))
+        seen.update(zip(m[: len(dm)].tolist(), dm.tolist()))
+        if h is not None:
+            todo = [(grid[j], grid[j + 1], dist[j], dist[j + 1], 0) for j in first]
+            return _refine_in_order(col, arm, spline, todo, rho, float(dist.min()), seen)
+        best = min(best, float(dm.min()))
+        if depth >= MAX_REFINE:
+            break
+        lo, hi = np.concatenate([a, m]), np.concatenate([m, b])
+        d0, d1 = np.concatenate([da, dm]), np.concatenate([dm, db])
+        keep = np.maximum(d0, d1) <= _moves(spline(hi) - spline(lo), rho)
+        a, b, da, db = lo[keep], hi[keep], d0[keep], d1[keep]
+    return None, best
+
+
+def _moves(dq: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """|dq_k| @ rho for each row k, as one 1-D dot product per row: the stacked product
+    (K, 6) @ (6,) rounds differently in the last bit, and a certification must not depend on
+    how many intervals are halved together."""
+    return np.array([row @ rho for row in np.abs(dq)])
+
+
+def _refine_in_order(col, arm, spline, todo, rho, best, seen):
+    """The halving of `_check_path` one interval at a time (last in, first out), its first
+    contact named; `seen` holds the clearances already measured (a contact is measured again)."""
     while todo:
         a, b, da, db, depth = todo.pop()
         m = 0.5 * (a + b)
-        qm = spline(m)
-        col.place(kinematics.frames(arm, qm))
-        h = col.hit()
-        if h is not None:
-            return (h.body, h.obstacle, m), 0.0
-        dm = col.distance()[0]
+        dm = seen.get(m)
+        if dm is None:
+            col.place(kinematics.frames(arm, spline(m)))
+            h = col.hit()
+            if h is not None:
+                return (h.body, h.obstacle, m), 0.0
+            dm = col.distance()[0]
         best = min(best, dm)
         if depth >= MAX_REFINE:
             continue

@@ -1,0 +1,238 @@
+"""The arm stage's batched arithmetic against the one-configuration-at-a-time arithmetic it
+replaces: forward kinematics, envelope placements, fcl queries, the certified check of a curve and
+of a straight joint-space move. Every comparison is exact (bit for bit), because a certification
+decision must not depend on how many configurations are computed together."""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from core import pipeline
+from core import scenario as sc
+from core.arm import kinematics, motion
+from core.arm import pipeline as arm_pipeline
+from core.arm.collision import ArmCollision, obstacles_in_base
+from core.arm.preset import load_preset
+
+ROOT = Path(__file__).resolve().parents[2]
+ARM = load_preset()
+SCENE = sc.load(ROOT / "scenarios" / "paper-3-obstacles.toml")
+SCENE_ARM = arm_pipeline.arm_of(SCENE)
+
+angles = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
+configs = arrays(np.float64, st.tuples(st.integers(1, 12), st.just(6)), elements=angles)
+
+
+def _frames_one_joint_at_a_time(arm, q):
+    """The D-H chain multiplied joint by joint with `kinematics.dh` (the former `frames`)."""
+    out = [np.eye(4)]
+    T = np.eye(4)
+    for i, lk in enumerate(arm.links):
+        T = T @ kinematics.dh(q[i], lk.d, lk.a, lk.alpha)
+        out.append(T)
+    out.append(T @ kinematics.tool_transform(arm))
+    return np.array(out)
+
+
+def _poses_one_at_a_time(arm, F):
+    """Each envelope's rotation and centre from one configuration's frames, written out body by
+    body (the former `ArmCollision.poses` on one configuration)."""
+    R, o, g = F[:, :3, :3], F[:, :3, 3], arm.gripper
+
+    def along_x(Ri):
+        return np.stack([Ri[:, 1], Ri[:, 2], Ri[:, 0]], axis=-1)
+
+    foot = np.array([0.0, 0.0, arm.links[0].d])
+    z6 = R[6][:, 2]
+    rows = [
+        (np.eye(3), foot / 2),
+        (along_x(R[1]), (foot + o[1]) / 2),
+        (along_x(R[2]), (o[1] + o[2]) / 2),
+        (along_x(R[3]), (o[2] + o[3]) / 2),
+        (R[3], (o[3] + o[4]) / 2),
+        (np.eye(3), o[4]),
+        (R[5], (o[5] + o[6]) / 2),
+        (R[6], o[6] + z6 * ((g.length - g.finger_length) / 2)),
+        (R[6], o[7] - z6 * (g.finger_radius + (g.finger_length - g.finger_radius) / 2)),
+    ]
+    return np.array([np.column_stack([Rk, ck]) for Rk, ck in rows])
+
+
+@settings(max_examples=60, deadline=None)
+@given(configs)
+def test_batched_frames_equal_the_joint_by_joint_chain_of_each_configuration(q):
+    F = kinematics.frames(ARM, q)
+    assert F.shape == (len(q), 8, 4, 4)
+    for k in range(len(q)):
+        one = kinematics.frames(ARM, q[k])
+        assert np.array_equal(one, F[k])
+        assert np.array_equal(one, _frames_one_joint_at_a_time(ARM, q[k]))
+    # any leading shape
+    assert np.array_equal(kinematics.frames(ARM, q[None, :, :])[0], F)
+
+
+def test_frames_of_no_configuration_have_the_right_shape():
+    assert kinematics.frames(ARM, np.zeros((0, 6))).shape == (0, 8, 4, 4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(configs)
+def test_batched_placements_equal_each_configurations_own(q):
+    col = ArmCollision(ARM, [])
+    F = kinematics.frames(ARM, q)
+    P = col.poses(F)
+    assert P.shape == (len(q), 9, 3, 4)
+    for k in range(len(q)):
+        assert np.array_equal(col.poses(F[k]), P[k])
+        assert np.array_equal(_poses_one_at_a_time(ARM, F[k]), P[k])
+
+
+@functools.cache
+def _planned() -> pipeline.PipelineResult:
+    return pipeline.run(SCENE)
+
+
+@pytest.fixture(scope="module")
+def shaken():
+    """Configurations along the paper scene's planned path, shaken: free ones near the boxes and
+    some that touch them."""
+    q = _planned().trajectory.q
+    q = q[:: max(1, len(q) // 60)]
+    return q + np.random.default_rng(3).normal(0.0, 0.15, q.shape)
+
+
+@pytest.mark.parametrize("stop", [True, False])
+def test_a_sweep_gives_the_clearance_and_the_first_contact_of_one_query_at_a_time(shaken, stop):
+    col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
+    one = [col.clearance(q) for q in shaken]
+    hits = [k for k, q in enumerate(shaken) if col.check(q) is not None]
+    assert hits and len(hits) < len(shaken)  # both kinds are in the sample
+    dist, first, hit = col.sweep(shaken, stop=stop)
+    assert first == hits[0] and hit == col.check(shaken[first])
+    if stop:
+        assert np.array_equal(dist, one[: hits[0]])
+    else:
+        assert np.array_equal(dist, one)
+        assert np.all(dist[hits] == 0.0)
+
+
+def _in_order(col, arm, spline, grid, rho):
+    """`_check_path` with the halving done one interval at a time (its former shape)."""
+    qs = spline(grid)
+    dist = np.empty(len(grid))
+    for k in range(len(grid)):
+        col.place(kinematics.frames(arm, qs[k]))
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, grid[k]), 0.0
+        dist[k] = col.distance()[0]
+    best = float(dist.min())
+    delta = np.abs(np.diff(qs, axis=0)) @ rho
+    todo = [
+        (grid[k], grid[k + 1], dist[k], dist[k + 1], 0)
+        for k in np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
+    ]
+    while todo:
+        a, b, da, db, depth = todo.pop()
+        m = 0.5 * (a + b)
+        col.place(kinematics.frames(arm, spline(m)))
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, m), 0.0
+        dm = col.distance()[0]
+        best = min(best, dm)
+        if depth >= arm_pipeline.MAX_REFINE:
+            continue
+        for lo, hi, d0, d1 in ((a, m, da, dm), (m, b, dm, db)):
+            if max(d0, d1) <= np.abs(spline(hi) - spline(lo)) @ rho:
+                todo.append((lo, hi, d0, d1, depth + 1))
+    return None, best
+
+
+def _line(t, q):
+    def line(s):
+        s = np.asarray(s, float)
+        out = np.column_stack([np.interp(np.atleast_1d(s), t, q[:, j]) for j in range(6)])
+        return out if s.ndim else out[0]
+
+    return line
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**31), st.floats(0.0, 0.08))
+def test_the_level_by_level_check_finds_what_the_one_by_one_check_finds(seed, shake):
+    """Straight joint lines through a shaken copy of the planned path: free ones (the least
+    clearance must be equal) and colliding ones (the same contact, at the same place)."""
+    rng = np.random.default_rng(seed)
+    q = _planned().trajectory.q[::6]
+    q = q + rng.normal(0.0, shake, q.shape)
+    t = np.linspace(0.0, 1.0, len(q))
+    rho = arm_pipeline.motion_bound(SCENE_ARM)
+    col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
+    line = _line(t, q)
+    got = arm_pipeline._check_path(col, SCENE_ARM, line, t, rho)
+    want = _in_order(col, SCENE_ARM, line, t, rho)
+    assert got == want
+
+
+def test_the_planned_path_and_the_motion_check_the_same_as_one_by_one():
+    pr = _planned()
+    assert pr.motion is not None
+    rho = arm_pipeline.motion_bound(SCENE_ARM)
+    col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
+    traj = pr.motion.trajectory
+    line = _line(traj.t, traj.q)
+    got = arm_pipeline._check_path(col, SCENE_ARM, line, traj.t, rho)
+    assert got == _in_order(col, SCENE_ARM, line, traj.t, rho)
+    assert got[0] is None and got[1] == pytest.approx(pr.motion.min_clearance, abs=0)
+
+
+def _edge_in_order(free, a, b):
+    """`_Free.edge` halving one interval at a time (last in, first out), as it was written."""
+    todo = [(a, b, free.col.clearance(a), free.col.clearance(b))]
+    if min(todo[0][2], todo[0][3]) <= free.margin:
+        return False
+    while todo:
+        qa, qb, da, db = todo.pop()
+        if np.abs(qb - qa) @ free.rho < da + db - 2 * free.margin:
+            continue
+        qm = 0.5 * (qa + qb)
+        dm = free.col.clearance(qm)
+        if dm <= free.margin or np.abs(qb - qa).max() < 1e-6:
+            return False
+        todo += [(qa, qm, da, dm), (qm, qb, dm, db)]
+    return True
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31))
+def test_a_certified_straight_move_is_certified_as_one_by_one(seed):
+    col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
+    free = motion._Free(col, SCENE_ARM)
+    rng = np.random.default_rng(seed)
+    a = np.asarray(SCENE_ARM.home) + rng.normal(0.0, 0.4, 6)
+    b = a + rng.normal(0.0, 0.3, 6)
+    assert free.edge(a, b) == _edge_in_order(free, a, b)
+    # the clearances it keeps are the ones measured
+    for key, d in list(free._seen.items())[:5]:
+        assert d == col.clearance(np.frombuffer(key))
+
+
+def test_certified_moves_of_both_kinds_are_in_the_sample():
+    col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
+    free = motion._Free(col, SCENE_ARM)
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(40):
+        a = np.asarray(SCENE_ARM.home) + rng.normal(0.0, 0.4, 6)
+        b = a + rng.normal(0.0, 0.3, 6)
+        seen.add(free.edge(a, b))
+    assert seen == {True, False}
