@@ -261,6 +261,30 @@ HEURISTIC_TABLES = 2
 _HEURISTIC_LOCK = threading.Lock()
 
 
+# The grid spacing the paper's beta belongs to (its scenes are 1 cm grids), and the largest
+# exponent the scaling gives: eta <= 1000 / spacing (the goal cell's clamp), so eta^30 stays
+# finite for any spacing above 1e-7 m.
+BETA_SPACING_M = 0.01
+MAX_SCALED_BETA = 30.0
+
+
+def effective_beta(cfg: PlannerConfig, spacing_m: float) -> float:
+    """The exponent of the goal heuristic on a grid of this spacing (docs/algorithm.md, "Beta and
+    the grid spacing").
+
+    With eta = 1/d_jE, a neighbour one step h nearer the goal outweighs one a step farther by
+    ((d + h)/(d - h))^beta, about exp(2 beta h / d): at a finer grid every step is pulled less
+    toward the goal, the walk turns diffusive and its decisions grow as 1/h^2. With
+    `beta_scale = "grid"` (the default) beta grows as 1 cm / h below the paper's 1 cm spacing, so
+    the pull of each step stays what it is on the paper's grid, and the decisions grow as 1/h.
+    At 1 cm and coarser, and for the paper's literal heuristic (eta = 1/d_ij, a ratio of move
+    lengths that no spacing changes), beta is the file's."""
+    beta = float(cfg.beta)
+    if cfg.beta_scale != "grid" or cfg.heuristic != "goal" or spacing_m >= BETA_SPACING_M:
+        return beta
+    return max(beta, min(beta * BETA_SPACING_M / spacing_m, MAX_SCALED_BETA))
+
+
 def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> tuple:
     """The colony's heuristic for this grid, goal, heuristic and beta: (hrow, delta, eta_dir),
     eta^beta = eta_cell[j] * eta_dir[d] for the move d to cell j = i + delta[d], and per cell i
@@ -355,7 +379,9 @@ class AntColonyPlanner:
             )
         n = grid.n_cells
         # eta^beta of every move of every cell: a function of the problem, kept with the grid.
-        heur = heuristic_table(grid, problem.goal_cell, cfg.heuristic, cfg.beta)
+        heur = heuristic_table(
+            grid, problem.goal_cell, cfg.heuristic, effective_beta(cfg, grid.resolution)
+        )
         # Raw pheromone, a row per cell deposited on; 0 reads state[1] = TAU0 (core.colony).
         tau = np.zeros((n, colony.N_MOVES))
         # Per cell: the moves deposited on and the cell's row of tau (core.colony, `dep`).

@@ -34,6 +34,10 @@ ALGORITHMS = planner_names()
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")
 FINALS = ("taut", "paper")  # ESACO's final path (docs/algorithm.md, "The final path")
+# How beta follows the grid spacing (core.planners.effective_beta, docs/algorithm.md "Beta and
+# the grid spacing"): "grid" strengthens the goal heuristic below the paper's 1 cm spacing so an
+# ant prefers a goal-ward neighbour as much as on the paper's grid; "none" keeps beta as written.
+BETA_SCALES = ("grid", "none")
 
 # Resource bounds, checked before any work starts (docs/limits.md gives each with its message).
 MAX_FILE_BYTES = 1 << 20  # a scenario file is read up to this many bytes (1 MiB)
@@ -118,6 +122,7 @@ class PlannerConfig:
     theta: float = 6.0
     heuristic: str = "goal"
     seed: int = 1
+    beta_scale: str = "grid"
     dead_end: str = "backtrack"
     # ESACO's final path: "taut" (the corridor's shortest path, corners rounded) or "paper"
     # (shortcuts and the segmented B-spline, as the paper describes; Tables 4 and 5 as published).
@@ -566,6 +571,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
             theta=c.number(pt, "theta", "planner", d.theta, lo=0.0, hi=MAX_THETA),
             heuristic=c.choice(pt, "heuristic", "planner", d.heuristic, HEURISTICS),
             seed=c.integer(pt, "seed", "planner", d.seed, lo=0, hi=MAX_SEED),
+            beta_scale=c.choice(pt, "beta_scale", "planner", d.beta_scale, BETA_SCALES),
             dead_end=c.choice(pt, "dead_end", "planner", d.dead_end, DEAD_ENDS),
             final=c.choice(pt, "final", "planner", d.final, FINALS),
             clearance_weight=c.number(
