@@ -30,12 +30,39 @@ def _say_compiling(line: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """`esaco ARGV`: in a warm planning server when one runs for these sources (`esaco serve`,
-    esaco_tui/serve.py: same code, same output and exit status), else in this process."""
+    esaco_tui/serve.py: same code, same output and exit status), else in this process, after
+    which a server is started in the background for the next commands (ESACO_SERVER=auto, the
+    default; `manual` and `off` never start one)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     from esaco_tui import serve  # light: the standard library only
 
     code = serve.try_serve(argv)
-    return run_command(argv) if code is None else code
+    if code is not None:
+        return code
+    code = run_command(argv)
+    if code != 130 and serve.start_in_background(argv) and sys.stderr.isatty():
+        print(
+            "esaco: started a planning server in the background: the next plans skip the "
+            "start-up (`esaco serve --stop` ends it, ESACO_SERVER=off never starts one)",
+            file=sys.stderr,
+        )
+    return code
+
+
+def entry() -> int:
+    """The `esaco` program: `main`, then the process ends.
+
+    Before it ends, the heap is frozen (`gc.freeze`): interpreter shutdown runs several full
+    collections, and after a plan they walk every object numba, scipy, toppra and pinocchio
+    made, about 0.2 s of a 1.4 s command (docs/benchmarks.md). Frozen, those objects are not
+    walked; the memory goes back to the system with the process, and every atexit handler and
+    every finaliser that reference counting triggers still runs. Only the program does this:
+    `main` called in a longer-lived process (the tests) leaves its collector alone."""
+    code = main()
+    import gc
+
+    gc.freeze()
+    return code
 
 
 def run_command(argv: list[str]) -> int:
@@ -69,4 +96,4 @@ def run_command(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())

@@ -14,8 +14,12 @@ the warm state the server had after its warm-up (the same idea as a zygote or Py
 line, hence this small module).
 
 When no server runs (or it was started from other sources, another interpreter or other
-NUMBA_*/PYTHON* variables), `esaco plan` plans in its own process as before: the server only
-makes things faster. `ESACO_SERVER=off` (or `--no-server`) never uses one.
+NUMBA_*/PYTHON* variables), `esaco plan` plans in its own process as before, and then starts a
+server in the background for the next commands (as a build tool's daemon does): the server only
+makes things faster. A server started so exits after 30 minutes nobody used it.
+`ESACO_SERVER=manual` uses a running server but never starts one; `ESACO_SERVER=off` (or
+`--no-server`) never uses one. One server runs per key: it holds a lock beside its socket from
+before its warm-up until it exits, so two commands that start one at once leave one server.
 
 The socket lives in a folder only its user can open (`$XDG_RUNTIME_DIR/esaco`, else
 `/tmp/esaco-UID`, mode 0700; `ESACO_SERVER_DIR` overrides; a client talks only to a socket
@@ -33,6 +37,7 @@ ends, `{"exit": code}`. A child killed by a signal is reported as 128 + the sign
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -49,11 +54,15 @@ from pathlib import Path
 # client's own process.
 SERVED = ("plan",)
 IDLE_EXIT_S = 3600.0  # a server nobody used for this long exits (`esaco serve --idle`)
+AUTO_IDLE_S = 1800.0  # the same, for a server `esaco plan` started on its own
 CONNECT_TIMEOUT_S = 0.5
 # Environment variables read when modules are imported: the warm state depends on them.
 IMPORT_ENV = ("NUMBA_", "PYTHON", "OMP_", "MKL_", "OPENBLAS_")
 PACKAGES = ("core", "esaco_tui", "hil")
 MAX_HEADER = 1 << 20  # bytes: argv + cwd + environment
+
+
+_LOCK_FD: int | None = None  # the running server's lock (see `serve`)
 
 
 class ServeError(RuntimeError):
@@ -96,8 +105,53 @@ def socket_path(key: str | None = None) -> Path:
     return socket_dir() / f"serve-{key or server_key()}.sock"
 
 
+def mode() -> str:
+    """ESACO_SERVER: "off" never uses a server, "manual" uses a running one but never starts
+    one, anything else (the default, "auto") also starts one when none runs."""
+    v = os.environ.get("ESACO_SERVER", "").strip().lower()
+    if v in ("off", "0", "no", "false"):
+        return "off"
+    return "manual" if v == "manual" else "auto"
+
+
 def disabled() -> bool:
-    return os.environ.get("ESACO_SERVER", "").lower() in ("off", "0", "no", "false")
+    return mode() == "off"
+
+
+def start_in_background(argv: list[str]) -> bool:
+    """After `esaco ARGV` ran in its own process (no server answered): start a server for the
+    next commands, in its own session, logging beside its socket, and return at once (its
+    warm-up, about 1.5 s of one core, runs while the user reads the output). Whether one was
+    started. Nothing is started for a command a server does not run, with `--no-server`, with
+    ESACO_SERVER=off or manual, or where the socket folder is not this user's alone."""
+    if not argv or argv[0] not in SERVED or "--no-server" in argv or mode() != "auto":
+        return False
+    path = socket_path()
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if not _private(path.parent.stat()):
+            return False
+        log = os.open(path.with_suffix(".log"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
+    except OSError:
+        return False
+    import subprocess
+
+    try:
+        # cwd = these sources' root: `-m` then imports exactly the code this command ran
+        subprocess.Popen(
+            [sys.executable, "-m", "esaco_tui.cli", "serve", "--idle", f"{AUTO_IDLE_S:g}"],
+            cwd=root(),
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
+            close_fds=True,
+        )
+    except OSError:
+        return False
+    finally:
+        os.close(log)
+    return True
 
 
 def _private(st: os.stat_result) -> bool:
@@ -291,6 +345,8 @@ def _as_client(listener: socket.socket, req: dict, on_sigint) -> None:
     """In a forked child: drop the server's socket and signal handlers, take the client's
     working folder and environment."""
     listener.close()
+    if _LOCK_FD is not None:  # the server's lock is the server's: a long app worker must not
+        os.close(_LOCK_FD)  # keep the next server from starting
     for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
         signal.signal(s, signal.SIG_DFL)
     signal.signal(signal.SIGINT, on_sigint)
@@ -357,12 +413,23 @@ def _receive(conn: socket.socket) -> tuple[dict, list[int]] | None:
 
 def serve(idle_exit_s: float = IDLE_EXIT_S, log=None, ready=None) -> int:
     """Warm up, then serve until idle for `idle_exit_s`, SIGTERM/SIGINT, or stale sources."""
+    global _LOCK_FD
     log = log or (lambda line: print(f"esaco serve: {line}", file=sys.stderr, flush=True))
     key = server_key()
     path = socket_path(key)
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     if not _private(path.parent.stat()):
         raise ServeError(f"esaco serve: {path.parent} must belong to you with mode 0700")
+    # One server per key, held until this process exits (children close their copy).
+    lock = os.open(path.with_suffix(".lock"), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(lock)
+        raise ServeError(
+            f"esaco serve: a server for these sources is already starting or running at {path}"
+        ) from None
+    _LOCK_FD = lock
     probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         probe.connect(str(path))

@@ -80,7 +80,7 @@ class WarmServer:
         import tempfile
 
         self.dir = tempfile.mkdtemp(prefix="esaco-bench-")
-        self.env = bench_env(ESACO_SERVER="on", ESACO_SERVER_DIR=self.dir)
+        self.env = bench_env(ESACO_SERVER="manual", ESACO_SERVER_DIR=self.dir)
         p = subprocess.run(
             [*ESACO, "serve", "--detach", "--idle", "900"],
             cwd=ROOT,

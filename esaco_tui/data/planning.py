@@ -282,6 +282,7 @@ class PlanningProcess:
         self._jobs = self._out = self._cancel = None
         self._ident = 0
         self.served = False  # True while the child is one `esaco serve` forked
+        self._asked_for_server = False  # a server was started for later (`start`), once
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.is_alive():
@@ -346,6 +347,14 @@ class PlanningProcess:
     def start(self, scenario=None, cancelled: Callable[[], bool] = lambda: False) -> str:
         """Start the child if needed and warm it up on `scenario`; returns a status line."""
         what, payload = self._call("warm", (scenario,), lambda what, p: None, cancelled)
+        if not self.served and not self._asked_for_server:
+            from esaco_tui import serve
+
+            # A warm server for the app's next session and for `esaco plan`, started once this
+            # child is warm, so that the two warm-ups never share the cores while someone waits.
+            self._asked_for_server = True
+            if serve.start_in_background(["plan"]):
+                payload += "; a planning server starts in the background for the next session"
         return payload
 
     def plan(

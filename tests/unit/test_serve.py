@@ -25,8 +25,10 @@ TIMING = {"runtime_s", "arm_s"}  # wall-clock figures: the only keys allowed to 
 
 def env_for(sock_dir: Path, **extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k != "ESACO_SERVER"}
-    # the test process's own environment (so that it, too, finds the server: the app test)
-    env.update(ESACO_SERVER_DIR=str(sock_dir), **extra)
+    # the test process's own environment (so that it, too, finds the server: the app test);
+    # "manual": a plan that finds no server starts none, unless a test asks for "auto"
+    env.update(ESACO_SERVER="manual", ESACO_SERVER_DIR=str(sock_dir))
+    env.update(extra)
     return env
 
 
@@ -252,3 +254,81 @@ def test_a_socket_folder_others_can_enter_is_not_trusted(server):
     sock = next(folder.glob("serve-*.sock"))
     assert serve.trusted(sock)
     assert not serve.trusted(folder / "missing.sock")
+
+
+def wait_for_server(env, timeout_s: float = 300.0) -> dict:
+    """The status of the server that comes up in env's folder (a hang guard, not a timing)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        info = status(env)
+        if info is not None:
+            return info
+        time.sleep(0.2)
+    raise AssertionError(f"no server answered in {env['ESACO_SERVER_DIR']}")
+
+
+def test_a_plan_that_finds_no_server_starts_one_and_the_next_plan_is_served(tmp_path):
+    folder = tmp_path / "auto"
+    env = env_for(folder, ESACO_SERVER="auto")
+    a = esaco(env, "plan", PAPER, "--json", "--seed", "2")
+    assert a.returncode == 0, a.stderr
+    assert a.stderr == ""  # not a terminal: the notice is for people, not for logs
+    try:
+        info = wait_for_server(env)
+        assert info["served"] == 0
+        b = esaco(env, "plan", PAPER, "--json", "--seed", "2")
+        assert b.returncode == 0, b.stderr
+        assert served(env) == 1  # the second plan went through the server it started
+        ja, jb = json.loads(a.stdout), json.loads(b.stdout)
+        assert {k: v for k, v in ja.items() if k not in TIMING} == {
+            k: v for k, v in jb.items() if k not in TIMING
+        }
+        # a served plan starts nothing more: still the one server, no second log line of one
+        assert status(env)["pid"] == info["pid"]
+    finally:
+        esaco(env, "serve", "--stop", timeout=60)
+
+
+@pytest.mark.parametrize("how", ["manual", "off", "--no-server", "check"])
+def test_nothing_starts_a_server_when_told_not_to_or_for_a_command_it_does_not_run(tmp_path, how):
+    folder = tmp_path / "none"
+    env = env_for(folder, ESACO_SERVER=how if how in ("manual", "off") else "auto")
+    if how == "check":
+        args = ["check", PAPER]
+    else:
+        args = [
+            "plan",
+            PAPER,
+            "--iterations",
+            "3",
+            *(["--no-server"] if how == "--no-server" else []),
+        ]
+    p = esaco(env, *args)
+    assert p.returncode == 0, p.stderr
+    # a start writes its log beside the socket before it launches anything
+    assert not folder.exists() or not list(folder.glob("serve-*.log"))
+
+
+def test_two_servers_started_at_once_for_the_same_sources_leave_one(tmp_path):
+    env = env_for(tmp_path / "race")
+    cmd = [*ESACO, "serve", "--idle", "300"]
+    procs = [
+        subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
+    try:
+        info = wait_for_server(env)
+        loser = [p for p in procs if p.pid != info["pid"]]
+        assert len(loser) == 1
+        _out, err = loser[0].communicate(timeout=120)
+        assert loser[0].returncode == 2
+        assert err.count("\n") == 1 and "already starting or running" in err
+    finally:
+        esaco(env, "serve", "--stop", timeout=60)
+        for p in procs:
+            try:
+                p.communicate(timeout=120)
+            except subprocess.TimeoutExpired:
+                p.kill()
