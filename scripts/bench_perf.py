@@ -328,7 +328,7 @@ def main() -> int:
     )
     rows.append(
         (
-            "`esaco plan` paper scene, whole process, wall, warm server running (`esaco serve`)",
+            "`esaco plan` paper scene, whole process, wall, warm server running (started by the first plan, or `esaco serve`)",
             f"{plan_served['wall']:.2f} s (cpu {plan_served['cpu']:.2f} s)",
             "≤ 1.0 s",
             "the client's cpu; the run is in a fork of the server",
@@ -411,14 +411,20 @@ def main() -> int:
             f"at 1 cm {g_one['time']:.3f} s; A* on the 0.25 cm grid {a_fine['time']:.3f} s",
         )
     )
-    es_fine = planner_times(fine, "esaco", range(1, min(args.seeds, 5) + 1), arm=False)
+    fine_seeds = range(1, min(args.seeds, 5) + 1)
+    es_fine = planner_times(fine, "esaco", fine_seeds, arm=False)
+    # the paper's beta at every spacing (beta_scale = "none"): the 1/h^2 walk, for reference
+    fixed = fine.with_planner(beta_scale="none")
+    es_fixed = planner_times(fixed, "esaco", fine_seeds, arm=False)
     rows.append(
         (
             "ESACO at 0.25 cm / at 1 cm (point)",
             f"{es_fine['time'] / es_point['time']:.1f}x ({es_fine['time']:.3f} / {es_point['time']:.4f} s;"
             f" cpu {es_fine['cpu'] / es_point['cpu']:.1f}x)",
             "≤ 8x",
-            f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_point['length']:.2f} cm",
+            f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_point['length']:.2f} cm;"
+            f' with beta_scale = "none" {es_fixed["time"] / es_point["time"]:.1f}x ({es_fixed["time"]:.3f} s,'
+            f" {es_fixed['length']:.2f} cm)",
         )
     )
 
