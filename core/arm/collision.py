@@ -99,40 +99,49 @@ class ArmCollision:
         )
         self._body_index = {id(geoms[k]): i for i, k in enumerate(self.BODIES)}
 
-    def poses(self, F: np.ndarray) -> np.ndarray:
-        """Rotation and centre of every envelope for frames F (..., 8, 4, 4): (..., 9, 3, 4),
-        in the order of `BODIES`. Each segment lies along an axis of a D-H frame, so the
-        envelope's z axis is that frame axis (no cross products; vectorised over configurations:
-        a few gathers whatever the number of configurations).
-        """
-        F = np.asarray(F)
-        R = F[..., :3, :3]
-        o = F[..., :3, 3]
+    # Where each envelope's axes and centre come from, in the order of `BODIES`. A segment along
+    # frame i's x axis takes a rotation whose z axis is that x axis: frame i's columns
+    # (y, z, x). The base column and the wrist sphere keep the base's axes (frame 0 is the
+    # identity). Centres are segment middles (p + p') / 2 between frame origins; the base column
+    # runs from the floor (frame 0's origin) to the shoulder's foot at height d1, and the
+    # wrist sphere sits at o4 = (o4 + o4) / 2 exactly.
+    _ROT_FRAME = np.array([0, 1, 2, 3, 3, 0, 5, 6, 6])[:, None, None]
+    _ROT_COLS = np.array([[0, 1, 2]] + [[1, 2, 0]] * 3 + [[0, 1, 2]] * 5)[:, None, :]
+    _MID = (np.array([0, 1, 1, 2, 3, 4, 5]), np.array([0, 0, 2, 3, 4, 4, 6]))
+    _MOVING = [1, 2, 3, 4, 6, 7, 8]  # the envelopes that move (the wrist sphere only slides)
+
+    def _placement(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rotations (..., 9, 3, 3), centres (..., 9, 3)) of the envelopes for frames F."""
         g = self.arm.gripper
-        out = np.empty(F.shape[:-3] + (9, 3, 4))
-        # Rotations. A segment along frame i's x axis: a rotation whose z axis is that x axis,
-        # columns (y, z, x). The base column and the wrist sphere keep the base's axes.
-        out[..., 1:4, :, :3] = R[..., 1:4, :, :][..., [1, 2, 0]]
-        out[..., [4, 6, 7, 8], :, :3] = R[..., [3, 5, 6, 6], :, :]
-        out[..., [0, 5], :, :3] = np.eye(3)
-        # Centres: the middle of each segment, (p + p') / 2, between the frame origins (the
-        # base column from the floor, frame 0's origin, to the shoulder's foot at height d1); the
-        # wrist sphere at o4 (o4 + o4) / 2 = o4 exactly); the gripper body and the finger rod
-        # along z6 from o6 and back from the TCP o7 (its rounded tip ends exactly at the TCP).
-        ends = np.empty(F.shape[:-3] + (9, 3))
-        ends[..., :8, :] = o
-        ends[..., 8, :] = (0.0, 0.0, self.arm.links[0].d)  # the foot of the shoulder
-        out[..., :7, :, 3] = (
-            ends[..., [0, 8, 1, 2, 3, 4, 5], :] + ends[..., [8, 1, 2, 3, 4, 4, 6], :]
-        ) / 2
-        z6 = R[..., 6, :, 2]
+        rot = F[..., self._ROT_FRAME, np.arange(3)[None, :, None], self._ROT_COLS]
+        o = F[..., :3, 3]
+        foot = np.zeros((7, 3))
+        foot[:2, 2] = self.arm.links[0].d  # the base column's and the shoulder's lower end
+        centre = np.empty(F.shape[:-3] + (9, 3))
+        # (o0 + o0 + foot) / 2 = foot / 2, (o1 + o0 + foot) / 2 = (foot + o1) / 2: o0 is exactly 0
+        centre[..., :7, :] = (o[..., self._MID[0], :] + o[..., self._MID[1], :] + foot) / 2
+        # the gripper body along z6 from o6; the finger rod back from the TCP o7, its rounded
+        # tip ending exactly at the TCP
         along = np.array(
             [
                 (g.length - g.finger_length) / 2,
                 -(g.finger_radius + (g.finger_length - g.finger_radius) / 2),
             ]
         )
-        out[..., 7:, :, 3] = o[..., [6, 7], :] + z6[..., None, :] * along[:, None]
+        centre[..., 7:, :] = o[..., 6:8, :] + F[..., 6, None, :3, 2] * along[:, None]
+        return rot, centre
+
+    def poses(self, F: np.ndarray) -> np.ndarray:
+        """Rotation and centre of every envelope for frames F (..., 8, 4, 4): (..., 9, 3, 4),
+        in the order of `BODIES`. Each segment lies along an axis of a D-H frame, so the
+        envelope's z axis is that frame axis (no cross products; vectorised over configurations:
+        a few gathers whatever their number).
+        """
+        F = np.asarray(F)
+        rot, centre = self._placement(F)
+        out = np.empty(F.shape[:-3] + (9, 3, 4))
+        out[..., :3] = rot
+        out[..., 3] = centre
         return out
 
     def set_poses(self, P: np.ndarray) -> None:
@@ -152,29 +161,30 @@ class ArmCollision:
         first that touches or None, its `Hit` or None). With `stop` it ends at the first that
         touches and the clearances stop before it.
 
-        The frames and placements of all K are computed at once (`kinematics.frames`, `poses`);
-        the loop only moves the fcl objects and queries them (collision, then distance: the
-        queries of `place`, `hit` and `distance`). The base column never moves and the wrist
-        sphere never turns (`poses` gives them fixed axes, and the column a fixed centre): both
-        are set with the first configuration only."""
-        P = self.poses(kinematics.frames(self.arm, np.asarray(q, dtype=np.float64).reshape(-1, 6)))
-        dist = np.zeros(len(P))
+        The frames and placements of all K are computed at once (`kinematics.frames`,
+        `_placement`); the loop only moves the fcl objects and queries them (collision, then
+        distance: the queries of `place`, `hit` and `distance`). The base column never moves
+        and the wrist sphere never turns, whatever the configuration (`_placement`): they are
+        set here once and stay."""
+        F = kinematics.frames(self.arm, np.asarray(q, dtype=np.float64).reshape(-1, 6))
+        rot, centre = self._placement(F)
+        dist = np.zeros(len(F))
         first, first_hit = None, None
-        if not len(P):
+        if not len(F):
             return dist, first, first_hit
-        self.set_poses(P[0])
-        idx = [1, 2, 3, 4, 6, 7, 8]
-        moving = [self._obj_list[i] for i in idx]
-        wrist = self._obj_list[5]
-        Rm, Tm, Tw = P[:, idx, :, :3], P[:, idx][..., 3], P[:, 5, :, 3]
+        base, wrist = self._obj_list[0], self._obj_list[5]
+        base.setRotation(rot[0, 0])
+        base.setTranslation(centre[0, 0])
+        wrist.setRotation(rot[0, 5])
+        moving = [self._obj_list[i] for i in self._MOVING]
+        rot, slide, centre = rot[:, self._MOVING], centre[:, 5], centre[:, self._MOVING]
         body, obstacles, request, fcl = self.body, self.obstacles, self._request, self._fcl
-        for k in range(len(P)):
-            if k:
-                for obj, Rk, Tk in zip(moving, Rm[k], Tm[k]):
-                    obj.setRotation(Rk)
-                    obj.setTranslation(Tk)
-                wrist.setTranslation(Tw[k])
-                body.update()
+        for k in range(len(F)):
+            for obj, Rk, ck in zip(moving, rot[k], centre[k]):
+                obj.setRotation(Rk)
+                obj.setTranslation(ck)
+            wrist.setTranslation(slide[k])
+            body.update()
             cd = fcl.CollisionData(request=request)
             body.collide(obstacles, cd, fcl.defaultCollisionCallback)
             if cd.result.is_collision:

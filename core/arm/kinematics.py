@@ -359,29 +359,72 @@ def solve_path(
     """
     mats = rots.as_matrix()
     ref = np.asarray(arm.home if q_start is None else q_start, dtype=np.float64)
-    # All closed-form candidates at once; the sequential pass only picks among them.
+    # All closed-form candidates at once; the pass along the path only picks among them.
     cand, valid = _candidates(arm, mats, np.asarray(points, dtype=np.float64), ref[3])
     us: list[float] = []
     qs: list[np.ndarray] = []
-    for i in range(len(points)):
-        prev = ref if i == 0 else qs[-1]
-        c = _turns(arm, cand[i], prev[None, :])
-        ok = valid[i] & within_limits(arm, c)
-        q = None
-        if ok.any():
-            cost = np.where(ok, joint_distance(arm, c, prev), np.inf)
-            q = np.clip(c[int(np.argmin(cost))], arm.lower, arm.upper)
+    n, i, prev = len(points), 0, ref
+    guess = np.zeros((0, 6))
+    while i < n:
+        # Each pose takes the candidate nearest the configuration before it. That is a chain,
+        # but a guessed chain can be checked all at once: pick every pose of a window from the
+        # guess's configuration before it. Up to the first pick that differs from the guess,
+        # and that pick too, the picks are the chain's own (each was picked from the chain's
+        # configuration before it). A pass confirms at least one pose; along a smooth path, the
+        # whole window. The first guess picks every pose from the configuration before the window.
+        w = min(n - i, _WINDOW)
+        if len(guess) < w:
+            start = guess[-1] if len(guess) else prev
+            rest, _ = _nearest(
+                arm,
+                cand[i + len(guess) : i + w],
+                valid[i + len(guess) : i + w],
+                np.broadcast_to(start, (w - len(guess), 6)),
+            )
+            guess = np.vstack([guess, rest])
+        pick, has, sure = _confirm(arm, cand[i : i + w], valid[i : i + w], prev, guess[:w])
+        guess = pick[sure:]  # the next pass's guess
+        pick, has = pick[:sure], has[:sure]
+        before = np.vstack([prev[None, :], pick[:-1]])
+        regular = has & (np.max(np.abs(pick - before), axis=1) <= max_jump)
         if i == 0:
-            if q is None:
-                return np.zeros(0), np.zeros((0, 6)), 0
-            us.append(0.0)
-            qs.append(q)
-        elif q is not None and np.max(np.abs(q - prev)) <= max_jump:
-            us.append(float(i))
-            qs.append(q)
-        elif not _advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
-            return np.array(us), np.array(qs), i
+            regular[0] = has[0]  # the first pose has nothing to jump from
+        r = sure if regular.all() else int(np.argmin(regular))
+        us.extend(float(k) for k in range(i, i + r))
+        qs.extend(pick[:r])
+        if r == sure:
+            i, prev = i + r, qs[-1]
+            continue
+        j = i + r  # no solution within the ranges, or a jump: refined as before
+        if j == 0:
+            return np.zeros(0), np.zeros((0, 6)), 0
+        if not _advance(arm, points, rots, j - 1.0, float(j), qs, us, max_jump, max_depth):
+            return np.array(us), np.array(qs), j
+        i, prev, guess = j + 1, qs[-1], np.zeros((0, 6))
     return np.array(us), np.array(qs), None
+
+
+_WINDOW = 64  # poses picked per pass of `solve_path` (a pass costs about one pose's numpy calls)
+
+
+def _confirm(arm: ArmPreset, cand, valid, prev, guess) -> tuple[np.ndarray, np.ndarray, int]:
+    """Each of W poses picked (`_nearest`) from the guess's configuration before it (`prev` for
+    the first): (picks (W, 6), found (W,), how many of the picks are the chain's own: up to the
+    first that differs from the guess, and that one)."""
+    before = np.vstack([prev[None, :], guess[:-1]])
+    pick, has = _nearest(arm, cand, valid, before)
+    differs = np.nonzero(np.any(pick != guess, axis=1))[0]
+    return pick, has, int(differs[0]) + 1 if len(differs) else len(pick)
+
+
+def _nearest(arm: ArmPreset, cand, valid, before) -> tuple[np.ndarray, np.ndarray]:
+    """For W poses' candidates (W, 8, 6), the one within the ranges nearest `before` (W, 6)
+    (the turn of each joint nearest it, `_turns`), clipped to the ranges: (q (W, 6), found (W,))."""
+    c = _turns(arm, cand, before[:, None, :])
+    ok = valid & within_limits(arm, c)
+    cost = np.where(ok, joint_distance(arm, c, before[:, None, :]), np.inf)
+    q = c[np.arange(len(c)), np.argmin(cost, axis=1)]
+    return np.clip(q, arm.lower, arm.upper), ok.any(axis=1)
 
 
 def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:

@@ -236,3 +236,134 @@ def test_certified_moves_of_both_kinds_are_in_the_sample():
         b = a + rng.normal(0.0, 0.3, 6)
         seen.add(free.edge(a, b))
     assert seen == {True, False}
+
+
+def _solve_path_pose_by_pose(arm, points, rots, q_start=None, max_jump=0.1, max_depth=8):
+    """`kinematics.solve_path` picking one pose after another (its former loop)."""
+    K = kinematics
+    mats = rots.as_matrix()
+    ref = np.asarray(arm.home if q_start is None else q_start, dtype=np.float64)
+    cand, valid = K._candidates(arm, mats, np.asarray(points, dtype=np.float64), ref[3])
+    us, qs = [], []
+    for i in range(len(points)):
+        prev = ref if i == 0 else qs[-1]
+        c = K._turns(arm, cand[i], prev[None, :])
+        ok = valid[i] & K.within_limits(arm, c)
+        q = None
+        if ok.any():
+            cost = np.where(ok, K.joint_distance(arm, c, prev), np.inf)
+            q = np.clip(c[int(np.argmin(cost))], arm.lower, arm.upper)
+        if i == 0:
+            if q is None:
+                return np.zeros(0), np.zeros((0, 6)), 0
+            us.append(0.0)
+            qs.append(q)
+        elif q is not None and np.max(np.abs(q - prev)) <= max_jump:
+            us.append(float(i))
+            qs.append(q)
+        elif not K._advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
+            return np.array(us), np.array(qs), i
+    return np.array(us), np.array(qs), None
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, 2**31),
+    st.integers(2, 200),
+    st.floats(0.0, 0.006),
+    st.booleans(),
+    st.booleans(),
+)
+def test_solve_path_picks_what_picking_pose_by_pose_picks(seed, n, noise, down, from_home):
+    """Lines through the reach with noise, pointing down and turning or between random
+    orientations: paths that are followed whole, refined near the wrist singularity (a joint
+    jumps), or that stop where a pose has no solution on the branch."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform([0.1, -0.4, -0.1], [0.6, 0.4, 0.6], (2, 3))
+    pts = a + (b - a) * np.linspace(0, 1, n)[:, None] + rng.normal(0, noise, (n, 3))
+    if down:
+        turn = Rotation.from_rotvec(np.outer(np.linspace(0, 1, n), rng.normal(0, 0.5, 3)))
+        rots = kinematics.rotation_of(None) * turn
+    else:
+        ra, rb = Rotation.random(2, random_state=int(rng.integers(2**31)))
+        rots = kinematics.orientations(ra.as_euler("xyz"), rb.as_euler("xyz"), np.linspace(0, 1, n))
+    arm = SCENE_ARM
+    q0 = None
+    if not from_home:
+        q0 = np.clip(np.asarray(arm.home) + rng.normal(0, 0.5, 6), arm.lower, arm.upper)
+    got = kinematics.solve_path(arm, pts, rots, q_start=q0)
+    want = _solve_path_pose_by_pose(arm, pts, rots, q_start=q0)
+    assert got[2] == want[2]
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+def test_solve_path_along_the_plans_picks_what_picking_pose_by_pose_picks():
+    for name in ("paper-3-obstacles", "paper-scenario-2"):
+        s = sc.load(ROOT / "scenarios" / f"{name}.toml")
+        arm = arm_pipeline.arm_of(s)
+        r = pipeline.run(s, motion=False).result
+        from core.arm.collision import origin_in_base
+
+        pts = arm_pipeline.resample(np.asarray(r.path), arm_pipeline.PATH_STEP)
+        pts = pts + np.asarray(origin_in_base(s))
+        seg = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+        rots = kinematics.orientations(
+            s.start.orientation_rpy, s.goal.orientation_rpy, seg / seg[-1]
+        )
+        got = kinematics.solve_path(arm, pts, rots)
+        want = _solve_path_pose_by_pose(arm, pts, rots)
+        assert got[2] is None and want[2] is None and len(got[0]) > kinematics._WINDOW
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+@pytest.mark.parametrize("turns", [0.75, 1.5, 2.5])
+def test_solve_path_follows_the_gripper_turning_about_its_axis(turns):
+    """The gripper turns about its own axis by more than half a turn: which turn of q6 is
+    nearest depends on the configuration just before, so a pick made from any other (the guess
+    of a window) is wrong there and must not be kept."""
+    from scipy.spatial.transform import Rotation
+
+    n = int(turns * 2 * math.pi / 0.05) + 2
+    pts = np.array([0.35, 0.0, 0.15]) + np.linspace(0, 1, n)[:, None] * [0.05, 0.05, 0.0]
+    spin = Rotation.from_rotvec(np.outer(np.linspace(0, turns * 2 * math.pi, n), [0, 0, 1]))
+    rots = kinematics.rotation_of(None) * spin
+    got = kinematics.solve_path(SCENE_ARM, pts, rots)
+    want = _solve_path_pose_by_pose(SCENE_ARM, pts, rots)
+    assert got[2] == want[2]
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    # q6 unwinds continuously as far as its range allows
+    assert np.ptp(want[1][:, 5]) > min(turns, 1.9) * 2 * math.pi * 0.9 or want[2] is not None
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.floats(0.0, 1.0))
+def test_a_window_confirms_only_the_picks_of_the_chain_whatever_the_guess(seed, wrong):
+    """`solve_path`'s window check against the chain built pose by pose, with guesses that are
+    right, slightly off or garbage: the confirmed picks are the chain's, and at least one is."""
+    rng = np.random.default_rng(seed)
+    arm = SCENE_ARM
+    n = 40
+    a, b = rng.uniform([0.15, -0.3, 0.0], [0.5, 0.3, 0.4], (2, 3))
+    pts = a + (b - a) * np.linspace(0, 1, n)[:, None]
+    turn = np.outer(np.linspace(0, 1, n), rng.normal(0, 4.0, 3))
+    from scipy.spatial.transform import Rotation
+
+    rots = kinematics.rotation_of(None) * Rotation.from_rotvec(turn)
+    ref = np.asarray(arm.home)
+    cand, valid = kinematics._candidates(arm, rots.as_matrix(), pts, ref[3])
+    chain, prev = [], ref
+    for k in range(n):  # the chain of nearest picks, one pose after another
+        q, _ = kinematics._nearest(arm, cand[k : k + 1], valid[k : k + 1], prev[None, :])
+        chain.append(q[0])
+        prev = q[0]
+    chain = np.array(chain)
+    guess = chain.copy()
+    bad = rng.random(n) < wrong
+    guess[bad] = rng.uniform(arm.lower, arm.upper, (int(bad.sum()), 6))
+    pick, _, sure = kinematics._confirm(arm, cand, valid, ref, guess)
+    assert 1 <= sure <= n
+    assert np.array_equal(pick[:sure], chain[:sure])
+    if not bad.any():
+        assert sure == n
