@@ -3,9 +3,16 @@
 from the disk cache) and of a full plan (planner + arm stage) on the three paper scenes.
 
     nice -n 10 .venv/bin/python scripts/bench_arm.py [--runs 15] [--algorithm esaco]
+    nice -n 10 .venv/bin/python scripts/bench_arm.py --arm [--runs 10]
 
 Prints Markdown tables (the ones in docs/benchmarks.md, "The arm"). Nothing is asserted: the
 machines are shared and noisy. The mask is measured in a fresh temporary cache folder.
+
+`--arm` times the arm stage alone in a warm process: everything `core.pipeline.run` does after
+the planner returns (`core.arm.pipeline.follow_result`, then `core.pipeline.finish`: IK, timing,
+the whole-arm check, energy, grasp, then the board's motion with its approach, return and
+check), each scene planned once and warmed once, then `--runs` times, as the median of
+`time.process_time()` and of the wall clock, beside the planner's `runtime_s`.
 """
 
 from __future__ import annotations
@@ -29,7 +36,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=15, help="seeds per scene (default 15)")
     ap.add_argument("--algorithm", default="esaco")
+    ap.add_argument("--arm", action="store_true", help="time the arm stage alone (warm)")
     args = ap.parse_args()
+    if args.arm:
+        return arm_stage(args.runs, args.algorithm)
     os.environ["ESACO_CACHE"] = tempfile.mkdtemp(prefix="esaco-bench-arm-")
 
     from core import planners
@@ -88,6 +98,44 @@ def main() -> int:
         for r in rs:
             if not r.success:
                 print(f"  seed {r.seed}: {r.message}", file=sys.stderr)
+    return 0
+
+
+def arm_stage(runs: int, algorithm: str) -> int:
+    """The warm arm stage on each paper scene: median CPU and wall seconds of `runs` runs."""
+    from core import pipeline, planners
+    from core import scenario as sc
+    from core.arm import pipeline as arm_pipeline
+
+    load = os.getloadavg()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; {time.strftime('%Y-%m-%d %H:%M')}; load average "
+        f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; {runs} warm runs per scene\n"
+    )
+    print(
+        f"| scene | {algorithm} runtime_s | arm stage CPU / s | arm stage wall / s | "
+        "of which the motion / s | motion |"
+    )
+    print("|---|---:|---:|---:|---:|---|")
+    for name in SCENES:
+        s = sc.load(ROOT / "scenarios" / f"{name}.toml")
+        arm = arm_pipeline.arm_of(s)
+        problem = planners.make_problem(s)
+        result = planners.get_planner(algorithm).solve(problem, s.planner.seed, s.planner)
+        pipeline.finish(s, arm_pipeline.follow_result(problem, result, arm), arm)  # warm
+        cpu, wall, motion = [], [], []
+        for _ in range(runs):
+            c0, w0 = time.process_time(), time.perf_counter()
+            pr = pipeline.finish(s, arm_pipeline.follow_result(problem, result, arm), arm)
+            cpu.append(time.process_time() - c0)
+            wall.append(time.perf_counter() - w0)
+            motion.append(pr.motion_s)
+        print(
+            f"| {name} | {result.runtime_s:.3f} | {statistics.median(cpu):.3f} | "
+            f"{statistics.median(wall):.3f} | {statistics.median(motion):.3f} | "
+            f"{'verified' if pr.motion is not None else pr.why_no_motion} |"
+        )
     return 0
 
 

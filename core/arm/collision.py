@@ -98,6 +98,17 @@ class ArmCollision:
             num_max_contacts=max(1, 16 * len(self.BODIES) * len(objs)), enable_contact=False
         )
         self._body_index = {id(geoms[k]): i for i, k in enumerate(self.BODIES)}
+        # `_placement`'s constants: the lower ends of the base column and the shoulder (the
+        # shoulder's foot at height d1), and how far along z6 the gripper body's centre lies from
+        # o6 and the finger rod's from the TCP o7 (its rounded tip ending exactly at the TCP)
+        self._foot = np.zeros((7, 3))
+        self._foot[:2, 2] = lk[0].d
+        self._along = np.array(
+            [
+                [(g.length - g.finger_length) / 2],
+                [-(g.finger_radius + (g.finger_length - g.finger_radius) / 2)],
+            ]
+        )
 
     # Where each envelope's axes and centre come from, in the order of `BODIES`. A segment along
     # frame i's x axis takes a rotation whose z axis is that x axis: frame i's columns
@@ -108,27 +119,17 @@ class ArmCollision:
     _ROT_FRAME = np.array([0, 1, 2, 3, 3, 0, 5, 6, 6])[:, None, None]
     _ROT_COLS = np.array([[0, 1, 2]] + [[1, 2, 0]] * 3 + [[0, 1, 2]] * 5)[:, None, :]
     _MID = (np.array([0, 1, 1, 2, 3, 4, 5]), np.array([0, 0, 2, 3, 4, 4, 6]))
+    _ROT_ROWS = np.arange(3)[None, :, None]
     _MOVING = [1, 2, 3, 4, 6, 7, 8]  # the envelopes that move (the wrist sphere only slides)
 
     def _placement(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rotations (..., 9, 3, 3), centres (..., 9, 3)) of the envelopes for frames F."""
-        g = self.arm.gripper
-        rot = F[..., self._ROT_FRAME, np.arange(3)[None, :, None], self._ROT_COLS]
+        rot = F[..., self._ROT_FRAME, self._ROT_ROWS, self._ROT_COLS]
         o = F[..., :3, 3]
-        foot = np.zeros((7, 3))
-        foot[:2, 2] = self.arm.links[0].d  # the base column's and the shoulder's lower end
         centre = np.empty(F.shape[:-3] + (9, 3))
         # (o0 + o0 + foot) / 2 = foot / 2, (o1 + o0 + foot) / 2 = (foot + o1) / 2: o0 is exactly 0
-        centre[..., :7, :] = (o[..., self._MID[0], :] + o[..., self._MID[1], :] + foot) / 2
-        # the gripper body along z6 from o6; the finger rod back from the TCP o7, its rounded
-        # tip ending exactly at the TCP
-        along = np.array(
-            [
-                (g.length - g.finger_length) / 2,
-                -(g.finger_radius + (g.finger_length - g.finger_radius) / 2),
-            ]
-        )
-        centre[..., 7:, :] = o[..., 6:8, :] + F[..., 6, None, :3, 2] * along[:, None]
+        centre[..., :7, :] = (o[..., self._MID[0], :] + o[..., self._MID[1], :] + self._foot) / 2
+        centre[..., 7:, :] = o[..., 6:8, :] + F[..., 6, None, :3, 2] * self._along
         return rot, centre
 
     def poses(self, F: np.ndarray) -> np.ndarray:

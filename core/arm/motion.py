@@ -148,8 +148,7 @@ def joint_path(arm, col, q0, q1, seed: int = APPROACH_SEED) -> list[np.ndarray] 
 
     def extend(tree, target):
         nodes, parent = tree
-        d = np.array([np.abs(n - target).max() for n in nodes])
-        i = int(np.argmin(d))
+        i = int(np.argmin(np.abs(np.asarray(nodes) - target).max(axis=1)))
         near = nodes[i]
         step = target - near
         span = np.abs(step).max()
