@@ -143,9 +143,8 @@ def _warm(scenario) -> str:
     from dataclasses import replace
 
     try:
-        # grid, arm mask and arm stage (A* is deterministic and fast), then the smoothing and
-        # the trajectory of a short colony run
-        plan_run(scenario, "astar", scenario.planner.seed)
+        # grid, arm mask, the colony, its final path and the arm stage, in one short run (an
+        # A* run before it cost a second arm stage, which a key pressed at once waited for)
         short = replace(scenario.planner, iterations=min(3, scenario.planner.iterations))
         plan_run(replace(scenario, planner=short), "esaco", scenario.planner.seed)
     except Exception as e:  # noqa: BLE001 - a scene A* cannot plan still gets planned later
