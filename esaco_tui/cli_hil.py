@@ -169,9 +169,11 @@ class _ProgressLine:
     """The stream's progress on stderr: one line rewritten in place on a terminal, a line a
     second otherwise."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.tty = stream.isatty()
+    def __init__(self, stream=None):
+        # sys.stderr when the line is made, not when this module was imported: a test's
+        # captured stream (or a served child's) is another object by then
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
         self.last = 0.0
         self.shown = False
 
