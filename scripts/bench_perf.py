@@ -170,7 +170,7 @@ def breakdown(what: str, scenario: Path, runs: int) -> dict:
 # ------------------------------------------------------------------ in one process
 
 
-def planner_times(s, algorithm: str, seeds, arm: bool) -> dict:
+def planner_times(s, algorithm: str, seeds, arm: bool, reps: int = REPS) -> dict:
     from core import planners
 
     problem = planners.make_problem(s, arm=arm)
@@ -180,7 +180,7 @@ def planner_times(s, algorithm: str, seeds, arm: bool) -> dict:
         # each seed REPS times, its least time kept (as timeit does): this VM's steal time swings
         # single runs by up to 2x; the same seed gives the same path every time
         best_wall = best_cpu = float("inf")
-        for _ in range(REPS):
+        for _ in range(reps):
             c0 = time.process_time()  # all threads of this process: robust to a busy host
             r = planner.solve(problem, seed, s.planner)
             best_cpu = min(best_cpu, time.process_time() - c0)
@@ -346,7 +346,8 @@ def main() -> int:
     # the terminal app
     app = None if args.quick else app_rows(3)
     paper = sc.load(PAPER)
-    cli_esaco = planner_times(paper, "esaco", range(1, 4), arm=True)
+    # one run per seed, as the app makes them: like with like (the least of 3 would favour the CLI)
+    cli_esaco = planner_times(paper, "esaco", range(1, 4), arm=True, reps=1)
     if isinstance(app, dict):
         ratio = med(app["runtime_s"]) / cli_esaco["time"]
         rows.append(
