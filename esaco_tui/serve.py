@@ -138,7 +138,7 @@ def start_in_background(argv: list[str]) -> bool:
 
     try:
         # cwd = these sources' root: `-m` then imports exactly the code this command ran
-        subprocess.Popen(
+        server = subprocess.Popen(
             [sys.executable, "-m", "esaco_tui.cli", "serve", "--idle", f"{AUTO_IDLE_S:g}"],
             cwd=root(),
             stdin=subprocess.DEVNULL,
@@ -151,6 +151,11 @@ def start_in_background(argv: list[str]) -> bool:
         return False
     finally:
         os.close(log)
+    # Reaped when it exits while this process lives (the app may outlive a server's idle exit);
+    # after this process ends, the system's init reaps it.
+    import threading
+
+    threading.Thread(target=server.wait, name="esaco-server-reaper", daemon=True).start()
     return True
 
 

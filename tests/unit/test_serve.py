@@ -332,3 +332,35 @@ def test_two_servers_started_at_once_for_the_same_sources_leave_one(tmp_path):
                 p.communicate(timeout=120)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+REAPED = r"""
+import os, sys, time
+from esaco_tui import serve
+assert serve.start_in_background(["plan"])
+deadline = time.monotonic() + 300
+while serve.control("status") is None:
+    assert time.monotonic() < deadline, "no server came up"
+    time.sleep(0.2)
+pid = serve.control("stop")["pid"]
+deadline = time.monotonic() + 60
+while os.path.exists(f"/proc/{pid}"):  # a zombie keeps its /proc entry (State: Z)
+    assert time.monotonic() < deadline, open(f"/proc/{pid}/status").read().splitlines()[2]
+    time.sleep(0.1)
+print("reaped", pid)
+"""
+
+
+def test_a_server_started_by_a_long_lived_process_is_reaped_when_it_exits(tmp_path):
+    # the app outlives its server's idle exit: the server must not stay behind as a zombie
+    env = env_for(tmp_path / "reap", ESACO_SERVER="auto")
+    p = subprocess.run(
+        [sys.executable, "-c", REAPED],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("reaped ")
