@@ -66,7 +66,8 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
             return
         kind, ident, args = job
         if kind == "warm":
-            out.put(("warm", ident, _warm(*args)))
+            # the cancel flag, set while warming, means a plan is waiting (PlanningProcess._call)
+            out.put(("warm", ident, _warm(*args, hurry=cancel.is_set)))
             continue
         if kind == "motion":  # a run's trajectory verified from another pose (the board's)
             from core import pipeline
@@ -120,8 +121,13 @@ class _Progress:
             self.pending = []
 
 
-def _warm(scenario) -> str:
-    """Load what a first plan needs; returns what was done, for the app's status line."""
+def _warm(scenario, hurry: Callable[[], bool] = lambda: False) -> str:
+    """Load what a first plan needs; returns what was done, for the app's status line.
+
+    The kernels and the scene's grid and arm mask come first: a plan needs them in any case.
+    The short run that follows only pays first uses (the arm stage's libraries) ahead, so it is
+    skipped when `hurry()` says a plan is already waiting: that plan then pays them itself,
+    about 0.1 s, instead of waiting for the whole warm-up run."""
     t0 = time.perf_counter()
     from core import planners
     from esaco_tui.data.runs import plan_run
@@ -143,8 +149,14 @@ def _warm(scenario) -> str:
     from dataclasses import replace
 
     try:
-        # grid, arm mask, the colony, its final path and the arm stage, in one short run (an
-        # A* run before it cost a second arm stage, which a key pressed at once waited for)
+        planners.make_problem(scenario)  # the grid and the arm mask, kept for the plan
+    except Exception:  # noqa: BLE001 - the plan itself reports a scene's problem
+        pass
+    if hurry():
+        return f"planner ready ({time.perf_counter() - t0:.1f} s; a plan was waiting)"
+    try:
+        # the colony, its final path and the arm stage, in one short run (an A* run before it
+        # cost a second arm stage, which a key pressed at once waited for)
         short = replace(scenario.planner, iterations=min(3, scenario.planner.iterations))
         plan_run(replace(scenario, planner=short), "esaco", scenario.planner.seed)
     except Exception as e:  # noqa: BLE001 - a scene A* cannot plan still gets planned later
@@ -282,6 +294,7 @@ class PlanningProcess:
         self._ident = 0
         self.served = False  # True while the child is one `esaco serve` forked
         self._asked_for_server = False  # a server was started for later (`start`), once
+        self._busy = None  # the kind of the job running, while one runs
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.is_alive():
@@ -311,6 +324,9 @@ class PlanningProcess:
         while not self._lock.acquire(timeout=0.1):
             if cancelled():
                 raise Cancelled()
+            if self._busy == "warm" and self._cancel is not None and not self._cancel.is_set():
+                self._cancel.set()  # a plan waits: the warm-up skips what it need not do
+        self._busy = kind
         try:
             self._ensure()
             proc, jobs, out, cancel = self._proc, self._jobs, self._out, self._cancel
@@ -341,6 +357,7 @@ class PlanningProcess:
                     continue
                 return what, payload
         finally:
+            self._busy = None
             self._lock.release()
 
     def start(self, scenario=None, cancelled: Callable[[], bool] = lambda: False) -> str:
