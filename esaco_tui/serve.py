@@ -120,26 +120,34 @@ def disabled() -> bool:
 
 def start_in_background(argv: list[str]) -> bool:
     """After `esaco ARGV` ran in its own process (no server answered): start a server for the
-    next commands, in its own session, logging beside its socket, and return at once (its
-    warm-up, about 1.5 s of one core, runs while the user reads the output). Whether one was
-    started. Nothing is started for a command a server does not run, with `--no-server`, with
-    ESACO_SERVER=off or manual, or where the socket folder is not this user's alone."""
+    next commands and return at once (its warm-up, about 1.5 s of one core, runs while the user
+    reads the output). Whether one was started. Nothing is started for a command a server does
+    not run, with `--no-server`, with ESACO_SERVER=off or manual, or where the socket folder is
+    not this user's alone."""
     if not argv or argv[0] not in SERVED or "--no-server" in argv or mode() != "auto":
         return False
+    return _spawn(AUTO_IDLE_S) is not None
+
+
+def _spawn(idle_exit_s: float):
+    """`esaco serve --idle S` in a new interpreter and its own session, logging beside its
+    socket: the Popen, or None when the socket folder is not this user's alone (or no process
+    could be started). One way to start a background server, for `start_in_background` and
+    `detach`; a second one for the same key exits at once on the first one's lock."""
     path = socket_path()
     try:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         if not _private(path.parent.stat()):
-            return False
+            return None
         log = os.open(path.with_suffix(".log"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
     except OSError:
-        return False
+        return None
     import subprocess
 
     try:
         # cwd = these sources' root: `-m` then imports exactly the code this command ran
         server = subprocess.Popen(
-            [sys.executable, "-m", "esaco_tui.cli", "serve", "--idle", f"{AUTO_IDLE_S:g}"],
+            [sys.executable, "-m", "esaco_tui.cli", "serve", "--idle", f"{idle_exit_s:g}"],
             cwd=root(),
             stdin=subprocess.DEVNULL,
             stdout=log,
@@ -148,7 +156,7 @@ def start_in_background(argv: list[str]) -> bool:
             close_fds=True,
         )
     except OSError:
-        return False
+        return None
     finally:
         os.close(log)
     # Reaped when it exits while this process lives (the app may outlive a server's idle exit);
@@ -156,7 +164,7 @@ def start_in_background(argv: list[str]) -> bool:
     import threading
 
     threading.Thread(target=server.wait, name="esaco-server-reaper", daemon=True).start()
-    return True
+    return server
 
 
 def _private(st: os.stat_result) -> bool:
@@ -276,44 +284,27 @@ def control(command: str) -> dict | None:
 
 
 def detach(idle_exit_s: float, timeout_s: float = 300.0) -> int:
-    """Start a server in the background (its own session, its log beside the socket); return
-    once it answers, with its pid, or raise ServeError with the log's last line."""
-    key = server_key()
-    path = socket_path(key)
-    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    """Start a server in the background (`_spawn`); return once it answers, with its pid, or
+    raise ServeError with the log's last line. When another server for these sources is already
+    starting, the new one steps aside and that one's pid is returned."""
+    path = socket_path()
     log_path = path.with_suffix(".log")
-    pid = os.fork()
-    if pid == 0:  # the intermediate child: a new session, then the server in a grandchild
-        os.setsid()
-        if os.fork() != 0:
-            os._exit(0)
-        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        null = os.open(os.devnull, os.O_RDONLY)
-        os.dup2(null, 0)
-        os.dup2(fd, 1)
-        os.dup2(fd, 2)
-        code = 1
-        try:
-            code = serve(idle_exit_s)
-        except ServeError as e:
-            print(str(e), file=sys.stderr, flush=True)
-        except BaseException as e:  # noqa: BLE001 - into the log, not onto the user's terminal
-            print(f"esaco serve: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
-        finally:
-            os._exit(code)
-    os.waitpid(pid, 0)
+    server = _spawn(idle_exit_s)
+    if server is None:
+        raise ServeError(f"esaco serve: {path.parent} must belong to you with mode 0700")
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         info = control("status") if path.exists() else None
         if info is not None:
             return int(info["pid"])
         time.sleep(0.1)
-        try:
-            text = log_path.read_text().strip().splitlines()
-        except OSError:
-            text = []
-        if text and not text[-1].startswith("esaco serve: warm") and "error" in text[-1].lower():
-            raise ServeError(text[-1])
+        if server.returncode is not None:  # it ended (reaped by `_spawn`'s thread)
+            try:
+                last = (log_path.read_text().strip().splitlines() or [""])[-1]
+            except OSError:
+                last = ""
+            if "already starting or running" not in last:
+                raise ServeError(last or f"esaco serve: the server exited ({server.returncode})")
     raise ServeError(f"esaco serve: no answer at {path} within {timeout_s:g} s (log {log_path})")
 
 
