@@ -4,7 +4,11 @@ esaco hil selftest [--port sim|PORT]   the core conformance checks, a pass/fail 
 esaco hil hello    [--port sim|PORT]   open the port, print the board's HELLO and STATUS
 esaco hil ports                        list the ports: `sim` and the serial ports found
 esaco hil stream   [--port sim|PORT] [--duration S] [--dt S] [--seed N] [--amplitude DEG]
-                                       arm at the first pose, stream a synthetic trajectory
+                   [--scene SCENARIO.toml]
+                                       a synthetic test motion from home and back, verified
+                                       like a plan's (the scene's arm and obstacles; on `sim`
+                                       without --scene the arm alone, a real port needs one),
+                                       then streamed; a refused one is not sent (exit 1)
 esaco hil stream   --plan SCENARIO.toml|RUN.json|-
                                        plan (or take an `esaco plan --json` run), verify its
                                        motion (core.pipeline) and stream only that Motion; a failed
@@ -67,6 +71,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=30.0,
         help="synthetic trajectory: largest joint excursion from home, degrees (default 30)",
+    )
+    sp.add_argument(
+        "--scene",
+        metavar="SCENARIO.toml",
+        help="synthetic trajectory: the cell it runs in; its arm and obstacles check the "
+        "motion before anything is sent (default on sim: the arm alone, with no obstacles; "
+        "required on a real port)",
     )
     sp.add_argument(
         "--record", metavar="FILE.rrd", help="record the board's telemetry into a Rerun file"
@@ -265,6 +276,91 @@ def plan_motion(source: str, algorithm: str | None = None, seed: int | None = No
     return s, motion, traj
 
 
+# The floor the arm stands on, in its base frame (metres): what a test motion is checked against
+# when no cell is named. Its top is level with the base plate (z = 0); it stops FLOOR_HOLE_M
+# short of the base's cylinder all round, so that the base, which never moves, is not the
+# nearest thing to it and the least clearance reported is the moving links'.
+FLOOR_HALF_M = 2.0
+FLOOR_THICK_M = 0.05
+FLOOR_HOLE_M = 0.10
+
+
+def arm_on_its_floor(arm):
+    """The scene of a test motion when none is given (`esaco hil stream` on sim): `arm` (the
+    default, the paper's Table 3 arm) above the floor it stands on, nothing else around it. The
+    check then holds the motion to the arm's ranges, the board's limits and the floor; a cell's
+    own obstacles come only with --scene."""
+    from core.scenario import ArmConfig, Box, Pose, Scenario, Workspace
+
+    h, z0 = FLOOR_HALF_M, -FLOOR_THICK_M
+    r = arm.base_radius + FLOOR_HOLE_M
+    floor = (
+        Box("floor (+x)", (r, -h, z0), (h, h, 0.0)),
+        Box("floor (-x)", (-h, -h, z0), (-r, h, 0.0)),
+        Box("floor (+y)", (-r, r, z0), (r, h, 0.0)),
+        Box("floor (-y)", (-r, -h, z0), (r, -r, 0.0)),
+    )
+    return Scenario(
+        name="the arm on its floor",
+        workspace=Workspace((-h, -h, z0), (h, h, h), 0.01, 0.0, origin_in_base=(0.0, 0.0, 0.0)),
+        start=Pose((0.0, 0.0, 0.1)),
+        goal=Pose((0.0, 0.0, 0.1)),
+        obstacles=floor,
+        arm=ArmConfig(),
+        units="m",
+    )
+
+
+def test_motion(args, synthetic_trajectory):
+    """(scenario, Motion, ArmTrajectory, what it was checked against) for the synthetic test
+    motion: the same verification as a plan's motion (`core.pipeline.motion_for`: the board's
+    ranges and speeds, the whole-arm check against the scene's obstacles at every sample and
+    between them). Raises `Refused` (the motion does not pass, or a real port without --scene)
+    or `BadPlanInput` (the scene cannot be read)."""
+    import numpy as np
+
+    from core import pipeline
+    from core.arm import pipeline as arm_pipeline
+    from core.arm.preset import load_preset
+    from core.interfaces import ArmTrajectory
+    from core.scenario import ArmConfig
+    from esaco_tui.cli_common import CliError, load_scenario
+
+    if args.scene:
+        try:
+            scenario = load_scenario(args.scene)
+        except CliError as e:
+            raise BadPlanInput(str(e)) from None
+        where = args.scene
+        arm = arm_pipeline.arm_of(scenario)
+        if arm is None:
+            raise Refused(f'{where}: the scene has no arm ([arm] preset = "none"): nothing moves')
+    elif args.port == "sim":
+        arm = load_preset(ArmConfig().preset)
+        scenario = arm_on_its_floor(arm)
+        where = "the arm on its floor (no --scene: no other obstacle)"
+    else:
+        raise Refused(
+            f"a test motion on {args.port} moves a real arm: name the cell it runs in with "
+            "--scene SCENARIO.toml, so that it is checked against it before it is sent"
+        )
+    t, q = synthetic_trajectory(
+        args.duration,
+        args.dt,
+        amplitude_deg=args.amplitude,
+        seed=args.seed or 0,
+        home_deg=np.degrees(arm.home),
+    )
+    traj = ArmTrajectory(t, np.radians(q))
+    motion, why, _ = pipeline.motion_for(scenario, traj)
+    if motion is None:
+        raise Refused(f"the test motion ({where}): {why}")
+    return scenario, motion, traj, where
+
+
+test_motion.__test__ = False  # not a pytest test (its name)
+
+
 def motion_from_pose(board, scenario, motion, trajectory):
     """The motion to arm and stream on `board`: `motion` when the board's pose is unknown (the
     pulses start at the motion's first sample) or already there; else the same trajectory with
@@ -290,6 +386,13 @@ def cmd_stream(args) -> int:
     from hil.board import motion_samples, stream_motion, synthetic_trajectory
 
     scenario = motion = planned = None
+    if args.plan and args.scene:
+        print(
+            "esaco hil: --scene is the cell of the synthetic test motion; a --plan's scenario "
+            "is its own",
+            file=sys.stderr,
+        )
+        return 2
     if args.plan:
         try:
             scenario, motion, planned = plan_motion(args.plan, args.algorithm, args.seed)
@@ -309,8 +412,19 @@ def cmd_stream(args) -> int:
     else:
         if args.duration <= 0 or args.dt <= 0.001:
             return _fail("--duration must be > 0 and --dt > 0.001")
-        t, q = synthetic_trajectory(
-            args.duration, args.dt, amplitude_deg=args.amplitude, seed=args.seed or 0
+        try:
+            scenario, motion, planned, where = test_motion(args, synthetic_trajectory)
+        except BadPlanInput as e:
+            if str(e):
+                print(f"esaco hil: {e}", file=sys.stderr)
+            return 2
+        except Refused as e:
+            return _fail(str(e))
+        t, q = motion_samples(motion)
+        print(
+            f"test motion verified against {where}: {motion.path_duration:.3f} s; least "
+            f"clearance {motion.min_clearance * 100:.3f} cm"
+            + (f"; slowed x{motion.stretch:.3f} for the board" if motion.stretch > 1 else "")
         )
 
     recorder = None
@@ -330,23 +444,20 @@ def cmd_stream(args) -> int:
 
     def go(rig, b):
         nonlocal motion, t, q
-        if motion is not None:
-            try:
-                motion = motion_from_pose(b, scenario, motion, planned)
-            except Refused as e:
-                return _fail(str(e))
-            t, q = motion_samples(motion)
+        try:  # a board that stands elsewhere gets a verified approach, not ARM's unchecked ramp
+            motion = motion_from_pose(b, scenario, motion, planned)
+        except Refused as e:
+            return _fail(str(e))
+        t, q = motion_samples(motion)
         with _stop_on_signals(b):
             try:
                 b.arm(q[0], 45.0)
                 c0 = rig.cycle()
                 starts: list[int] = []
-                if motion is not None and recorder is None:
+                if recorder is None:
                     rep = stream_motion(
                         b, motion, progress=line, on_part=lambda _: starts.append(rig.cycle())
                     )
-                elif recorder is None:
-                    rep = b.stream(t, q, 45.0, progress=line)
                 else:
                     rep = _stream_recorded(rig, b, t, q, recorder, args.seed or 0, line)
             except KeyboardInterrupt as e:
@@ -363,7 +474,7 @@ def cmd_stream(args) -> int:
             f"board: {st.state_name}, executed {st.segments_executed}, "
             f"queued {st.segments_queued}, bad frames {st.bad_crc}, last error {st.error_name}"
         )
-        if motion is not None and rig.is_sim:
+        if rig.is_sim:
             ex = executed_on_sim(rig, scenario, motion, c0, paused=recorder is None, starts=starts)
             for text in ex.lines():
                 print(text)

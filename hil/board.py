@@ -125,24 +125,33 @@ def check_limits(q_ddeg: np.ndarray, dur_ms: np.ndarray, start_ddeg: np.ndarray)
 
 
 def synthetic_trajectory(
-    duration_s: float = 4.0, dt_s: float = 0.04, *, amplitude_deg: float = 30.0, seed: int = 0
+    duration_s: float = 4.0,
+    dt_s: float = 0.04,
+    *,
+    amplitude_deg: float = 30.0,
+    seed: int = 0,
+    home_deg=None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A smooth trajectory from the home pose (all zero) and back, within every joint and speed
-    limit: t_s (N,) and q_deg (N, 6). Until the arm model gives real ones."""
+    """A smooth test trajectory from a pose (`home_deg`, default all zero) and back to it, within
+    every joint and speed limit of the board: t_s (N,) and q_deg (N, 6). What the board may run
+    of it is decided elsewhere: `esaco hil stream` verifies it like a plan's motion first."""
     rng = np.random.default_rng(seed)
-    t = np.arange(0.0, duration_s + 1e-9, dt_s)
+    # samples about dt_s apart, the last one at duration_s exactly (where the motion is home)
+    t = np.linspace(0.0, duration_s, max(1, round(duration_s / dt_s)) + 1)
     s = t / duration_s
     envelope = np.sin(np.pi * s) ** 2  # zero position and speed at both ends
-    q = np.zeros((len(t), 6))
+    home = np.zeros(6) if home_deg is None else np.asarray(home_deg, float)[:6]
+    q = np.tile(home, (len(t), 1))
     for j in range(6):
         lim = LIMITS[j]
-        amp = min(amplitude_deg, 0.8 * min(abs(lim.min_deg), lim.max_deg))
+        room = min(home[j] - lim.min_deg, lim.max_deg - home[j])
+        amp = max(0.0, min(amplitude_deg, 0.8 * room))
         # cap the speed at 60% of the joint's limit
         freq = rng.uniform(0.5, 1.5)
         peak_speed = amp * (2 * np.pi * freq / duration_s + 2 * np.pi / duration_s)
         if peak_speed > 0.6 * lim.max_speed_deg_s:
             amp *= 0.6 * lim.max_speed_deg_s / peak_speed
-        q[:, j] = amp * envelope * np.sin(2 * np.pi * freq * s + rng.uniform(0, np.pi))
+        q[:, j] += amp * envelope * np.sin(2 * np.pi * freq * s + rng.uniform(0, np.pi))
     return t, q
 
 

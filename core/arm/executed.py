@@ -124,7 +124,8 @@ def moves(q: np.ndarray, tol: np.ndarray, min_rest: int = 5) -> list[tuple[int, 
     """The separate motions in samples q (F, 6): (last sample at rest before it, first sample at
     rest after it). A sample "moves" when some joint changed by more than `tol` (rad) since the
     one before; rests shorter than `min_rest` samples do not split a motion, and a "motion" that
-    ends where it began (a pulse flickering by a tick at rest) is none."""
+    never goes farther than 2 tol from where it began (a pulse flickering by a tick at rest) is
+    none. One that goes out and comes back (a test motion from a pose back to it) is one."""
     step = np.any(np.abs(np.diff(q, axis=0)) > tol, axis=1)  # step k: sample k -> k + 1
     runs: list[list[int]] = []
     for k in np.nonzero(step)[0]:
@@ -133,7 +134,7 @@ def moves(q: np.ndarray, tol: np.ndarray, min_rest: int = 5) -> list[tuple[int, 
         else:
             runs.append([int(k), int(k)])
     spans = [(a, b + 1) for a, b in runs]
-    return [(a, b) for a, b in spans if np.any(np.abs(q[b] - q[a]) > 2 * tol)]
+    return [(a, b) for a, b in spans if np.any(np.abs(q[a : b + 1] - q[a]) > 2 * tol)]
 
 
 LAG_RANGE_S = 0.06  # the executed start of a part is searched this far either side of the guess

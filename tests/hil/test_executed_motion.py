@@ -179,3 +179,34 @@ def test_a_board_that_knows_its_pose_gets_the_approach_from_there_and_arm_moves_
         assert ex.ok, ex.lines()
     finally:
         board.close()
+
+
+def test_a_motion_out_and_back_counts_as_one_and_a_flicker_at_rest_as_none():
+    from core.arm.executed import moves
+
+    tol = np.full(6, 0.001)
+    rest = np.zeros((10, 6))
+    out = np.zeros((21, 6))
+    out[:, 1] = 0.05 * np.sin(np.linspace(0, np.pi, 21))  # leaves and comes back to its pose
+    q = np.vstack([rest, out, rest])
+    assert len(moves(q, tol)) == 1
+    flicker = rest.copy()
+    flicker[4:6, 2] = 0.0015  # one tick up and back: more than tol, never 2 tol away
+    assert moves(np.vstack([flicker, flicker]), tol) == []
+
+
+def test_esaco_hil_stream_verifies_its_test_motion_and_the_sim_runs_it_as_verified(
+    firmware_image, capsys
+):
+    """The synthetic test motion goes through the same verification as a plan's (here against
+    the arm on its floor, no --scene) and what the emulated board executed passes the check."""
+    from esaco_tui.cli import main
+
+    rc = main(["hil", "stream", "--port", "sim", "--duration", "1.2", "--seed", "2"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    lines = out.splitlines()
+    assert lines[0].startswith("test motion verified against the arm on its floor"), lines[0]
+    assert "streamed 60 segments (1.20 s of motion)" in out  # the 20 ms frames of 1.2 s
+    assert any(x.startswith("executed: ") and x.endswith("collision-free") for x in lines), out
+    assert "path 1.200 s executed, 1.200 s verified" in out

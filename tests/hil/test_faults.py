@@ -187,6 +187,7 @@ def test_a_restart_while_disarmed_with_its_hello_lost_is_seen_by_the_uptime(firm
 def test_a_signal_during_esaco_hil_stream_sends_stop_within_5_ms(firmware_image, sig, code):
     with SimulatedUno.with_firmware() as uno:
         cmd = [sys.executable, "-m", "esaco_tui.cli", "hil", "stream", "--port", uno.port]
+        cmd += ["--scene", os.path.join(REPO, "scenarios", "paper-3-obstacles.toml")]  # a pty
         proc = subprocess.Popen(
             [*cmd, "--duration", "8"], cwd=REPO, stderr=subprocess.PIPE, text=True
         )

@@ -125,7 +125,7 @@ def test_esaco_hil_stream_record_writes_the_sims_telemetry(tmp_path, firmware_im
     assert len(fill) >= 1 and fill[-1] == 0
     ct, cv = readback.scalars(out, f"{root}/commanded/q1", "time")
     mt, mv = readback.scalars(out, f"{root}/measured/q1", "time")
-    assert len(cv) == 31  # 1.2 s at 0.04 s: 31 samples
+    assert len(cv) == 61  # the verified test motion: 1.2 s on the 20 ms servo frame
     assert len(mv) >= 50  # one per 20 ms servo frame
     during = (mt > ct[0] + 0.06) & (mt < ct[-1])
     rms = min(
