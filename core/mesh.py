@@ -115,14 +115,16 @@ def _bvh(vertices: np.ndarray, faces: np.ndarray):
 
 
 def fcl_obstacles(meshes, offset=(0.0, 0.0, 0.0)) -> list:
-    """The meshes as (name, fcl.BVHModel, pose) obstacles, moved by `offset` (for the arm's base
-    frame: the workspace origin in the base)."""
+    """The meshes as (name, fcl.BVHModel, pose, (lo, hi)) obstacles, moved by `offset` (for the
+    arm's base frame: the workspace origin in the base); (lo, hi) are the mesh's bounds in its
+    own frame (core.arm.urdf.UrdfCollision's stand-ins)."""
     out = []
     for mo in meshes:
         m = mo.mesh()
         T = np.eye(4)
         T[:3, 3] = offset
-        out.append((mo.name, _bvh(m.vertices, m.faces), T))
+        v = np.asarray(m.vertices, np.float64)
+        out.append((mo.name, _bvh(v, m.faces), T, (v.min(axis=0), v.max(axis=0))))
     return out
 
 

@@ -4,6 +4,7 @@ from the disk cache) and of a full plan (planner + arm stage) on the three paper
 
     nice -n 10 .venv/bin/python scripts/bench_arm.py [--runs 15] [--algorithm esaco]
     nice -n 10 .venv/bin/python scripts/bench_arm.py --arm [--runs 10]
+    nice -n 10 .venv/bin/python scripts/bench_arm.py --urdf [--runs 5]
 
 Prints Markdown tables (the ones in docs/benchmarks.md, "The arm"). Nothing is asserted: the
 machines are shared and noisy. The mask is measured in a fresh temporary cache folder.
@@ -13,6 +14,12 @@ the planner returns (`core.arm.pipeline.follow_result`, then `core.pipeline.fini
 the whole-arm check, energy, grasp, then the board's motion with its approach, return and
 check), each scene planned once and warmed once, then `--runs` times, as the median of
 `time.process_time()` and of the wall clock, beside the planner's `runtime_s`.
+
+`--urdf` times the arm stage of the URDF arms' scenes (UR5, Panda, SO-100) the same way, with
+the whole-arm check as it runs (exact mesh distances only where their box lower bounds leave the
+answer open, `core.arm.urdf_stage.check_path`) and with every sample measured exactly
+(`check_path_exact`), run alternately; the path, the hit and the least clearance must be the
+same both ways (the script says so, or stops).
 """
 
 from __future__ import annotations
@@ -37,9 +44,12 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=15, help="seeds per scene (default 15)")
     ap.add_argument("--algorithm", default="esaco")
     ap.add_argument("--arm", action="store_true", help="time the arm stage alone (warm)")
+    ap.add_argument("--urdf", action="store_true", help="the URDF arms' arm stage, A/B")
     args = ap.parse_args()
     if args.arm:
         return arm_stage(args.runs, args.algorithm)
+    if args.urdf:
+        return urdf_stage_ab(args.runs)
     os.environ["ESACO_CACHE"] = tempfile.mkdtemp(prefix="esaco-bench-arm-")
 
     from core import planners
@@ -136,6 +146,51 @@ def arm_stage(runs: int, algorithm: str) -> int:
             f"{statistics.median(wall):.3f} | {statistics.median(motion):.3f} | "
             f"{'verified' if pr.motion is not None else pr.why_no_motion} |"
         )
+    return 0
+
+
+URDF_SCENES = ["ur5-pick-place", "ur5-mesh-cell", "panda-shelf", "so100-desk"]
+
+
+def urdf_stage_ab(runs: int) -> int:
+    """The warm arm stage of each URDF scene, its whole-arm check with lower bounds (as it runs)
+    and measured all exactly, alternately: median wall seconds of `runs` runs each."""
+    import math
+
+    from core import pipeline
+    from core import scenario as sc
+    from core.arm import urdf_stage
+
+    load = os.getloadavg()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; {time.strftime('%Y-%m-%d %H:%M')}; load average "
+        f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; {runs} warm runs per scene and way\n"
+    )
+    print("| scene | arm stage, all exact / s | as it runs / s | ratio | same answer |")
+    print("|---|---:|---:|---:|---|")
+    pays = urdf_stage.BOUND_PAYS
+    for name in URDF_SCENES:
+        s = sc.load(ROOT / "scenarios" / f"{name}.toml")
+        pipeline.run(s, seed=1)  # warm
+        times: dict[str, list[float]] = {"exact": [], "bounds": []}
+        keys: dict[str, set] = {"exact": set(), "bounds": set()}
+        for _ in range(runs):
+            for way, value in (("exact", math.inf), ("bounds", pays)):
+                urdf_stage.BOUND_PAYS = value
+                pr = pipeline.run(s, seed=1)
+                x = pr.result.extra
+                times[way].append(x["arm_s"])
+                keys[way].add(
+                    (x.get("arm_collision_free"), x.get("min_clearance_cm"), x.get("duration_s"))
+                )
+        urdf_stage.BOUND_PAYS = pays
+        same = keys["exact"] == keys["bounds"] and len(keys["exact"]) == 1
+        a, b = statistics.median(times["exact"]), statistics.median(times["bounds"])
+        print(f"| {name} | {a:.3f} | {b:.3f} | {b / a:.2f} | {'yes' if same else 'NO'} |")
+        if not same:
+            print(f"{name}: the answers differ: {keys}", file=sys.stderr)
+            return 1
     return 0
 
 

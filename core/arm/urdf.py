@@ -787,7 +787,17 @@ class UrdfCollision:
     """The arm's collision elements against the scene's obstacles (base frame), python-fcl.
 
     `obstacles` is a list of (name, fcl geometry, 4x4 pose), as made by `core.mesh` and
-    `box_obstacles`; every query is one manager-against-manager call, like core.arm.collision."""
+    `box_obstacles`, optionally with a fourth item: (lo, hi), bounds of the geometry in its own
+    frame (`core.mesh.fcl_obstacles` gives them for meshes); every query is one
+    manager-against-manager call, like core.arm.collision.
+
+    `lower_bound()` is the same distance query on stand-ins that contain the real geometry:
+    each mesh (a link's or an obstacle's) replaced by the box of its bounds in its own frame,
+    primitives kept. A box-to-box query costs microseconds where a mesh-to-mesh one costs about
+    a millisecond, and since every stand-in contains what it stands for, the stand-ins are never
+    farther apart than the real geometry: what they give is a lower bound on `distance()`
+    (minus LOWER_BOUND_SLACK for the solvers' own rounding). `check_path` uses it to ask for the
+    exact distance only where it can change the answer."""
 
     arm: UrdfArm
     obstacles: list
@@ -800,21 +810,35 @@ class UrdfCollision:
         self._keep = []
         self._obstacle_names = {}
         objs = []
-        for name, geom, T in self.obstacles:
+        stand_ins = []
+        for name, geom, T, *bounds in self.obstacles:
             objs.append(fcl.CollisionObject(geom, fcl.Transform(T[:3, :3], T[:3, 3])))
             self._obstacle_names[id(geom)] = name
             self._keep.append(geom)
+            sg, centre = _stand_in(geom, bounds[0] if bounds else None)
+            c = T[:3, :3] @ centre + T[:3, 3]
+            stand_ins.append(fcl.CollisionObject(sg, fcl.Transform(T[:3, :3], c)))
+            self._keep.append(sg)
         self.obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
         self.obstacle_manager.registerObjects(objs)
         self.obstacle_manager.setup()
         self._obstacle_objs = objs
+        self._stand_in_obstacles = fcl.DynamicAABBTreeCollisionManager()
+        self._stand_in_obstacles.registerObjects(stand_ins)
+        self._stand_in_obstacles.setup()
+        self._obstacle_stand_ins = stand_ins
         self._body_names = {}
+        self.body_names: list[str] = []  # in the order of the bodies (elements, then gripper)
         self._bodies = []
+        self._body_stand_ins = []
+        self._stand_in_centres = []
         for g in self.arm.geom.geometryObjects:
-            geom = _fcl_geometry(g)
+            geom, bounds = _fcl_geometry(g)
             self._body_names[id(geom)] = g.name
+            self.body_names.append(g.name)
             self._bodies.append(fcl.CollisionObject(geom, fcl.Transform()))
             self._keep.append(geom)
+            self._add_stand_in(geom, bounds)
         self._n_urdf = len(self._bodies)
         gr = self.arm.gripper
         if gr is not None:
@@ -822,11 +846,24 @@ class UrdfCollision:
             fing = fcl.Capsule(gr.finger_radius, gr.finger_length - 2 * gr.finger_radius)
             for name, geom in (("gripper", body), ("fingers", fing)):
                 self._body_names[id(geom)] = name
+                self.body_names.append(name)
                 self._bodies.append(fcl.CollisionObject(geom, fcl.Transform()))
                 self._keep.append(geom)
+                self._add_stand_in(geom, None)
         self.body_manager = fcl.DynamicAABBTreeCollisionManager()
         self.body_manager.registerObjects(self._bodies)
         self.body_manager.setup()
+        self._stand_in_bodies = fcl.DynamicAABBTreeCollisionManager()
+        self._stand_in_bodies.registerObjects(self._body_stand_ins)
+        self._stand_in_bodies.setup()
+        self._poses: list[np.ndarray] = []
+        self._stand_ins_placed = False
+
+    def _add_stand_in(self, geom, bounds) -> None:
+        sg, centre = _stand_in(geom, bounds)
+        self._body_stand_ins.append(self._fcl.CollisionObject(sg, self._fcl.Transform()))
+        self._stand_in_centres.append(centre)
+        self._keep.append(sg)
 
     def place(self, q) -> None:
         fcl = self._fcl
@@ -834,6 +871,27 @@ class UrdfCollision:
         for obj, T in zip(self._bodies, poses):
             obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
         self.body_manager.update()
+        self._poses = poses
+        self._stand_ins_placed = False
+
+    @property
+    def has_obstacles(self) -> bool:
+        return bool(self._obstacle_objs)
+
+    def lower_bound(self) -> float:
+        """A lower bound on `distance()` at the placed configuration, from the stand-ins (the
+        class docstring): 0 when they overlap; inf without obstacles."""
+        fcl = self._fcl
+        if not self._obstacle_objs:
+            return math.inf
+        if not self._stand_ins_placed:
+            for obj, T, c in zip(self._body_stand_ins, self._poses, self._stand_in_centres):
+                obj.setTransform(fcl.Transform(T[:3, :3], T[:3, :3] @ c + T[:3, 3]))
+            self._stand_in_bodies.update()
+            self._stand_ins_placed = True
+        dd = fcl.DistanceData()
+        self._stand_in_bodies.distance(self._stand_in_obstacles, dd, fcl.defaultDistanceCallback)
+        return max(0.0, float(dd.result.min_distance) - LOWER_BOUND_SLACK)
 
     def hit(self) -> Hit | None:
         fcl = self._fcl
@@ -867,23 +925,41 @@ class UrdfCollision:
         return 0.0 if self.hit() is not None else self.distance()
 
 
+# Taken off every stand-in distance (metres): GJK's and the box solver's rounding (tolerance
+# 1e-6) is below it, so a lower bound is never above the exact distance of the real geometry.
+LOWER_BOUND_SLACK = 1e-5
+
+
 def _fcl_geometry(g):
-    """A python-fcl geometry for a pinocchio collision element (primitives as themselves,
-    meshes as a BVH of their triangles, read by trimesh)."""
+    """(python-fcl geometry, bounds) for a pinocchio collision element: primitives as themselves
+    (bounds None), meshes as a BVH of their triangles (read by trimesh) with the (lo, hi) of
+    their vertices in the element's frame."""
     import fcl
 
     geo = g.geometry
     kind = type(geo).__name__
     if kind == "Box":
-        return fcl.Box(*(2 * np.asarray(geo.halfSide)))
+        return fcl.Box(*(2 * np.asarray(geo.halfSide))), None
     if kind == "Cylinder":
-        return fcl.Cylinder(geo.radius, 2 * geo.halfLength)
+        return fcl.Cylinder(geo.radius, 2 * geo.halfLength), None
     if kind == "Capsule":
-        return fcl.Capsule(geo.radius, 2 * geo.halfLength)
+        return fcl.Capsule(geo.radius, 2 * geo.halfLength), None
     if kind == "Sphere":
-        return fcl.Sphere(geo.radius)
+        return fcl.Sphere(geo.radius), None
     v, f = _mesh(g.meshPath, tuple(float(s) for s in g.meshScale))
-    return bvh(v, f)
+    return bvh(v, f), (v.min(axis=0), v.max(axis=0))
+
+
+def _stand_in(geom, bounds):
+    """(geometry, centre in the geometry's frame) of what stands in for `geom` in
+    `UrdfCollision.lower_bound`: the box of a mesh's bounds, a primitive itself. A mesh without
+    bounds stands for itself (exact, only not faster)."""
+    import fcl
+
+    if bounds is None:
+        return geom, np.zeros(3)
+    lo, hi = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
+    return fcl.Box(*np.maximum(hi - lo, 1e-9)), (lo + hi) / 2
 
 
 def bvh(vertices: np.ndarray, faces: np.ndarray):

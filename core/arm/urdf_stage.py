@@ -20,6 +20,10 @@ from core.arm import kinematics
 from core.arm.urdf import UrdfArm, UrdfCollision, box_obstacles
 
 MAX_REFINE = 12
+# check_path measures a path's samples exactly only where their lower bounds leave it open when an
+# exact distance costs at least this many lower bounds (a third to a half of the samples need
+# one near the obstacles of the UR5 scenes).
+BOUND_PAYS = 3.0
 
 
 def _cm(p) -> str:
@@ -116,7 +120,82 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
 def check_path(col: UrdfCollision, arm: UrdfArm, spline, grid):
     """(None or (body, obstacle, s), least clearance) along q(s) over `grid`: each sample is
     checked, then every interval whose end clearances do not exceed how far any point of the
-    arm can move across it (sum |dq_i| rho_i) is halved until they do (or MAX_REFINE)."""
+    arm can move across it (sum |dq_i| rho_i) is halved until they do (or MAX_REFINE).
+
+    The exact (mesh) distance of a sample is asked for only where it can change the answer:
+    each sample first gets the cheap `UrdfCollision.lower_bound`; an interval whose ends' bounds
+    already exceed its motion needs no halving (nor did it with the exact distances, which are
+    no smaller), so only the ends of the others are measured exactly; and the least clearance
+    takes the samples in order of their bounds, stopping at the first bound at or above the
+    least exact distance so far. Same hits, same intervals halved, same least clearance as with
+    every sample measured exactly (tests/arm/test_urdf.py), at a few exact queries instead of
+    one per sample.
+
+    Where the exact query is cheap anyway (obstacles far from the arm's meshes, which fcl's
+    broad phase then skips, or small meshes) the bounds cost more than they save: the first
+    sample times both queries, and when the exact one is under BOUND_PAYS times the bound's,
+    the path is checked as `check_path_exact` does. Only the time taken depends on that
+    choice, never the answer."""
+    qs = spline(grid)
+    rho = arm.motion_bound()
+    n = len(grid)
+    if not col.has_obstacles or n == 0:
+        return check_path_exact(col, arm, spline, grid)
+    col.place(qs[0])
+    t0 = time.perf_counter()
+    col.distance()
+    t1 = time.perf_counter()
+    col.lower_bound()
+    t2 = time.perf_counter()
+    if t1 - t0 < BOUND_PAYS * (t2 - t1):
+        return check_path_exact(col, arm, spline, grid)
+    bound = np.empty(n)
+    for k in range(n):
+        col.place(qs[k])
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, grid[k]), 0.0
+        bound[k] = col.lower_bound()
+    dist = np.full(n, np.nan)
+
+    def exact(k: int) -> float:
+        if np.isnan(dist[k]):
+            col.place(qs[k])
+            dist[k] = col.distance()
+        return float(dist[k])
+
+    delta = np.abs(np.diff(qs, axis=0)) @ rho
+    for k in np.nonzero(np.maximum(bound[:-1], bound[1:]) <= delta)[0]:
+        exact(k)
+        exact(k + 1)
+    best = math.inf if np.all(np.isnan(dist)) else float(np.nanmin(dist))
+    for k in np.argsort(bound, kind="stable"):
+        if bound[k] >= best:
+            break
+        best = min(best, exact(int(k)))
+    with np.errstate(invalid="ignore"):  # NaN (not measured): those intervals need no halving
+        halve = np.maximum(dist[:-1], dist[1:]) <= delta
+    todo = [(grid[k], grid[k + 1], dist[k], dist[k + 1], 0) for k in np.nonzero(halve)[0]]
+    while todo:
+        a, b, da, db, depth = todo.pop()
+        m = 0.5 * (a + b)
+        col.place(spline(m))
+        h = col.hit()
+        if h is not None:
+            return (h.body, h.obstacle, m), 0.0
+        dm = col.distance()
+        best = min(best, dm)
+        if depth >= MAX_REFINE:
+            continue
+        for lo, hi, d0, d1 in ((a, m, da, dm), (m, b, dm, db)):
+            if max(d0, d1) <= np.abs(spline(hi) - spline(lo)) @ rho:
+                todo.append((lo, hi, d0, d1, depth + 1))
+    return None, best
+
+
+def check_path_exact(col: UrdfCollision, arm: UrdfArm, spline, grid):
+    """`check_path` with every sample measured exactly (no lower bounds): the reference the
+    tests compare it with, and what `scripts/bench_arm.py --urdf` times it against."""
     qs = spline(grid)
     rho = arm.motion_bound()
     dist = np.empty(len(grid))

@@ -3,6 +3,7 @@ the example-robot-data wheel planned end to end by `esaco plan`."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
@@ -250,3 +251,90 @@ def test_urdf_ik_from_a_nearby_seed_returns_the_pose_within_the_limits(name):
         assert np.linalg.norm(arm.fk(qi)[:3, 3] - T[:3, 3]) < 1e-9
 
     check()
+
+
+# -- the whole-arm check of a URDF arm: exact distances only where they can change the answer ---
+
+
+def _stage_inputs(name: str):
+    """(collision, arm, spline, grid) that `urdf_stage.follow` checks for a scene's plan."""
+    from core import pipeline
+    from core.arm import urdf_stage
+
+    seen = {}
+    real = urdf_stage.check_path
+
+    def grab(col, arm, spline, grid):
+        seen["args"] = (col, arm, spline, grid)
+        return real(col, arm, spline, grid)
+
+    urdf_stage.check_path = grab
+    try:
+        pipeline.run(sc.load(SCENES[name]), seed=1)
+    finally:
+        urdf_stage.check_path = real
+    return seen["args"]
+
+
+@pytest.fixture(scope="module", params=sorted(SCENES))
+def stage(request):
+    return request.param, _stage_inputs(request.param)
+
+
+def test_a_urdf_arms_checked_path_is_the_same_with_lower_bounds_as_measured_all_exactly(
+    stage, monkeypatch
+):
+    from core.arm import urdf_stage
+
+    name, (col, arm, spline, grid) = stage
+    reference = urdf_stage.check_path_exact(col, arm, spline, grid)
+    for pays in (0.0, math.inf):  # the bounds always used, and never
+        monkeypatch.setattr(urdf_stage, "BOUND_PAYS", pays)
+        assert urdf_stage.check_path(col, arm, spline, grid) == reference, (name, pays)
+    # and where the path hits: a box on the path's middle sample, the same hit either way
+    q_mid = spline(grid[len(grid) // 2])
+    tcp = arm.fk(q_mid[None, :])[0, :3, 3]
+    blocked = urdf.UrdfCollision(
+        arm, col.obstacles + urdf.box_obstacles([("IN_THE_WAY", tcp - 0.02, tcp + 0.02)])
+    )
+    hit = urdf_stage.check_path_exact(blocked, arm, spline, grid)
+    assert hit[0] is not None and hit[0][1] == "IN_THE_WAY"
+    monkeypatch.setattr(urdf_stage, "BOUND_PAYS", 0.0)
+    again = urdf_stage.check_path(blocked, arm, spline, grid)
+    # the same place and obstacle; where two bodies touch it at once (a gripper's two fingers)
+    # fcl may name either, so the body named must be one that touches it there
+    assert again[1] == 0.0 and again[0][1:] == hit[0][1:]
+    assert again[0][0] in _bodies_touching(blocked, spline(again[0][2]), "IN_THE_WAY")
+
+
+def _bodies_touching(col, q, obstacle: str) -> set[str]:
+    import fcl
+
+    col.place(q)
+    names = [n for n, *_ in col.obstacles]
+    target = col._obstacle_objs[names.index(obstacle)]
+    return {
+        name
+        for body, name in zip(col._bodies, col.body_names)
+        if fcl.collide(body, target, fcl.CollisionRequest(), fcl.CollisionResult())
+    }
+
+
+@functools.cache
+def _ur5_mesh_stage():
+    return _stage_inputs("ur5-mesh")
+
+
+@settings(max_examples=40, deadline=None)
+@given(u=st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6))
+def test_the_lower_bound_of_a_urdf_arms_clearance_is_never_above_the_exact_one(u):
+    """At any configuration within the limits (the UR5 by its STL fixture and boxes)."""
+    col, arm, _, _ = _ur5_mesh_stage()
+    lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
+    q = lo + np.asarray(u) * (hi - lo)
+    col.place(q)
+    bound, exact = col.lower_bound(), col.distance()
+    if col.hit() is not None:
+        assert bound == 0.0
+    else:
+        assert 0.0 <= bound <= exact, (bound, exact)
