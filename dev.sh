@@ -15,8 +15,11 @@ cd "$(dirname "$0")"
 
 # Everything a minimal Debian 12 lacks (CI proves it: .ci/run runs set-up and tests in a fresh
 # debootstrap --variant=minbase root).
+# libtbb12: Intel TBB, the threading layer numba picks for the colony's parallel loop when it is
+# there (core/colony.py); without it numba's own workqueue layer runs the loop about twice as
+# slowly (docs/benchmarks.md).
 APT_PACKAGES=(python3 python3-venv make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude simavr
-    libsimavr-dev libelf-dev clang arduino-core-avr tmux)
+    libsimavr-dev libelf-dev clang arduino-core-avr tmux libtbb12)
 PY=${PYTHON:-python3}
 VENV=.venv
 
