@@ -13,6 +13,7 @@ from core.arm import kinematics
 from core.arm.collision import ArmCollision, origin_in_base
 from core.arm.mask import tool_boxes
 from core.arm.preset import load_preset
+from core.geometry import TOUCH_TOL
 
 ARM = load_preset()
 coord = st.floats(0.0, 0.3, allow_nan=False)
@@ -37,8 +38,12 @@ def test_outside_the_tool_boxes_the_tool_misses_the_obstacle(corner, dims, tcp):
     hi = lo + np.array(dims)
     s = _scene(lo, hi, tcp)
     boxes = tool_boxes(s, ARM)
+    # outside as the planner tests it: the closed boxes grown by the touch tolerance (a point
+    # on a face, or an ulp beyond it, touches: the body then touches the obstacle, for fcl a hit)
+    tol = TOUCH_TOL
     outside = all(
-        np.any((np.array(tcp) < b_lo) | (np.array(tcp) > b_hi)) for _, b_lo, b_hi in boxes
+        np.any((np.array(tcp) < b_lo - tol) | (np.array(tcp) > b_hi + tol))
+        for _, b_lo, b_hi in boxes
     )
     assume(outside)  # the property speaks of points outside the tool boxes only
     o = np.asarray(origin_in_base(s))

@@ -296,3 +296,37 @@ def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_poin
             a = j
         got = colony.sight_length(coords, cells, len(cells), boxes, tol)
         assert got == pytest.approx(want, rel=1e-12, abs=1e-12), trial
+
+
+def test_the_colony_runs_on_tbb_where_installed_and_plans_the_same_on_numbas_own_layer():
+    """./dev.sh installs libtbb12; numba's fork-safe layer then picks TBB, about twice as fast
+    for the colony's short parallel loops (docs/benchmarks.md). The path must not depend on the
+    layer: the same plan on numba's workqueue layer, key for key (timings aside)."""
+    import ctypes.util
+    import json
+    import os
+    import subprocess
+    import sys
+
+    if ctypes.util.find_library("tbb") is None:
+        pytest.skip("no libtbb on this machine (./dev.sh setup installs libtbb12)")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    env["ESACO_SERVER"] = "off"
+    layer = subprocess.run(
+        [sys.executable, "-c", "from core import planners; planners.warm_up(); "
+         "import numba; print(numba.threading_layer())"],
+        capture_output=True, text=True, cwd=ROOT, env=env, timeout=300,
+    )  # fmt: skip
+    assert layer.stdout.strip() == "tbb", layer.stderr
+
+    def plan(**extra):
+        r = subprocess.run(
+            [sys.executable, "-m", "esaco_tui.cli", "plan", "scenarios/paper-scenario-1.toml",
+             "--json", "--seed", "5", "--algorithm", "esaco"],
+            capture_output=True, text=True, cwd=ROOT, env={**env, **extra}, timeout=300,
+        )  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        run = json.loads(r.stdout.splitlines()[0])
+        return {k: v for k, v in run.items() if not k.endswith("_s")}
+
+    assert plan() == plan(NUMBA_THREADING_LAYER="workqueue")
