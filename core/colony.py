@@ -35,8 +35,11 @@ MOVE_BITS = (1 << N_MOVES) - 1
 
 # The parallel loop's threading layer: a fork-safe one (TBB if installed, else numba's own
 # workqueue; GNU OpenMP, numba's other default, hangs in a child forked after it ran, and
-# `esaco bench` forks its workers). core.planners.colony_threads serialises launches, which the
-# workqueue layer needs. NUMBA_THREADING_LAYER in the environment still wins.
+# `esaco bench` forks its workers). ./dev.sh installs TBB (Debian's libtbb12): the loop launches
+# one short parallel region per iteration, and on the workqueue layer each launch costs so much
+# that the paper scene's loop takes 22-23 ms of CPU on one thread against 14 ms on TBB
+# (docs/benchmarks.md). core.planners.colony_threads serialises launches, which the workqueue
+# layer needs. NUMBA_THREADING_LAYER in the environment still wins.
 if not os.environ.get("NUMBA_THREADING_LAYER"):
     numba.config.THREADING_LAYER = "forksafe"
 

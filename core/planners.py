@@ -215,9 +215,10 @@ def default_threads() -> int:
     """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 2 when the process may
     use two cores or more, else 1. The path is the same bit for bit either way.
 
-    Measured on a 2-core machine (docs/benchmarks.md): ESACO on the paper scene takes 0.033 s on
-    two threads against 0.045 s on one when both cores are idle; on a machine already busy on
-    both cores the hand-off costs more than it gains, and ESACO_THREADS=1 is better.
+    Measured on a 2-core machine with numba on TBB (docs/benchmarks.md): ESACO on the paper
+    scene takes 0.015 s on two threads against 0.019 s on one when both cores are idle; on a
+    machine already busy on both cores the hand-off costs more than it gains, and
+    ESACO_THREADS=1 is better.
     """
     env = os.environ.get("ESACO_THREADS", "")
     if env.isdigit() and int(env) > 0:

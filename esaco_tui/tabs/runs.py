@@ -234,7 +234,8 @@ class RunsTab(Vertical):
         self.query_one("#cancel", Button).disabled = not running
 
     def _status(self, text: str) -> None:
-        self.query_one("#run-status", Static).update(text)
+        # a fixed-size box (app.tcss): repainted without a layout pass of the whole screen
+        self.query_one("#run-status", Static).update(text, layout=False)
 
     def _row(self, index: int) -> RunProgress | None:
         found = self.query(f"#run-{index}")
