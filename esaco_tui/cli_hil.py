@@ -393,39 +393,29 @@ def cmd_stream(args) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.plan:
-        try:
+    if not args.plan and (args.duration <= 0 or args.dt <= 0.001):
+        return _fail("--duration must be > 0 and --dt > 0.001")
+    try:
+        if args.plan:
             scenario, motion, planned = plan_motion(args.plan, args.algorithm, args.seed)
-        except BadPlanInput as e:
-            if str(e):  # (a scenario's own errors are printed by load_scenario, one per line)
-                print(f"esaco hil: {e}", file=sys.stderr)
-            return 2
-        except Refused as e:
-            return _fail(str(e))
-        t, q = motion_samples(motion)
-        print(
-            f"motion verified: {motion.approach_duration:.3f} s approach, "
-            f"{motion.path_duration:.3f} s path, {motion.return_duration:.3f} s return; "
-            f"least clearance {motion.min_clearance * 100:.3f} cm"
-            + (f"; slowed x{motion.stretch:.3f} for the board" if motion.stretch > 1 else "")
-        )
-    else:
-        if args.duration <= 0 or args.dt <= 0.001:
-            return _fail("--duration must be > 0 and --dt > 0.001")
-        try:
+            said = (
+                f"motion verified: {motion.approach_duration:.3f} s approach, "
+                f"{motion.path_duration:.3f} s path, {motion.return_duration:.3f} s return"
+            )
+        else:
             scenario, motion, planned, where = test_motion(args, synthetic_trajectory)
-        except BadPlanInput as e:
-            if str(e):
-                print(f"esaco hil: {e}", file=sys.stderr)
-            return 2
-        except Refused as e:
-            return _fail(str(e))
-        t, q = motion_samples(motion)
-        print(
-            f"test motion verified against {where}: {motion.path_duration:.3f} s; least "
-            f"clearance {motion.min_clearance * 100:.3f} cm"
-            + (f"; slowed x{motion.stretch:.3f} for the board" if motion.stretch > 1 else "")
-        )
+            said = f"test motion verified against {where}: {motion.path_duration:.3f} s"
+    except BadPlanInput as e:
+        if str(e):  # (a scenario's own errors are printed by load_scenario, one per line)
+            print(f"esaco hil: {e}", file=sys.stderr)
+        return 2
+    except Refused as e:
+        return _fail(str(e))
+    t, q = motion_samples(motion)
+    print(
+        f"{said}; least clearance {motion.min_clearance * 100:.3f} cm"
+        + (f"; slowed x{motion.stretch:.3f} for the board" if motion.stretch > 1 else "")
+    )
 
     recorder = None
     if getattr(args, "record", None):

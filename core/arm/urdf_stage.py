@@ -176,6 +176,13 @@ def check_path(col: UrdfCollision, arm: UrdfArm, spline, grid):
     with np.errstate(invalid="ignore"):  # NaN (not measured): those intervals need no halving
         halve = np.maximum(dist[:-1], dist[1:]) <= delta
     todo = [(grid[k], grid[k + 1], dist[k], dist[k + 1], 0) for k in np.nonzero(halve)[0]]
+    return _halve(col, spline, rho, todo, best)
+
+
+def _halve(col: UrdfCollision, spline, rho, todo: list, best: float):
+    """The intervals of `todo` ((a, b, clearance at a, at b, depth)) halved until each end's
+    clearance exceeds the interval's motion bound (or MAX_REFINE): (hit or None, least
+    clearance, starting from `best`)."""
     while todo:
         a, b, da, db, depth = todo.pop()
         m = 0.5 * (a + b)
@@ -213,21 +220,7 @@ def check_path_exact(col: UrdfCollision, arm: UrdfArm, spline, grid):
         (grid[k], grid[k + 1], dist[k], dist[k + 1], 0)
         for k in np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
     ]
-    while todo:
-        a, b, da, db, depth = todo.pop()
-        m = 0.5 * (a + b)
-        col.place(spline(m))
-        h = col.hit()
-        if h is not None:
-            return (h.body, h.obstacle, m), 0.0
-        dm = col.distance()
-        best = min(best, dm)
-        if depth >= MAX_REFINE:
-            continue
-        for lo, hi, d0, d1 in ((a, m, da, dm), (m, b, dm, db)):
-            if max(d0, d1) <= np.abs(spline(hi) - spline(lo)) @ rho:
-                todo.append((lo, hi, d0, d1, depth + 1))
-    return None, best
+    return _halve(col, spline, rho, todo, best)
 
 
 def check_ends(scenario, arm: UrdfArm) -> str | None:
