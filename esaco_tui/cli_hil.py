@@ -278,8 +278,9 @@ def plan_motion(source: str, algorithm: str | None = None, seed: int | None = No
 
 # The floor the arm stands on, in its base frame (metres): what a test motion is checked against
 # when no cell is named. Its top is level with the base plate (z = 0); it stops FLOOR_HOLE_M
-# short of the base's cylinder all round, so that the base, which never moves, is not the
-# nearest thing to it and the least clearance reported is the moving links'.
+# short of the base's cylinder all round, since the base stands on it and would touch it. The
+# least clearance of a test motion is then at most FLOOR_HOLE_M (the base to the floor's edge),
+# and less where a link comes nearer the floor.
 FLOOR_HALF_M = 2.0
 FLOOR_THICK_M = 0.05
 FLOOR_HOLE_M = 0.10
