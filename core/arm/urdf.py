@@ -524,15 +524,15 @@ class UrdfArm:
         Jw = R_b @ J6[3:]
         # The TCP is offset from the tip frame: v_tcp = v_tip + w x r.
         r = cur.translation - (self._base_inv * oMtip).translation
-        Jv = Jv - np.cross(r, Jw.T).T
+        Jv = Jv - _cross_rows(r, Jw)
         ep = T_target.translation - cur.translation
         if self.orientation == "full":
             ew = cur.rotation @ pin.log3(cur.rotation.T @ T_target.rotation)
-            return np.r_[ep, ew], np.vstack([Jv, Jw])
+            return np.concatenate((ep, ew)), np.vstack([Jv, Jw])
         z, zt = cur.rotation[:, 2], T_target.rotation[:, 2]
-        ew = np.cross(z, zt)
+        ew = _cross_rows(z, zt[:, None])[:, 0]
         P = np.eye(3) - np.outer(z, z)
-        return np.r_[ep, ew], np.vstack([Jv, P @ Jw])
+        return np.concatenate((ep, ew)), np.vstack([Jv, P @ Jw])
 
     def ik(self, T, seed, tol: float = IK_TOL, rot_tol: float = IK_ROT_TOL) -> np.ndarray | None:
         """A configuration within the limits whose TCP pose is T (4x4), near `seed`; None when
@@ -765,15 +765,37 @@ def _radius(g) -> float:
     return float(np.max(np.linalg.norm(_mesh(g.meshPath, tuple(g.meshScale))[0], axis=1)))
 
 
-@lru_cache(maxsize=64)
 def _mesh(path: str, scale: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices, triangles) of a mesh file, scaled (trimesh reads STL, OBJ, PLY, DAE)."""
+    """(vertices, triangles) of a mesh file, scaled (trimesh reads STL, OBJ, PLY, DAE). Kept
+    in memory by path, scale and the file's modification time and size: a mesh written again
+    while a process (a warm server) lives is read again."""
+    st = os.stat(path)
+    return _mesh_at(path, tuple(scale), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=64)
+def _mesh_at(path: str, scale: tuple, mtime_ns: int, size: int) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
     m = trimesh.load(path, force="mesh", process=False)
     return np.asarray(m.vertices, dtype=np.float64) * np.asarray(scale), np.asarray(
         m.faces, dtype=np.int64
     )
+
+
+def _mesh_bvh(path: str, scale: tuple[float, float, float]):
+    """(fcl.BVHModel, (lo, hi) of its vertices) of a mesh file, scaled, kept like `_mesh`:
+    building the BVH of a link's mesh costs about 3 ms, and every whole-arm check of a plan
+    made them all again. A BVH is only read by fcl; `UrdfCollision` gives two elements of one
+    arm that use the same file separate ones."""
+    st = os.stat(path)
+    return _bvh_at(path, tuple(scale), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=64)
+def _bvh_at(path: str, scale: tuple, mtime_ns: int, size: int):
+    v, f = _mesh_at(path, scale, mtime_ns, size)
+    return bvh(v, f), (v.min(axis=0), v.max(axis=0))
 
 
 @dataclass(frozen=True)
@@ -834,6 +856,8 @@ class UrdfCollision:
         self._stand_in_centres = []
         for g in self.arm.geom.geometryObjects:
             geom, bounds = _fcl_geometry(g)
+            if id(geom) in self._body_names:  # a second element on the same mesh file: its own
+                geom = bvh(*_mesh(g.meshPath, tuple(float(s) for s in g.meshScale)))
             self._body_names[id(geom)] = g.name
             self.body_names.append(g.name)
             self._bodies.append(fcl.CollisionObject(geom, fcl.Transform()))
@@ -930,6 +954,18 @@ class UrdfCollision:
 LOWER_BOUND_SLACK = 1e-5
 
 
+def _cross_rows(r: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """r x w for every column w of W (3, n): numpy.cross's products and differences, in its
+    order (the same bits), without its per-call overhead (most of the IK's time on 3-vectors)."""
+    return np.array(
+        [
+            r[1] * W[2] - r[2] * W[1],
+            r[2] * W[0] - r[0] * W[2],
+            r[0] * W[1] - r[1] * W[0],
+        ]
+    )
+
+
 def _fcl_geometry(g):
     """(python-fcl geometry, bounds) for a pinocchio collision element: primitives as themselves
     (bounds None), meshes as a BVH of their triangles (read by trimesh) with the (lo, hi) of
@@ -946,8 +982,7 @@ def _fcl_geometry(g):
         return fcl.Capsule(geo.radius, 2 * geo.halfLength), None
     if kind == "Sphere":
         return fcl.Sphere(geo.radius), None
-    v, f = _mesh(g.meshPath, tuple(float(s) for s in g.meshScale))
-    return bvh(v, f), (v.min(axis=0), v.max(axis=0))
+    return _mesh_bvh(g.meshPath, tuple(float(s) for s in g.meshScale))
 
 
 def _stand_in(geom, bounds):

@@ -338,3 +338,55 @@ def test_the_lower_bound_of_a_urdf_arms_clearance_is_never_above_the_exact_one(u
         assert bound == 0.0
     else:
         assert 0.0 <= bound <= exact, (bound, exact)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    r=st.lists(st.floats(-10, 10), min_size=3, max_size=3),
+    w=st.lists(st.floats(-10, 10), min_size=21, max_size=21),
+)
+def test_the_iks_cross_product_is_numpys_bit_for_bit(r, w):
+    r = np.asarray(r)
+    W = np.asarray(w).reshape(3, 7)
+    assert urdf._cross_rows(r, W).tobytes() == np.cross(r, W.T).T.tobytes()
+
+
+def test_a_mesh_written_again_is_read_again_and_two_elements_on_one_file_get_their_own_bvh(
+    tmp_path,
+):
+    import os
+
+    import trimesh
+
+    f = tmp_path / "part.stl"
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(f)
+    first, _ = urdf._mesh_bvh(str(f), (1.0, 1.0, 1.0))
+    assert urdf._mesh_bvh(str(f), (1.0, 1.0, 1.0))[0] is first  # kept
+    trimesh.creation.box((0.2, 0.1, 0.1)).export(f)
+    st = os.stat(f)
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a new modification time
+    again, bounds = urdf._mesh_bvh(str(f), (1.0, 1.0, 1.0))
+    assert again is not first and np.allclose(bounds[1] - bounds[0], (0.2, 0.1, 0.1))
+    # two links on the same mesh file: each its own BVH, so a hit names its own link
+    trimesh.creation.box((0.05, 0.05, 0.2)).export(tmp_path / "link.stl")
+    joint = """<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/>
+      <origin xyz="0 0 {z}"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10"
+      velocity="2"/></joint>"""
+    link = """<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01"
+      izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial><collision><geometry>
+      <mesh filename="{mesh}"/></geometry></collision></link>"""
+    (tmp_path / "two.urdf").write_text(
+        '<robot name="two"><link name="base_link"/>'
+        + link.format(n="a", mesh=tmp_path / "link.stl") + link.format(n="b", mesh=tmp_path / "link.stl") + '<link name="tip"/>'
+        + joint.format(n="j1", p="base_link", c="a", z=0.1)
+        + joint.format(n="j2", p="a", c="b", z=0.3)
+        + '<joint name="j3" type="fixed"><parent link="b"/><child link="tip"/>'
+        '<origin xyz="0 0 0.3"/></joint></robot>'
+    )  # fmt: skip
+    spec = urdf.parse_table(
+        {"urdf": "two.urdf", "base_link": "base_link", "tip_link": "tip"},
+        str(tmp_path / "scene.toml"),
+    )
+    arm = urdf.load(spec)
+    col = urdf.UrdfCollision(arm, [])
+    assert len(col.body_names) == 2 and len(col._body_names) == 2  # two geometries, two names
