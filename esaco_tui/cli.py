@@ -67,7 +67,7 @@ def entry() -> int:
 
 def run_command(argv: list[str]) -> int:
     """Run `esaco ARGV` in this process."""
-    from esaco_tui.cli_common import CliError
+    from esaco_tui.cli_common import CliError, interrupts_kept
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -75,7 +75,8 @@ def run_command(argv: list[str]) -> int:
 
     kernels.notify = _say_compiling
     try:
-        return int(args.run(args))
+        with interrupts_kept():
+            return int(args.run(args))
     except CliError as e:
         if str(e):
             print(str(e), file=sys.stderr)

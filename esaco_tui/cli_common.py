@@ -1,10 +1,62 @@
-"""Helpers shared by the CLI subcommands: loading a scenario with one-line errors."""
+"""Helpers shared by the CLI subcommands: loading a scenario with one-line errors, and Ctrl-C
+that is not lost."""
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
 from core.scenario import Scenario, ScenarioError, load
+
+# -- Ctrl-C that is not lost -------------------------------------------------------------------
+#
+# Ctrl-C raises KeyboardInterrupt wherever Python happens to be. When that is inside a callback
+# a C extension calls (python-fcl's distance callback, during the arm stage), the extension
+# prints "Exception ignored" and carries on: the interrupt is lost, and `esaco plan --runs 1000`
+# went on to its end. So the handler also remembers it, and the long loops look (`interrupted`,
+# `check_interrupted`): the colony between its blocks of iterations, `esaco plan` after every run.
+
+_interrupted = False
+
+
+def _on_sigint(signum, frame) -> None:
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
+def interrupted() -> bool:
+    """Whether Ctrl-C came during this command (even if its KeyboardInterrupt was swallowed)."""
+    return _interrupted
+
+
+def check_interrupted() -> None:
+    """Raise KeyboardInterrupt if Ctrl-C came during this command."""
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def interrupts_kept():
+    """For one command: Ctrl-C raises KeyboardInterrupt and is remembered. A process that
+    ignores SIGINT (a served run of the app's) keeps ignoring it; off the main thread nothing
+    changes (signals are the main thread's)."""
+    global _interrupted
+    _interrupted = False
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.getsignal(signal.SIGINT)
+    if old is signal.SIG_IGN:
+        yield
+        return
+    signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class CliError(Exception):

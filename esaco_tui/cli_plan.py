@@ -104,6 +104,8 @@ def _recorder(path: str | None, s):
 
 def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
     from core import pipeline
+    from core.planners import Cancelled
+    from esaco_tui.cli_common import check_interrupted, interrupted
 
     if not args.json:
         _header(s)
@@ -116,7 +118,11 @@ def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
                 file=sys.stderr,
                 flush=True,
             )
-        pr = pipeline.run(s, seed=seed)
+        try:  # Ctrl-C stops the colony at its next block even if fcl swallowed it
+            pr = pipeline.run(s, seed=seed, cancel=interrupted)
+        except Cancelled:
+            raise KeyboardInterrupt from None
+        check_interrupted()  # and the runs after this one, whichever stage it came in
         r = pr.result
         results.append(r)
         if recorder is not None:
