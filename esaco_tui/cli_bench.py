@@ -8,7 +8,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from esaco_tui.cli_common import CliError, load_scenario
+from esaco_tui.cli_common import CliError, check_interrupted, load_scenario
 
 DEFAULT_SCENES = ("paper-3-obstacles", "paper-scenario-1", "paper-scenario-2")
 
@@ -79,7 +79,12 @@ def run(args: argparse.Namespace) -> int:
     cfg = BenchConfig.make(scenarios, runs=args.runs, seed=args.seed, quick=args.quick)
     command = "esaco bench " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     n_tasks = len(build_tasks(cfg))
-    bar = ProgressBar(n_tasks)
+    shown = ProgressBar(n_tasks)
+
+    def bar(done, total, task) -> None:
+        shown(done, total, task)
+        check_interrupted()  # a Ctrl-C an fcl callback swallowed in a run here (--workers 0)
+
     records = _read_runs(args.from_runs, n_tasks) if args.from_runs else None
     try:
         outcome = run_bench(

@@ -69,3 +69,25 @@ def test_esaco_plan_stops_on_a_ctrl_c_that_the_arm_stage_swallowed(monkeypatch, 
     assert code == 130, captured.err
     assert captured.err.strip().splitlines()[-1] == "esaco: interrupted"
     assert len(calls) == 1 and captured.out.count("\n") == 0  # the interrupted run is not printed
+
+
+def test_esaco_bench_in_this_process_stops_on_a_ctrl_c_that_a_run_swallowed(
+    monkeypatch, capsys, tmp_path
+):
+    from core.experiments import runner
+    from esaco_tui.cli import main
+
+    real = runner.run_task
+    calls = []
+
+    def run_task(task):
+        calls.append(1)
+        if len(calls) == 1:
+            _swallowed_ctrl_c()
+        return real(task)
+
+    monkeypatch.setattr(runner, "run_task", run_task)
+    code = main(["bench", "--quick", "--workers", "0", "--no-plots", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == "esaco: interrupted" and len(calls) == 1
