@@ -312,7 +312,7 @@ def arm_on_its_floor(arm):
     )
 
 
-def test_motion(args, synthetic_trajectory):
+def verified_test_motion(args, synthetic_trajectory):
     """(scenario, Motion, ArmTrajectory, what it was checked against) for the synthetic test
     motion: the same verification as a plan's motion (`core.pipeline.motion_for`: the board's
     ranges and speeds, the whole-arm check against the scene's obstacles at every sample and
@@ -359,9 +359,6 @@ def test_motion(args, synthetic_trajectory):
     return scenario, motion, traj, where
 
 
-test_motion.__test__ = False  # not a pytest test (its name)
-
-
 def motion_from_pose(board, scenario, motion, trajectory):
     """The motion to arm and stream on `board`: `motion` when the board's pose is unknown (the
     pulses start at the motion's first sample) or already there; else the same trajectory with
@@ -404,7 +401,7 @@ def cmd_stream(args) -> int:
                 f"{motion.path_duration:.3f} s path, {motion.return_duration:.3f} s return"
             )
         else:
-            scenario, motion, planned, where = test_motion(args, synthetic_trajectory)
+            scenario, motion, planned, where = verified_test_motion(args, synthetic_trajectory)
             said = f"test motion verified against {where}: {motion.path_duration:.3f} s"
     except BadPlanInput as e:
         if str(e):  # (a scenario's own errors are printed by load_scenario, one per line)

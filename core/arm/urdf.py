@@ -881,7 +881,6 @@ class UrdfCollision:
         self._stand_in_bodies.registerObjects(self._body_stand_ins)
         self._stand_in_bodies.setup()
         self._poses: list[np.ndarray] = []
-        self._stand_ins_placed = False
 
     def _add_stand_in(self, geom, bounds) -> None:
         sg, centre = _stand_in(geom, bounds)
@@ -896,7 +895,6 @@ class UrdfCollision:
             obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
         self.body_manager.update()
         self._poses = poses
-        self._stand_ins_placed = False
 
     @property
     def has_obstacles(self) -> bool:
@@ -908,11 +906,9 @@ class UrdfCollision:
         fcl = self._fcl
         if not self._obstacle_objs:
             return math.inf
-        if not self._stand_ins_placed:
-            for obj, T, c in zip(self._body_stand_ins, self._poses, self._stand_in_centres):
-                obj.setTransform(fcl.Transform(T[:3, :3], T[:3, :3] @ c + T[:3, 3]))
-            self._stand_in_bodies.update()
-            self._stand_ins_placed = True
+        for obj, T, c in zip(self._body_stand_ins, self._poses, self._stand_in_centres):
+            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, :3] @ c + T[:3, 3]))
+        self._stand_in_bodies.update()
         dd = fcl.DistanceData()
         self._stand_in_bodies.distance(self._stand_in_obstacles, dd, fcl.defaultDistanceCallback)
         return max(0.0, float(dd.result.min_distance) - LOWER_BOUND_SLACK)
