@@ -88,7 +88,58 @@ def run(
     the arm's allowed cells in the grid but stops after the planner (no IK, timing, motion: the
     sensitivity sweep compares the colony's lengths only). `current` is the arm's
     pose now (six angles, rad; default its home): the approach starts there, the return ends there.
+
+    It is `arm_half(plan_half(...))`: the two halves may run in two processes (`esaco plan` in a
+    cold process plans in a child while it loads the arm stage's libraries, esaco_tui/overlap.py).
     """
+    planned = plan_half(
+        scenario,
+        algorithm,
+        seed,
+        arm=arm,
+        arm_stage=arm_stage,
+        progress=progress,
+        cancel=cancel,
+        planner=planner,
+    )
+    return arm_half(planned, motion=motion, current=current)
+
+
+@dataclass(frozen=True, eq=False)
+class Planned:
+    """The planning half of a run: the planner's result and, unless the run ended there
+    (`ended`: blocked ends, no path, no arm stage), what the arm half needs. `problem` and
+    `arm_model` are None in a Planned sent between processes (`portable`): the receiver fills in
+    its own (`with_arm`), built from the same scenario, so the same."""
+
+    scenario: Scenario
+    result: object  # core.planners.PlanResult
+    ended: PipelineResult | None = None
+    problem: object = None  # core.planners.Problem
+    arm_model: object = None
+
+    def portable(self) -> Planned:
+        """This without the grid and the arm model: small, and picklable for any arm."""
+        return Planned(self.scenario, self.result, self.ended)
+
+    def with_arm(self, problem, arm_model) -> Planned:
+        return Planned(self.scenario, self.result, self.ended, problem, arm_model)
+
+
+def plan_half(
+    scenario: Scenario,
+    algorithm: str | None = None,
+    seed: int | None = None,
+    *,
+    arm: bool = True,
+    arm_stage: bool = True,
+    progress: Progress | None = None,
+    cancel: Callable[[], bool] | None = None,
+    planner: Planner | None = None,
+) -> Planned:
+    """The run up to the planner's result (`run`'s arguments): the arm's ends checked, the
+    problem built, the planner run. Loads no scipy.interpolate, scipy.spatial, toppra or
+    pinocchio for a preset arm (tests/unit/test_import_cost.py)."""
     from core import planners
     from core.grid import NoPathError
 
@@ -105,23 +156,34 @@ def run(
         if blocked is not None:
             r = planners.failure(algorithm, seed, blocked, 0.0)
             r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
-            return PipelineResult(r, None, None, no_motion_reason(r, True))
+            return Planned(scenario, r, PipelineResult(r, None, None, no_motion_reason(r, True)))
     try:
         problem = planners.make_problem(scenario, arm=arm)
     except NoPathError as e:
         r = planners.failure(algorithm, seed, f"no path: {e}", 0.0)
         if arm_model is not None and arm_stage:
             r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
-        return PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
+        ended = PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
+        return Planned(scenario, r, ended)
     # Start and goal nearer than a grid step: one answer whatever the planner (core.planners).
     result = planners.direct(problem, algorithm, seed)
     if result is None:
         result = planner.solve(problem, seed, scenario.planner, progress=progress, cancel=cancel)
     if arm_model is None or not arm_stage:
-        return PipelineResult(result, None, None, no_motion_reason(result, False))
-    # The arm stage (core.arm.pipeline): its time is `arm_s`, apart from `runtime_s`.
-    result = arm_pipeline.follow_result(problem, result, arm_model)
-    return finish(scenario, result, arm_model, motion=motion, current=current)
+        ended = PipelineResult(result, None, None, no_motion_reason(result, False))
+        return Planned(scenario, result, ended)
+    return Planned(scenario, result, None, problem, arm_model)
+
+
+def arm_half(planned: Planned, *, motion: bool = True, current=None) -> PipelineResult:
+    """The run from the planner's result on: the arm stage (core.arm.pipeline: its time is
+    `arm_s`, apart from `runtime_s`), then the verified motion (`finish`)."""
+    if planned.ended is not None:
+        return planned.ended
+    from core.arm import pipeline as arm_pipeline
+
+    result = arm_pipeline.follow_result(planned.problem, planned.result, planned.arm_model)
+    return finish(planned.scenario, result, planned.arm_model, motion=motion, current=current)
 
 
 def finish(scenario, result, arm_model, *, motion: bool = True, current=None):

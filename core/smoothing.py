@@ -6,7 +6,7 @@
    vertices can keep sliding, and fold points are pruned again; this converges to a taut path in
    the path's homotopy class. It runs against the obstacles grown by a small margin, which is the
    room the rounded corners are allowed to use.
-3. `round_corners`: each corner is replaced by a segmented B-spline (scipy's `BSpline`, Eqs.
+3. `round_corners`: each corner is replaced by a segmented B-spline (scipy's `BSpline` arithmetic, Eqs.
    17-19, clamped, cubic by default) tangent to both segments; the spline lies inside the triangle
    of its control points (convex hull property). A rounded corner that would touch an obstacle is
    tightened (its radius halved) and, failing that, left sharp: smoothing never adds a collision.
@@ -169,12 +169,37 @@ def _corner_curve(
     else:
         # Control points on the two legs: the curve stays in triangle (a, v, b).
         ctrl = np.array([a, a + (v - a) * (2.0 / 3.0), b + (v - b) * (2.0 / 3.0), b])
-    from scipy.interpolate import BSpline  # loaded on the first corner, not with the planners
+    return clamped_spline(ctrl, np.linspace(0.0, 1.0, samples))
 
-    k = len(ctrl) - 1
-    knots = np.concatenate([np.zeros(k + 1), np.ones(k + 1)])
-    spline = BSpline(knots, ctrl, k)
-    return spline(np.linspace(0.0, 1.0, samples))
+
+def clamped_spline(ctrl: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """`scipy.interpolate.BSpline(t, ctrl, k)(x)` for one clamped segment: degree k = len(ctrl) - 1,
+    knots t = (0,) * (k + 1) + (1,) * (k + 1), x in [0, 1]; the same numbers bit for bit.
+
+    Written out so that the planner needs no scipy: importing scipy.interpolate (with the
+    scipy.special, linalg, optimize and sparse it brings) costs 0.3-0.6 s of a cold `esaco plan`,
+    for one cubic segment per corner, and without it the arm stage's libraries load in a second
+    process while the planner runs (esaco_tui/overlap.py). It is scipy's own arithmetic, step
+    for step: de Boor's recursion as scipy's `_deBoor_D` runs it on this knot vector (every
+    knot difference is 1.0, the interval is always t[k] <= x <= t[k + 1]), then the sum of
+    `evaluate_spline` from 0.0, control point by control point;
+    tests/unit/test_import_cost.py compares it with scipy's on random segments."""
+    c = np.asarray(ctrl, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    k = c.shape[0] - 1
+    one_minus = 1.0 - x
+    h = [np.ones_like(x)]
+    for j in range(1, k + 1):
+        hh = h
+        h = [np.zeros_like(x)] + [None] * j
+        for n in range(1, j + 1):
+            w = hh[n - 1] / 1.0  # (xb - xa) is 1 - 0
+            h[n - 1] = h[n - 1] + w * one_minus
+            h[n] = w * x
+    out = np.zeros((x.shape[0], c.shape[1]))
+    for i in range(k + 1):
+        out = out + c[i][None, :] * h[i][:, None]
+    return out
 
 
 def round_corners(

@@ -286,6 +286,14 @@ def pose(position, rotation: Rotation) -> np.ndarray:
     return T
 
 
+def pose_rpy(position, rpy) -> np.ndarray:
+    """`pose(position, rotation_of(rpy))`, bit for bit, without scipy.spatial (`rpy_matrix`)."""
+    T = np.eye(4)
+    T[:3, :3] = rpy_matrix(rpy)
+    T[:3, 3] = position
+    return T
+
+
 def rotation_of(rpy) -> Rotation:
     """Roll-pitch-yaw (radians, R = Rz(yaw) Ry(pitch) Rx(roll)); None means pointing down."""
     from scipy.spatial.transform import Rotation  # scipy.spatial costs 0.3 s: loaded when used

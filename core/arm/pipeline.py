@@ -41,6 +41,26 @@ def arm_of(scenario) -> ArmPreset | None:
     return actuators.limited(arm, actuators.profile_of(arm))
 
 
+def preload() -> None:
+    """Import the libraries the arm stage uses (scipy.spatial and scipy.interpolate, toppra
+    without pyplot, pinocchio, python-fcl, pymunk), so that its first run does not pay for them.
+    esaco_tui/overlap.py calls it while the planner runs in another process."""
+    import fcl  # noqa: F401
+    import pinocchio  # noqa: F401
+    import pymunk  # noqa: F401
+    import scipy.interpolate  # noqa: F401
+    import scipy.spatial.transform  # noqa: F401
+
+    from core.arm import energy, grasp, motion, timing  # noqa: F401
+    from core.lazy import toppra
+
+    ta = toppra()
+    import toppra.algorithm  # noqa: F401
+    import toppra.constraint  # noqa: F401
+
+    del ta
+
+
 def trajectory_of(result):
     """The `ArmTrajectory` of a result the arm stage timed, or None (no arm, or it failed)."""
     return getattr(result, "trajectory", None)
@@ -352,7 +372,7 @@ def ends_blocked(scenario, arm) -> str | None:
         if np.linalg.norm(pb) > arm.working_radius:
             reason, detail = 1, f" R_max = {arm.working_radius * 100:g} cm"
         else:
-            T = kinematics.pose(pb, kinematics.rotation_of(p.orientation_rpy))
+            T = kinematics.pose_rpy(pb, p.orientation_rpy)
             q = kinematics.ik_nearest(arm, T, np.asarray(arm.home))
             if q is None:
                 reason = 2
@@ -380,7 +400,6 @@ def follow_result(problem, result, arm):
     """
     import dataclasses
 
-    from core import smoothing
     from core.geometry import path_length
 
     scenario = problem.scenario
@@ -396,6 +415,8 @@ def follow_result(problem, result, arm):
     ar = follow(scenario, result.path, arm)
     path, arm_path, message = result.path, "planned", ar.message
     if not ar.ok and ar.collision_free is False and len(result.waypoints) >= 2:
+        from core import smoothing  # numba's: loaded only for this fallback
+
         grid_path = smoothing.densify(result.waypoints, problem.grid.resolution / 4)
         if not np.array_equal(grid_path, result.path) and problem.checker.path_free(grid_path):
             ar2 = follow(scenario, grid_path, arm)

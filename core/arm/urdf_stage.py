@@ -234,7 +234,7 @@ def check_ends(scenario, arm: UrdfArm) -> str | None:
         where = f"no path: the arm cannot take the {what} {_cm(p.position)}"
         if np.linalg.norm(pb) > arm.working_radius:
             return f"{where}: out of reach"
-        T = kinematics.pose(pb, kinematics.rotation_of(p.orientation_rpy))
+        T = kinematics.pose_rpy(pb, p.orientation_rpy)
         q = arm.ik_nearest(T, np.asarray(arm.home))
         if q is None:
             return f"{where}: no joint solution within the limits"

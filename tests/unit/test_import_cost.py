@@ -94,3 +94,45 @@ def test_tool_boxes_of_the_shipped_scenes_are_those_of_the_slerp():
         assert [(n, lo.tobytes(), hi.tobytes()) for n, lo, hi in new] == [
             (n, lo.tobytes(), hi.tobytes()) for n, lo, hi in old
         ]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(2, 3),
+    st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=12, max_size=12),
+    st.integers(2, 40),
+)
+def test_the_hand_written_corner_spline_is_scipys_bit_for_bit(degree, coords, samples):
+    import numpy as np
+    from scipy.interpolate import BSpline
+
+    from core.smoothing import clamped_spline
+
+    ctrl = np.array(coords[: 3 * (degree + 1)]).reshape(degree + 1, 3)
+    x = np.linspace(0.0, 1.0, samples)
+    knots = np.concatenate([np.zeros(degree + 1), np.ones(degree + 1)])
+    assert clamped_spline(ctrl, x).tobytes() == BSpline(knots, ctrl, degree)(x).tobytes()
+
+
+PLAN_HALF = """
+import json, sys
+from core import pipeline, scenario
+planned = pipeline.plan_half(scenario.load(sys.argv[1]), seed=3)
+print(json.dumps({"ok": bool(planned.result.success), "modules": sorted(sys.modules)}))
+"""
+
+
+def test_the_planning_half_loads_none_of_the_arm_stage_libraries():
+    # What lets esaco_tui/overlap.py load them in another process while the planner runs.
+    p = subprocess.run(
+        [sys.executable, "-c", PLAN_HALF, str(PAPER)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout.splitlines()[-1])
+    assert d["ok"]
+    arm_side = {"scipy.interpolate", "scipy.spatial", "toppra", "pinocchio", "matplotlib", "pymunk"}
+    assert not arm_side & set(d["modules"]), sorted(arm_side & set(d["modules"]))

@@ -1,0 +1,189 @@
+"""`esaco plan` in a cold process: the planner runs in a child while this process loads the arm stage.
+
+Most of a cold `esaco plan` is imports, and the two halves of a run need different ones: the
+planning half (`core.pipeline.plan_half`) numba and its compiled kernels; the arm half
+(`arm_half`: IK, timing, the whole-arm check, energy, grasp, the motion) scipy.spatial,
+scipy.interpolate, toppra, pinocchio, python-fcl and pymunk. Neither needs the other's, so on two
+cores they load at the same time:
+
+- the process forks before either is imported; the child plans every run in turn and sends each
+  run's planning half through a pipe, pickled without the grid (`Planned.portable`);
+- this process imports the arm stage's libraries (`core.arm.pipeline.preload`), builds the same
+  problem (the grid and the arm's allowed cells are a function of the scenario,
+  `core.planners.make_problem`, and come from the same caches), and runs each run's arm half as it
+  arrives, while the child plans the next.
+
+The output is the one process's, key for key, but for the timing keys
+(tests/unit/test_overlap.py). A run the child cannot plan gives the same error it would in one
+process; Ctrl-C stops both; a child that dies is a one-line error. Used only where there is
+something to gain: the platform forks, the run has an arm stage, numba and toppra are not loaded
+yet (a served run, the app's planning process and the tests' own process have them), no other
+thread runs, and ESACO_OVERLAP is not "off" (docs/benchmarks.md has the A/B figures).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+
+ENV = "ESACO_OVERLAP"
+
+
+def worth_it(scenario) -> bool:
+    """Whether `start` would split this process's runs of `scenario` (see the module's text)."""
+    if os.environ.get(ENV, "auto").strip().lower() in ("off", "0", "no", "false"):
+        return False
+    if not hasattr(os, "fork") or threading.active_count() != 1:
+        return False
+    if "numba" in sys.modules or "toppra" in sys.modules:
+        return False  # warm already: nothing to load beside the planner
+    from core.arm.preset import NONE
+
+    return scenario.arm is None or scenario.arm.urdf is not None or scenario.arm.preset != NONE
+
+
+class ChildFailed(Exception):
+    """The planning child ended without sending a run (killed, out of memory)."""
+
+
+class PlanningChild:
+    """The child process planning `seeds` in turn; `next()` gives each run's Planned, completed
+    with this process's problem and arm model, in order."""
+
+    def __init__(self, scenario, pid: int, conn) -> None:
+        self.scenario = scenario
+        self.pid = pid
+        self._conn = conn
+        self._problem = None
+        self._arm = None
+        self._ready = False
+
+    def _prepare(self) -> None:
+        """This process's share of the first run: the arm stage's libraries, its arm and problem."""
+        from core import planners
+        from core.arm import pipeline as arm_pipeline
+        from core.grid import NoPathError
+
+        arm_pipeline.preload()
+        self._arm = arm_pipeline.arm_of(self.scenario)
+        try:
+            self._problem = planners.make_problem(self.scenario, arm=True)
+        except NoPathError:
+            self._problem = None  # the child says so, in the run's own words
+        self._ready = True
+
+    def next(self):
+        """The next run's `core.pipeline.Planned`; raises what the child's run raised (a Ctrl-C
+        there as KeyboardInterrupt), or ChildFailed."""
+        if not self._ready:
+            self._prepare()
+        try:
+            kind, value = self._conn.recv()
+        except (EOFError, OSError):
+            status = self._reap()
+            raise ChildFailed(
+                f"the planning process ended without a result ({_status_text(status)})"
+            ) from None
+        if kind == "cancelled":
+            raise KeyboardInterrupt
+        if kind == "error":
+            raise value
+        if value.ended is not None:
+            return value
+        return value.with_arm(self._problem, self._arm)
+
+    def _reap(self):
+        if self.pid is None:
+            return None
+        try:
+            _, status = os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            status = None
+        self.pid = None
+        return status
+
+    def close(self) -> None:
+        """End the child (if it still runs) and reap it."""
+        try:
+            self._conn.close()
+        except OSError:
+            pass
+        if self.pid is not None:
+            try:
+                os.kill(self.pid, 9)
+            except ProcessLookupError:
+                pass
+            self._reap()
+
+
+def _status_text(status) -> str:
+    if status is None:
+        return "unknown status"
+    if os.WIFSIGNALED(status):
+        return f"killed by signal {os.WTERMSIG(status)}"
+    return f"exit status {os.WEXITSTATUS(status)}"
+
+
+def start(scenario, seeds: list[int]) -> PlanningChild | None:
+    """Fork the planning child for `seeds` when `worth_it`; None otherwise (plan in this process)."""
+    if not worth_it(scenario):
+        return None
+    from multiprocessing.connection import Pipe
+
+    recv_end, send_end = Pipe(duplex=False)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: plan, send, never return into the caller's code
+        code = 0
+        try:
+            recv_end.close()
+            _plan_in_child(scenario, seeds, send_end)
+        except BaseException:  # noqa: BLE001 - whatever happens, the child ends here
+            code = 1
+        finally:
+            os._exit(code)
+    send_end.close()
+    return PlanningChild(scenario, pid, recv_end)
+
+
+def _plan_in_child(scenario, seeds, conn) -> None:
+    # Only this process writes the command's output: the child's stdout goes nowhere.
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the child's short life
+    from core import pipeline
+    from core.planners import Cancelled
+    from esaco_tui.cli_common import interrupted
+
+    try:
+        for seed in seeds:
+            if interrupted():
+                raise Cancelled
+            planned = pipeline.plan_half(scenario, seed=seed, cancel=interrupted)
+            conn.send(("planned", planned.portable()))
+    except (Cancelled, KeyboardInterrupt):
+        _send(conn, ("cancelled", None))
+    except (BrokenPipeError, ConnectionResetError):
+        return  # the command has ended: nobody to tell
+    except Exception as e:  # noqa: BLE001 - handed over, raised there as in one process
+        if os.environ.get("ESACO_DEBUG"):
+            import traceback
+
+            traceback.print_exc()
+        try:
+            _send(conn, ("error", e), strict=True)
+        except Exception:  # noqa: BLE001 - an exception that does not pickle: its words
+            _send(conn, ("error", RuntimeError(f"{type(e).__name__}: {e}")))
+
+
+def _send(conn, message, strict: bool = False) -> None:
+    try:
+        conn.send(message)
+    except (BrokenPipeError, ConnectionResetError):
+        pass
+    except Exception:
+        if strict:
+            raise

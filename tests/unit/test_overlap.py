@@ -1,0 +1,191 @@
+"""`esaco plan` in a cold process plans in a child while it loads the arm stage's libraries
+(esaco_tui/overlap.py): the same output as in one process, the same failures, Ctrl-C stops both
+processes, and a child that dies is a one-line error. Real processes throughout."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from core import scenario as sc
+from esaco_tui import overlap
+from tests.unit.test_cli import PAPER, ROOT
+from tests.unit.test_planners import WALLED
+
+# The run's own clocks: the only keys allowed to differ between one process and two.
+TIMING = {"runtime_s", "arm_s", "grid_s", "arm_mask_s"}
+
+# `esaco ARGS` in a fresh interpreter that says afterwards which modules it loaded itself.
+PROBE = """
+import contextlib, io, json, sys
+from esaco_tui import cli
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    code = cli.main(sys.argv[1:])
+print(json.dumps({"code": code, "out": out.getvalue(), "modules": sorted(sys.modules)}))
+"""
+
+
+def probe(*args, overlap_env: str | None = None, tmp_path=None):
+    env = dict(os.environ, ESACO_SERVER="off")
+    env.pop(overlap.ENV, None)
+    if overlap_env is not None:
+        env[overlap.ENV] = overlap_env
+    p = subprocess.run(
+        [sys.executable, "-c", PROBE, *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=600,
+    )
+    d = json.loads(p.stdout.splitlines()[-1])
+    d["stderr"] = p.stderr
+    return d
+
+
+def runs(d) -> list[dict]:
+    return [json.loads(line) for line in d["out"].splitlines()]
+
+
+def same_but_clocks(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    differ = {k for k in a if a[k] != b[k]}
+    assert differ <= TIMING, {k: (a[k], b[k]) for k in differ - TIMING}
+
+
+def test_a_cold_plan_is_planned_in_a_child_and_prints_what_one_process_prints():
+    two = probe("plan", PAPER, "--json", "--runs", "2")
+    one = probe("plan", PAPER, "--json", "--runs", "2", overlap_env="off")
+    assert two["code"] == one["code"] == 0, two["stderr"] + one["stderr"]
+    # The colony ran elsewhere: this process never loaded numba, and still printed the runs
+    # with their verified motions.
+    assert "numba" not in two["modules"] and "numba" in one["modules"]
+    assert "toppra" in two["modules"]
+    a, b = runs(two), runs(one)
+    assert [r["seed"] for r in a] == [1, 2] and all(r["motion"] == "verified" for r in a)
+    for ra, rb in zip(a, b, strict=True):
+        same_but_clocks(ra, rb)
+
+
+def test_a_walled_goal_fails_the_same_way_in_the_child(tmp_path):
+    f = tmp_path / "walled.toml"
+    f.write_text(WALLED)
+    two = probe("plan", f, "--json")
+    one = probe("plan", f, "--json", overlap_env="off")
+    assert two["code"] == one["code"] == 1
+    assert "no path" in two["stderr"] and "Traceback" not in two["stderr"]
+    assert two["stderr"] == one["stderr"]
+    same_but_clocks(runs(two)[0], runs(one)[0])
+
+
+def test_only_a_cold_process_with_an_arm_stage_splits(tmp_path):
+    import numba  # noqa: F401 - as a warm process has it
+
+    assert not overlap.worth_it(sc.load(PAPER))  # nothing to gain
+    point = tmp_path / "point.toml"
+    point.write_text(PAPER.read_text() + '\n[arm]\npreset = "none"\n')
+    code = (
+        "import sys; from core import scenario as sc; from esaco_tui import overlap; "
+        "print(overlap.worth_it(sc.load(sys.argv[1])), overlap.worth_it(sc.load(sys.argv[2])))"
+    )
+    env = dict(os.environ)
+    env.pop(overlap.ENV, None)
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(PAPER), str(point)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=120,
+    )
+    assert p.stdout.split() == ["True", "False"], p.stderr
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(PAPER), str(point)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=dict(env, ESACO_OVERLAP="off"),
+        timeout=120,
+    )
+    assert p.stdout.split() == ["False", "False"], p.stderr
+
+
+def test_a_child_that_ends_without_a_result_is_a_one_line_error():
+    from multiprocessing.connection import Pipe
+
+    recv_end, send_end = Pipe(duplex=False)
+    pid = os.fork()
+    if pid == 0:  # a planning child that dies before it sends anything
+        os._exit(3)
+    send_end.close()
+    child = overlap.PlanningChild(sc.load(PAPER), pid, recv_end)
+    child._ready = True  # what this process loads for the arm stage is not what is tested
+    with pytest.raises(overlap.ChildFailed, match=r"ended without a result \(exit status 3\)"):
+        child.next()
+    child.close()
+
+
+def test_an_error_in_the_child_is_raised_here_as_it_would_be_in_one_process():
+    from multiprocessing.connection import Pipe
+
+    recv_end, send_end = Pipe(duplex=False)
+    send_end.send(("error", ValueError("bad cell 7")))
+    send_end.close()
+    child = overlap.PlanningChild(sc.load(PAPER), None, recv_end)
+    child._ready = True
+    with pytest.raises(ValueError, match="bad cell 7"):
+        child.next()
+
+
+def test_ctrl_c_stops_the_command_and_its_planning_child():
+    env = dict(os.environ, ESACO_SERVER="off")
+    env.pop(overlap.ENV, None)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "esaco_tui.cli", "plan", str(PAPER), "--runs", "1000", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+    try:
+        first = p.stdout.readline()  # one run has gone through both processes
+        assert json.loads(first)["success"], p.stderr.read() if p.poll() is not None else first
+        children = _children(p.pid)
+        assert children, "no planning child"
+        os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C in the terminal does
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "esaco: interrupted"
+    assert len(out.splitlines()) < 999
+    deadline = time.monotonic() + 30
+    while any(_alive(c) for c in children):
+        assert time.monotonic() < deadline, "the planning child outlived the command"
+        time.sleep(0.1)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[-1].split()[0] != "Z"
+    except OSError:
+        return False
