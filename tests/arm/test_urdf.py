@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -37,8 +38,18 @@ def paper_from_urdf() -> urdf.UrdfArm:
     return urdf.load(spec)
 
 
+_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
 def test_the_committed_paper_urdf_is_what_the_generator_writes():
-    assert PAPER_URDF.read_text(encoding="utf-8") == urdf.dh_to_urdf(load_preset("paper-6dof"))
+    """Text for text, and number for number to 1e-12: the inertias go through numpy's norm,
+    whose last bit depends on the CPU's BLAS kernels (it differed on an AMD EPYC host)."""
+    committed = PAPER_URDF.read_text(encoding="utf-8")
+    written = urdf.dh_to_urdf(load_preset("paper-6dof"))
+    assert _NUMBER.split(committed) == _NUMBER.split(written)
+    a = [float(x) for x in _NUMBER.findall(committed)]
+    b = [float(x) for x in _NUMBER.findall(written)]
+    assert len(a) == len(b) and np.allclose(a, b, rtol=1e-12, atol=1e-15)
 
 
 _DH = load_preset("paper-6dof")
