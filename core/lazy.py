@@ -1,4 +1,4 @@
-"""Importing toppra without paying for matplotlib's pyplot.
+"""Importing toppra without paying for matplotlib's pyplot, and scipy without numpy's f2py.
 
 toppra imports `matplotlib.pyplot` at module level (toppra.algorithm.algorithm, for its plotting
 helpers, which the arm stage never calls); that import alone costs about a third of a second,
@@ -6,6 +6,12 @@ more than all of toppra's own modules. `toppra()` first registers pyplot as a la
 the standard library's `importlib.util.LazyLoader`: the real pyplot, executed on the first
 attribute anyone reads from it (a plot in `esaco bench` still works as before). Nothing is
 replaced or stubbed.
+
+`lazy_numpy_extras()` does the same for numpy.f2py and numpy.testing. numpy itself loads its
+submodules on first use, but scipy's vendored array-api-compat layer runs `from numpy import *`,
+which reads every name of numpy's `__all__` and so imports both (f2py brings charset_normalizer,
+importlib.metadata and a Fortran parser): about 0.1 s of the first scipy import, which numba makes
+on its first kernel (scipy.linalg's BLAS). The `esaco` program calls it first thing.
 """
 
 from __future__ import annotations
@@ -21,12 +27,26 @@ class _SpecThrough(importlib.util._LazyModule):
         return super().__getattribute__(attr)
 
 
+NUMPY_EXTRAS = ("numpy.f2py", "numpy.testing")
+
+
+def lazy_numpy_extras() -> None:
+    """Register numpy.f2py and numpy.testing to load on first use (see above)."""
+    for name in NUMPY_EXTRAS:
+        _lazy(name)
+
+
 def lazy_pyplot() -> None:
     """Register matplotlib.pyplot to load on first use (no-op if it is already imported)."""
-    name = "matplotlib.pyplot"
+    _lazy("matplotlib.pyplot")
+
+
+def _lazy(name: str) -> None:
+    """Register module `name` (its package imported as usual) to execute on first attribute
+    read; a no-op if it is imported already or cannot be found."""
     if name in sys.modules:
         return
-    spec = importlib.util.find_spec(name)  # imports the matplotlib package itself (light)
+    spec = importlib.util.find_spec(name)  # imports the package itself (numpy, matplotlib)
     if spec is None or spec.loader is None:
         return
     loader = importlib.util.LazyLoader(spec.loader)
@@ -38,7 +58,8 @@ def lazy_pyplot() -> None:
     # would load a LazyLoader module at once; let that one attribute through unloaded.
     module.__class__ = _SpecThrough
     # What a normal import would do: the package names its submodule.
-    sys.modules["matplotlib"].pyplot = module
+    package, _, child = name.rpartition(".")
+    setattr(sys.modules[package], child, module)
 
 
 def toppra():

@@ -67,6 +67,9 @@ def entry() -> int:
 
 def run_command(argv: list[str]) -> int:
     """Run `esaco ARGV` in this process."""
+    from core.lazy import lazy_numpy_extras
+
+    lazy_numpy_extras()  # before anything imports scipy (core/lazy.py)
     from esaco_tui.cli_common import CliError, interrupts_kept
 
     parser = build_parser()

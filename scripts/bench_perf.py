@@ -8,6 +8,9 @@ machines can be compared through their references.
 
 Rows and how each is measured:
 - whole-process `esaco check` / `esaco plan` on the paper scene: wall time of the real command
+  (`esaco plan` plans in a child process while it loads the arm stage's libraries,
+  esaco_tui/overlap.py; beside it the same command in one process, ESACO_OVERLAP=off, and a
+  probe's clock at each step of both processes)
   (subprocess), after one unmeasured run that fills the caches (arm mask, numba's disk cache):
   cold caches are excluded. Beside them, the wall time of `python -c pass` and of
   `python -c "import numpy"` (what any Python tool pays) and, from a probe process that does what
@@ -149,6 +152,60 @@ else:
 out["total"] = time.monotonic() - spawned
 print(json.dumps(out))
 """
+
+
+# `esaco plan` as the command runs it in a cold process (two processes, esaco_tui/overlap.py),
+# with a clock at each step of both: the marks go to a file, one line each.
+OVERLAP_PROBE = r"""
+import json, os, sys, time
+path, marks, spawned = sys.argv[1], sys.argv[2], float(sys.argv[3])
+def mark(what):
+    with open(marks, "a") as f:
+        f.write(json.dumps([what, time.monotonic() - spawned]) + "\n")
+from esaco_tui import overlap
+from core import pipeline, planners
+def wrap(owner, name, before, after):
+    real = getattr(owner, name)
+    def inner(*a, **k):
+        if before: mark(before)
+        r = real(*a, **k)
+        if after: mark(after)
+        return r
+    setattr(owner, name, inner)
+wrap(overlap, "_plan_in_child", "child forked", None)
+wrap(planners, "warm_up", None, "child: numba and its kernels loaded")
+wrap(pipeline, "plan_half", None, "child: planned")
+from core.arm import pipeline as arm_pipeline
+wrap(arm_pipeline, "preload", None, "parent: arm stage's libraries loaded")
+wrap(overlap.PlanningChild, "_prepare", None, "parent: its problem built")
+wrap(overlap.PlanningChild, "next", None, "parent: result received")
+wrap(pipeline, "arm_half", None, "parent: arm stage and motion done")
+from esaco_tui import cli
+import contextlib, io
+with contextlib.redirect_stdout(io.StringIO()):
+    code = cli.main(["plan", path])
+mark("parent: printed")
+sys.exit(code)
+"""
+
+
+def overlap_timeline(scenario: Path, runs: int) -> dict:
+    """Median time (from the spawn) of each step of the two-process `esaco plan`."""
+    import tempfile
+
+    env = bench_env()
+    rows = []
+    for i in range(runs + 1):  # the first fills the caches
+        with tempfile.TemporaryDirectory() as d:
+            marks = Path(d) / "marks"
+            cmd = [PY, "-c", OVERLAP_PROBE, str(scenario), str(marks), repr(time.monotonic())]
+            p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+            if p.returncode != 0:
+                raise SystemExit(f"overlap probe failed: {p.stderr.strip()[-300:]}")
+            seen = dict(json.loads(line) for line in marks.read_text().splitlines())
+        if i:
+            rows.append(seen)
+    return {k: med([r[k] for r in rows]) for k in rows[0]}
 
 
 def breakdown(what: str, scenario: Path, runs: int) -> dict:
@@ -313,17 +370,23 @@ def main() -> int:
     ref_proc = f"python -c pass {pass_['wall']:.3f} s; import numpy {numpy_['wall']:.3f} s"
     check = process_times([*ESACO, "check", str(PAPER)], args.runs)
     plan = process_times([*ESACO, "plan", str(PAPER)], args.runs)
+    plan_one = process_times(
+        [*ESACO, "plan", str(PAPER)], args.runs, bench_env(ESACO_OVERLAP="off")
+    )
     with WarmServer() as served_env:
         plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
         app_served = None if args.quick else app_rows(3, served_env)
     bc = breakdown("check", PAPER, args.runs)
     bp = breakdown("plan", PAPER, args.runs)
+    timeline = overlap_timeline(PAPER, args.runs)
     rows.append(
         (
-            "`esaco plan` paper scene, whole process, wall",
+            "`esaco plan` paper scene, whole process, wall (the planner in a child while the arm"
+            " stage's libraries load)",
             f"{plan['wall']:.2f} s (cpu {plan['cpu']:.2f} s)",
             "≤ 1.0 s",
-            ref_proc,
+            f"{ref_proc}; in one process (ESACO_OVERLAP=off) {plan_one['wall']:.2f} s"
+            f" (cpu {plan_one['cpu']:.2f} s)",
         )
     )
     rows.append(
@@ -461,9 +524,18 @@ def main() -> int:
         f"| `esaco check` | {bc['start']:.3f} | {bc['imports']:.3f} | {bc['grid']:.3f} | - | - | {bc['total']:.3f} |"
     )
     print(
-        f"| `esaco plan` | {bp['start']:.3f} | {bp['imports']:.3f} | {bp['grid']:.3f} | "
+        f"| `esaco plan`, in one process | {bp['start']:.3f} | {bp['imports']:.3f} | {bp['grid']:.3f} | "
         f"{bp['planner']:.3f} | {bp['arm']:.3f} | {bp['total']:.3f} |"
     )
+    print()
+    print(
+        f"The two-process `esaco plan` step by step (median of {args.runs} probe runs, s from the"
+        " spawn):\n"
+    )
+    print("| step | at |")
+    print("|---|---:|")
+    for k, v in sorted(timeline.items(), key=lambda kv: kv[1]):
+        print(f"| {k} | {v:.3f} |")
     print()
     print(
         f"Successes: ESACO point {es_point['ok']}, arm {es_arm['ok']}, 0.25 cm {es_fine['ok']}, "
