@@ -131,6 +131,7 @@ def start(scenario, seeds: list[int]) -> PlanningChild | None:
         return None
     from multiprocessing.connection import Pipe
 
+    _both_halves_use()
     recv_end, send_end = Pipe(duplex=False)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -146,6 +147,19 @@ def start(scenario, seeds: list[int]) -> PlanningChild | None:
             os._exit(code)
     send_end.close()
     return PlanningChild(scenario, pid, recv_end)
+
+
+def _both_halves_use() -> None:
+    """Import, once and before the fork, what both processes would otherwise import each:
+    scipy.linalg (numba checks its BLAS on the first kernel; scipy.spatial and scipy.interpolate
+    build on it), python-fcl and the project's planning modules. The child's way to its plan is
+    as long either way; the command's CPU is about 0.2 s less."""
+    import fcl  # noqa: F401
+    import scipy.linalg  # noqa: F401
+
+    from core import pipeline, planners  # noqa: F401
+    from core.arm import collision, mask  # noqa: F401
+    from core.arm import pipeline as arm_pipeline  # noqa: F401
 
 
 def _plan_in_child(scenario, seeds, conn) -> None:
