@@ -26,13 +26,27 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from contextlib import contextmanager
 
 ENV = "ESACO_OVERLAP"
+_kept_here = 0  # > 0 inside `in_this_process()`
+
+
+@contextmanager
+def in_this_process():
+    """Plan in this process whatever `worth_it` would say: for a warm-up, whose point is to
+    load the planner's libraries here (`esaco serve`'s)."""
+    global _kept_here
+    _kept_here += 1
+    try:
+        yield
+    finally:
+        _kept_here -= 1
 
 
 def worth_it(scenario) -> bool:
     """Whether `start` would split this process's runs of `scenario` (see the module's text)."""
-    if os.environ.get(ENV, "auto").strip().lower() in ("off", "0", "no", "false"):
+    if _kept_here or os.environ.get(ENV, "auto").strip().lower() in ("off", "0", "no", "false"):
         return False
     if not hasattr(os, "fork") or threading.active_count() != 1:
         return False

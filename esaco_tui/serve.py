@@ -314,7 +314,7 @@ def detach(idle_exit_s: float, timeout_s: float = 300.0) -> int:
 def _warm_up(log) -> None:
     """Import and first-use everything `esaco plan` needs, by planning the paper scene once (to
     /dev/null) in this process: kernels, grid and arm mask, toppra, pinocchio, fcl."""
-    from esaco_tui import cli
+    from esaco_tui import cli, overlap
 
     scene = root() / "scenarios" / "paper-3-obstacles.toml"
     t0 = time.perf_counter()
@@ -323,7 +323,8 @@ def _warm_up(log) -> None:
         null = os.open(os.devnull, os.O_WRONLY)
         os.dup2(null, 1)
         try:
-            cli.run_command(["plan", str(scene), "--json", "--iterations", "5"])
+            with overlap.in_this_process():  # its libraries here, not in a child's
+                cli.run_command(["plan", str(scene), "--json", "--iterations", "5"])
         finally:
             sys.stdout.flush()
             os.dup2(saved, 1)

@@ -189,3 +189,23 @@ def _alive(pid: int) -> bool:
             return f.read().split(") ")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def test_the_servers_warm_up_plans_in_its_own_process():
+    # A server warmed up in a child would have nothing warm to fork its runs from: every served
+    # plan would load numba again (it did, 1.1-1.4 s a served plan instead of 0.3-0.5 s).
+    code = (
+        "import sys; from esaco_tui import serve; serve._warm_up(lambda m: None); "
+        "print('numba' in sys.modules, 'toppra' in sys.modules)"
+    )
+    env = dict(os.environ, ESACO_SERVER="off")
+    env.pop(overlap.ENV, None)
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=600,
+    )
+    assert p.stdout.split()[-2:] == ["True", "True"], p.stderr
