@@ -10,15 +10,15 @@ the interpreter's switch interval, hundreds of times per run. A child process ha
 `PlanningProcess` is plain code for the app's thread worker (no Textual): `plan(...)` blocks
 until the run is done and returns an `esaco_tui.data.runs.Run`, calling `on_progress` with the
 iterations done so far; `cancelled()` is polled and, when it turns true, the child's planner
-raises `Cancelled` at its next iteration. The child is started on first use (`start()` starts it
-early, in the background) and warms itself up: imports, compiled kernels, and an A* plan and a
-short ESACO plan of the scene the app opened (grid, arm mask and the arm stage's libraries), so the first plan a person
-asks for pays for none of that. A child that dies is reported as `PlanningError` and replaced at
-the next call. Messages cross as tuples on two queues; results are pickled (plain
-dataclasses and numpy arrays). When a warm `esaco serve` runs for the same sources
-(esaco_tui/serve.py), the child is a fork of it instead of a new interpreter: the same loop on
-one socket (jobs, progress, cancel), ready at once, with only the scene's own grid and mask left
-to warm.
+raises `Cancelled` at its next iteration. The child is started when the `PlanningProcess` is made
+(before the app runs) and loads the compiled kernels and the arm stage's libraries at once, while
+the app opens; `start()` then warms it up on the scene the app opened (grid, arm mask, and a short
+ESACO plan for the first uses), so the first plan a person asks for pays for none of that. A
+child that dies is reported as `PlanningError` and replaced at the next call. Messages cross as
+tuples on two queues; results are pickled (plain dataclasses and numpy arrays). When a warm
+`esaco serve` runs for the same sources (esaco_tui/serve.py), the child is a fork of it instead of
+a new interpreter: the same loop on one socket (jobs, progress, cancel), ready at once, with only
+the scene's own grid and mask left to warm.
 """
 
 from __future__ import annotations
@@ -59,6 +59,13 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
         importlib.import_module(name)
     from core import planners
     from esaco_tui.data.runs import plan_run
+
+    # What every plan needs, loaded before the first job arrives: the app is still opening (a
+    # second or two), and the first key pressed then waits for less (PlanningProcess.__init__).
+    planners.warm_up()  # numba's kernels from disk
+    from core.arm import pipeline as arm_pipeline
+
+    arm_pipeline.preload()  # the arm stage's libraries
 
     while True:
         job = jobs.get()
@@ -295,6 +302,10 @@ class PlanningProcess:
         self.served = False  # True while the child is one `esaco serve` forked
         self._asked_for_server = False  # a server was started for later (`start`), once
         self._busy = None  # the kind of the job running, while one runs
+        # Started now, before the app runs: the child loads the kernels and the arm stage's
+        # libraries while the app itself imports, composes and lays out its screen.
+        with self._lock:
+            self._ensure()
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.is_alive():
