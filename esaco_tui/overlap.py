@@ -149,7 +149,12 @@ def start(scenario, seeds: list[int]) -> PlanningChild | None:
     recv_end, send_end = Pipe(duplex=False)
     sys.stdout.flush()
     sys.stderr.flush()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:  # no process to spare (EAGAIN, ENOMEM): plan in this one, as without it
+        recv_end.close()
+        send_end.close()
+        return None
     if pid == 0:  # the child: plan, send, never return into the caller's code
         code = 0
         try:

@@ -209,3 +209,12 @@ def test_the_servers_warm_up_plans_in_its_own_process():
         timeout=600,
     )
     assert p.stdout.split()[-2:] == ["True", "True"], p.stderr
+
+
+def test_a_fork_that_fails_leaves_the_runs_to_this_process(monkeypatch):
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(overlap, "worth_it", lambda scenario: True)
+    monkeypatch.setattr(os, "fork", no_fork)
+    assert overlap.start(sc.load(PAPER), [1]) is None
