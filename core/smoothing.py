@@ -6,10 +6,11 @@
    vertices can keep sliding, and fold points are pruned again; this converges to a taut path in
    the path's homotopy class. It runs against the obstacles grown by a small margin, which is the
    room the rounded corners are allowed to use.
-3. `round_corners`: each corner is replaced by a segmented B-spline (scipy's `BSpline` arithmetic, Eqs.
-   17-19, clamped, cubic by default) tangent to both segments; the spline lies inside the triangle
-   of its control points (convex hull property). A rounded corner that would touch an obstacle is
-   tightened (its radius halved) and, failing that, left sharp: smoothing never adds a collision.
+3. `round_corners`: each corner is replaced by a segmented B-spline (scipy's `BSpline`
+   arithmetic, `clamped_spline`; Eqs. 17-19, clamped, cubic by default) tangent to both
+   segments; the spline lies inside the triangle of its control points (convex hull property).
+   A rounded corner that would touch an obstacle is tightened (its radius halved) and, failing
+   that, left sharp: smoothing never adds a collision.
 
 Every stage is checked exactly against the inflated boxes (core.geometry), and a stage whose output
 is not clear is dropped in favour of its input.

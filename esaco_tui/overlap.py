@@ -1,4 +1,4 @@
-"""`esaco plan` in a cold process: the planner runs in a child while this process loads the arm stage.
+"""`esaco plan` in a cold process: the planner in a child while this process loads the arm stage.
 
 Most of a cold `esaco plan` is imports, and the two halves of a run need different ones: the
 planning half (`core.pipeline.plan_half`) numba and its compiled kernels; the arm half
@@ -58,7 +58,8 @@ def worth_it(scenario) -> bool:
 
 
 class ChildFailed(Exception):
-    """The planning child ended without sending a run (killed, out of memory)."""
+    """The planning child ended without sending a run (killed, out of memory), or sent one this
+    process cannot complete."""
 
 
 class PlanningChild:
@@ -105,6 +106,10 @@ class PlanningChild:
             raise value
         if value.ended is not None:
             return value
+        if self._problem is None:  # the child built the grid this process could not
+            raise ChildFailed(
+                "the planning process found a path on a grid this one could not build"
+            )
         return value.with_arm(self._problem, self._arm)
 
     def _reap(self):
@@ -140,7 +145,7 @@ def _status_text(status) -> str:
 
 
 def start(scenario, seeds: list[int]) -> PlanningChild | None:
-    """Fork the planning child for `seeds` when `worth_it`; None otherwise (plan in this process)."""
+    """Fork the planning child for `seeds` when `worth_it`; None otherwise (plan here)."""
     if not worth_it(scenario):
         return None
     from multiprocessing.connection import Pipe
