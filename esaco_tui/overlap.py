@@ -10,8 +10,9 @@ cores they load at the same time:
   run's planning half through a pipe, pickled without the grid (`Planned.portable`);
 - this process imports the arm stage's libraries (`core.arm.pipeline.preload`), builds the same
   problem (the grid and the arm's allowed cells are a function of the scenario,
-  `core.planners.make_problem`, and come from the same caches), and runs each run's arm half as it
-  arrives, while the child plans the next.
+  `core.planners.make_problem`, and come from the same caches), finds the board motion's
+  approach (home to the start's IK, `core.arm.motion.prepare_approach`), and runs each run's arm
+  half as it arrives, while the child plans the next.
 
 The output is the one process's, key for key, but for the timing keys
 (tests/unit/test_overlap.py). A run the child cannot plan gives the same error it would in one
@@ -78,6 +79,7 @@ class PlanningChild:
         """This process's share of the first run: the arm stage's libraries, its arm and problem."""
         from core import planners
         from core.arm import pipeline as arm_pipeline
+        from core.arm.preset import ArmPreset
         from core.grid import NoPathError
 
         arm_pipeline.preload()
@@ -86,6 +88,11 @@ class PlanningChild:
             self._problem = planners.make_problem(self.scenario, arm=True)
         except NoPathError:
             self._problem = None  # the child says so, in the run's own words
+        if self._problem is not None and isinstance(self._arm, ArmPreset):
+            from core.arm import motion
+
+            # the board motion's approach (home to the start's IK) while the child still plans
+            motion.prepare_approach(self.scenario, self._arm)
         self._ready = True
 
     def next(self):

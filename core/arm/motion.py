@@ -186,6 +186,52 @@ def joint_path(arm, col, q0, q1, seed: int = APPROACH_SEED) -> list[np.ndarray] 
     return None
 
 
+LEG_VERSION = 1  # bump when joint_path's search or _Free's check changes what a leg is
+_LEGS = None  # core.cache.Memo of legs, made on first use
+
+
+def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
+    """`joint_path(arm, ArmCollision(arm, obstacles), q0, q1)`, kept in this process.
+
+    `obstacles` is `obstacles_in_base(scenario)`. The key covers every input of the search: the
+    arm (every number of it), the obstacles, both ends bit for bit, the seed, the iterations and
+    the step (and LEG_VERSION for the code). A run's approach starts at the same pose and ends at
+    the start's IK, the same bit for bit from run to run (`esaco plan --runs`, a served plan, the
+    app). `col` is the caller's ArmCollision of the same arm and obstacles, if it has one. A
+    cached and an uncached leg are the same waypoints (tests/arm/test_motion.py)."""
+    global _LEGS
+    from core import cache
+
+    if _LEGS is None:
+        _LEGS = cache.Memo(8)
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    k = cache.key(
+        "leg", LEG_VERSION, arm, obstacles, q0, q1, APPROACH_SEED, APPROACH_ITERATIONS, STEP
+    )
+    if k not in _LEGS:
+        if col is None:
+            from core.arm.collision import ArmCollision
+
+            col = ArmCollision(arm, obstacles)
+        way = joint_path(arm, col, q0, q1)
+        _LEGS.put(k, (None if way is None else tuple(w.copy() for w in way),))
+    (way,) = _LEGS.get(k)
+    return None if way is None else [w.copy() for w in way]
+
+
+def prepare_approach(scenario, arm, home=None) -> None:
+    """Find, ahead of the plan, the approach a run of `scenario` will start with: from `home`
+    (default the arm's) to the start's IK, as the arm stage solves it (`leg`). For a process that
+    waits for a plan anyway (esaco_tui/overlap.py). Nothing is kept when the start has no IK."""
+    from core.arm.collision import obstacles_in_base, origin_in_base
+
+    home_q = np.asarray(arm.home if home is None else home, float)
+    pb = np.asarray(scenario.start.position) + np.asarray(origin_in_base(scenario))
+    q = kinematics.ik_nearest(arm, kinematics.pose_rpy(pb, scenario.start.orientation_rpy), home_q)
+    if q is not None:
+        leg(arm, obstacles_in_base(scenario), home_q, q)
+
+
 def _shortcut(free, path, rng, tries: int = 60):
     path = list(path)
     for _ in range(tries):
@@ -265,13 +311,14 @@ def verify(scenario, arm, profile, trajectory: ArmTrajectory, home=None) -> Moti
         raise MotionRefused("the current pose is outside the joint ranges")
     from core.arm.collision import ArmCollision, obstacles_in_base
 
-    col = ArmCollision(arm, obstacles_in_base(scenario))
+    obstacles = obstacles_in_base(scenario)
+    col = ArmCollision(arm, obstacles)
     moves = []
     for what, a, b in (
         ("the approach from the current pose", home_q, trajectory.q[0]),
         ("the return to the current pose", trajectory.q[-1], home_q),
     ):
-        way = joint_path(arm, col, a, b)
+        way = leg(arm, obstacles, a, b, col)
         if way is None:
             raise MotionRefused(f"{what}: no collision-free joint-space move found")
         moves.append(timed_joint_path(arm, way))
