@@ -130,10 +130,7 @@ from core.arm import kinematics, mask, pipeline as arm_pipeline  # noqa: F401 (c
 if what == "plan":
     from core import colony, smoothing  # noqa: F401
     planners.warm_up()  # numba's kernels from disk
-    from core.lazy import toppra
-    toppra()
-    import toppra.algorithm, toppra.constraint, pinocchio, fcl, pymunk  # noqa: F401,E401
-    from core.arm import collision, energy, grasp, motion, timing  # noqa: F401
+    arm_pipeline.preload()  # the arm stage's libraries
 t1 = time.perf_counter()
 s = load_scenario(path)
 problem = planners.make_problem(s)

@@ -54,11 +54,9 @@ def preload() -> None:
     from core.arm import energy, grasp, motion, timing  # noqa: F401
     from core.lazy import toppra
 
-    ta = toppra()
+    toppra()  # with pyplot lazy, then the submodules timing uses
     import toppra.algorithm  # noqa: F401
     import toppra.constraint  # noqa: F401
-
-    del ta
 
 
 def trajectory_of(result):
