@@ -144,6 +144,20 @@ def test_an_error_in_the_child_is_raised_here_as_it_would_be_in_one_process():
         child.next()
 
 
+def test_a_ctrl_c_the_child_alone_got_stops_the_command_too():
+    # SIGINT to the whole process group reaches this process as well; this is the child's word
+    # for it when it alone was interrupted.
+    from multiprocessing.connection import Pipe
+
+    recv_end, send_end = Pipe(duplex=False)
+    send_end.send(("cancelled", None))
+    send_end.close()
+    child = overlap.PlanningChild(sc.load(PAPER), None, recv_end)
+    child._ready = True
+    with pytest.raises(KeyboardInterrupt):
+        child.next()
+
+
 def test_ctrl_c_stops_the_command_and_its_planning_child():
     env = dict(os.environ, ESACO_SERVER="off")
     env.pop(overlap.ENV, None)
