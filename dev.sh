@@ -66,6 +66,11 @@ setup() {
     # numba compiles the planner's kernels once per machine (a minute or two); do it here, not in
     # a person's first plan. Loads numba only to see that nothing is missing when all is cached.
     "$VENV/bin/python" -m core.kernels --if-missing
+    # The project's bytecode, so that no command compiles its sources (a shell with
+    # PYTHONDONTWRITEBYTECODE=1 would otherwise do so in every process: about 0.07 s of a cold
+    # `esaco plan`, docs/benchmarks.md). Python still checks each file's time stamp and reads the
+    # source of one edited since.
+    "$VENV/bin/python" -m compileall -q core esaco_tui hil >/dev/null
 }
 
 cmd=${1:-run}

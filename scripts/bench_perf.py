@@ -72,6 +72,9 @@ def bench_env(**extra: str) -> dict:
     """The environment of every measured process: no warm server (`esaco serve`) unless a row
     asks for one (`extra`)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), ESACO_SERVER="off")
+    # as on a person's machine: Python keeps the project's bytecode (a shell that says not to
+    # would have each measured process compile the project's sources again)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     env.update(extra)
     return env
 

@@ -136,3 +136,30 @@ def test_the_planning_half_loads_none_of_the_arm_stage_libraries():
     assert d["ok"]
     arm_side = {"scipy.interpolate", "scipy.spatial", "toppra", "pinocchio", "matplotlib", "pymunk"}
     assert not arm_side & set(d["modules"]), sorted(arm_side & set(d["modules"]))
+
+
+LAZY_PYPLOT = """
+import json, sys
+from core.arm import pipeline
+pipeline.preload()  # toppra with matplotlib and its pyplot lazy
+before = sorted(m for m in sys.modules if m.startswith("matplotlib."))
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import toppra.algorithm.algorithm as alg
+fig = plt.figure()
+print(json.dumps({"before": before, "same": alg.plt is plt, "fig": type(fig).__name__,
+                  "version": matplotlib.__version__}))
+"""
+
+
+def test_the_arm_stage_loads_matplotlib_only_when_a_plot_is_made():
+    p = subprocess.run(
+        [sys.executable, "-c", LAZY_PYPLOT], capture_output=True, text=True, cwd=ROOT, timeout=600
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout.splitlines()[-1])
+    # Only the two lazy names before the first plot: none of the package's own modules ran.
+    assert d["before"] == ["matplotlib.pyplot"], d["before"]
+    # Then the real thing, the same module toppra holds.
+    assert d["same"] and d["fig"] == "Figure" and d["version"]
