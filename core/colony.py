@@ -21,11 +21,9 @@ table filled with TAU0.
 
 from __future__ import annotations
 
-import os
-
-import numba
 import numpy as np
-from numba import njit, prange
+
+from core.jit import njit, prange
 
 N_MOVES = 26
 # `dep[i]` (int64): bit d set when move d of cell i has been deposited on, and from bit ROW_SHIFT
@@ -33,15 +31,8 @@ N_MOVES = 26
 ROW_SHIFT = 32
 MOVE_BITS = (1 << N_MOVES) - 1
 
-# The parallel loop's threading layer: a fork-safe one (TBB if installed, else numba's own
-# workqueue; GNU OpenMP, numba's other default, hangs in a child forked after it ran, and
-# `esaco bench` forks its workers). ./dev.sh installs TBB (Debian's libtbb12): the loop launches
-# one short parallel region per iteration, and on the workqueue layer each launch costs so much
-# that the paper scene's loop takes 22-23 ms of CPU on one thread against 14 ms on TBB
-# (docs/benchmarks.md). core.planners.colony_threads serialises launches, which the workqueue
-# layer needs. NUMBA_THREADING_LAYER in the environment still wins.
-if not os.environ.get("NUMBA_THREADING_LAYER"):
-    numba.config.THREADING_LAYER = "forksafe"
+# The parallel loop's threading layer is chosen where numba is loaded (core.jit._numba): TBB
+# where installed, else numba's workqueue layer.
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

@@ -6,7 +6,7 @@ Same convention as core.geometry: closed boxes grown by `tol`; `boxes` is (B, 6)
 
 from __future__ import annotations
 
-from numba import njit
+from core.jit import njit
 
 
 @njit(cache=True, inline="always")

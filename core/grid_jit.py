@@ -5,7 +5,7 @@ is the reference it is tested against (tests/unit/test_grid_build.py)."""
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from core.jit import njit
 
 
 @njit(cache=True, nogil=True)

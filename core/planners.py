@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -245,7 +246,13 @@ def colony_threads(chunks: int):
 
     numba's parallel pool is process-wide; with the "workqueue" layer (the one numba picks here
     when TBB is missing; it is fork-safe, which `esaco bench`'s forked workers need) two threads
-    must not launch parallel loops at once, so launches are serialised by a lock."""
+    must not launch parallel loops at once, so launches are serialised by a lock. The kernels
+    compiled ahead of time (core.jit's "aot" mode) run the loop on one thread: nothing to set."""
+    from core import jit
+
+    if jit.mode() == "aot" and "numba" not in sys.modules:
+        yield
+        return
     import numba
 
     with _THREADS_LOCK:
@@ -647,9 +654,9 @@ def warm_up() -> None:
     if _WARM:
         return
     _WARM = True
-    from core import kernels
+    from core import jit, kernels
 
-    if kernels.notify is not None:
+    if kernels.notify is not None and jit.mode() == "jit":
         todo = kernels.missing()
         if todo:
             kernels.notify(

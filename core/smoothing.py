@@ -19,7 +19,7 @@ is not clear is dropped in favour of its input.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from core.jit import njit
 
 from core.collision import BoxChecker
 from core.geometry_jit import segment_free

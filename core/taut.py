@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from core.jit import njit
 
 from core.collision import BoxChecker
 from core.geometry import path_length, segment_hits_box

@@ -199,6 +199,9 @@ def _plan_in_child(scenario, seeds, conn) -> None:
     os.dup2(devnull, 1)
     os.close(devnull)
     sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the child's short life
+    from core import jit
+
+    jit.use_aot()  # the kernels compiled ahead of time, if built: no numba to load (core.jit)
     from core import pipeline
     from core.planners import Cancelled
     from esaco_tui.cli_common import interrupted

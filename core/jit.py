@@ -1,0 +1,217 @@
+"""The kernels' decorator: numba's JIT, or the same kernels compiled ahead of time (core.aot).
+
+Every compiled kernel of the project (core.colony, core.smoothing, core.taut, core.geometry_jit,
+core.grid_jit) is written once, in numba's Python, and decorated with this module's `njit`. What
+that gives depends on the process:
+
+- "jit" (the default): `numba.njit` itself, the code loaded from numba's on-disk cache
+  (`cache=True`) or compiled on first call. The colony's loop runs on two threads.
+- "aot": the kernels of the module core.aot built with numba's ahead-of-time compiler
+  (numba.pycc) from the same functions, in `./dev.sh setup`. Importing it costs a few
+  milliseconds where numba's import and its first cached kernel cost 0.5-0.6 s, which is most
+  of the planning half of a cold `esaco plan` (docs/benchmarks.md); its loop runs on one thread,
+  with the same result bit for bit (tests/unit/test_aot.py). The planning child of a cold
+  `esaco plan` (esaco_tui/overlap.py) asks for it (`use_aot`); ESACO_KERNELS=aot asks for it in
+  any process, ESACO_KERNELS=jit never.
+
+An ahead-of-time function does not check its arguments' types (a float32 array where it was
+built for float64 is read as float64, or crashes), so each one is called through `_Kernel`,
+which checks every argument against the signature it was built for, numba's own way of typing
+(dtype, dimensions, layout, read-only flag; int, float, bool), and hands any call that does not
+match to the JIT kernel made from the same function (numba then loads at that point). The mode
+is fixed when the first kernel module is imported.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import types
+
+ENV = "ESACO_KERNELS"
+
+_mode: str | None = None  # "jit" or "aot" once the first kernel is decorated
+_aot = None  # (module, manifest) in "aot" mode
+
+
+def _numba():
+    """numba, with the colony's threading layer chosen before its first parallel loop."""
+    import numba
+
+    # A fork-safe layer (TBB if installed, else numba's own workqueue; GNU OpenMP, numba's other
+    # default, hangs in a child forked after it ran, and `esaco bench` forks its workers).
+    # ./dev.sh installs TBB (Debian's libtbb12): the loop launches one short parallel region per
+    # iteration, and on the workqueue layer each launch costs so much that the paper scene's loop
+    # takes 22-23 ms of CPU on one thread against 14 ms on TBB (docs/benchmarks.md).
+    # core.planners.colony_threads serialises launches, which the workqueue layer needs.
+    # NUMBA_THREADING_LAYER in the environment still wins.
+    if not os.environ.get("NUMBA_THREADING_LAYER"):
+        numba.config.THREADING_LAYER = "forksafe"
+    return numba
+
+
+def mode() -> str:
+    """ "jit" or "aot": what this process's kernels are (fixed at the first kernel's import)."""
+    global _mode
+    if _mode is None:
+        _mode = "jit"
+        if os.environ.get(ENV, "").strip().lower() == "aot":
+            use_aot(fix=False)
+    return _mode
+
+
+def use_aot(fix: bool = True) -> bool:
+    """Use the ahead-of-time kernels in this process if they are built for the current sources
+    (core.aot.load) and no kernel module has been imported yet; whether they are used.
+    ESACO_KERNELS=jit says never."""
+    global _mode, _aot
+    if _mode is not None and fix:
+        return _mode == "aot"
+    if os.environ.get(ENV, "").strip().lower() == "jit":
+        _mode = "jit"
+        return False
+    from core import aot
+
+    loaded = aot.load()
+    if loaded is None:
+        _mode = "jit"
+        return False
+    _aot = loaded
+    _mode = "aot"
+    return True
+
+
+def njit(*args, **options):
+    """`numba.njit`, as `@njit` or `@njit(cache=True, ...)` (see the module's text)."""
+    if args and callable(args[0]) and not options:
+        return _decorate(args[0], {})
+    return lambda f: _decorate(f, options)
+
+
+def _decorate(f, options):
+    if mode() == "jit":
+        return _numba().njit(**options)(f)
+    module, manifest = _aot
+    variants = [
+        (getattr(module, name), _checker(spec))
+        for name, spec in manifest["exports"].get(f"{f.__module__}.{f.__qualname__}", [])
+    ]
+    return _Kernel(f, options, variants)
+
+
+class _Kernel:
+    """An ahead-of-time kernel: each call goes to the first variant whose signature its
+    arguments match, else to the JIT kernel of the same function (made on first need)."""
+
+    def __init__(self, py_func, options, variants) -> None:
+        self.py_func = py_func
+        self.__name__ = py_func.__name__
+        self.__qualname__ = py_func.__qualname__
+        self.__doc__ = py_func.__doc__
+        self._options = options
+        self._variants = variants
+        self._jit = None
+
+    def __call__(self, *args):
+        for fn, fits in self._variants:
+            if fits(args):
+                return fn(*args)
+        return self.jit()(*args)
+
+    def jit(self):
+        """The JIT kernel of the same function (numba's, from its cache). Its module's globals
+        hold the other kernels as `_Kernel`s, which numba cannot call, and `prange` as `range`:
+        the JIT kernel is made from the same code over a copy of those globals holding their
+        JIT kernels and numba's prange instead."""
+        if self._jit is None:
+            numba = _numba()
+            f = self.py_func
+            names = dict(f.__globals__)
+            for k in _names_read(f.__code__):
+                v = names.get(k)
+                if isinstance(v, _Kernel) and v is not self:
+                    names[k] = v.jit()
+            if names.get("prange") is range:
+                names["prange"] = numba.prange
+            twin = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
+            twin.__qualname__, twin.__module__ = f.__qualname__, f.__module__
+            twin.__kwdefaults__ = f.__kwdefaults__
+            self._jit = numba.njit(**self._options)(twin)
+            names[f.__name__] = self._jit  # a kernel that calls itself calls its JIT twin
+        return self._jit
+
+
+def _names_read(code) -> set[str]:
+    """The global names a function's code (and the code nested in it) reads."""
+    out = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            out |= _names_read(c)
+    return out
+
+
+def _checker(spec):
+    """A test that arguments are typed, numba's way, as `spec` (core.aot's manifest) says."""
+    import numpy as np
+
+    ndarray = np.ndarray
+    tests = []
+    for kind, *rest in spec:
+        if kind == "array":
+            dtype, ndim, layout, readonly = rest
+            tests.append((True, (np.dtype(dtype), ndim, layout, readonly)))
+        else:
+            tests.append((False, rest[0]))
+    n = len(tests)
+
+    def fits(args) -> bool:
+        if len(args) != n:
+            return False
+        for a, (is_array, want) in zip(args, tests):
+            if is_array:
+                if type(a) is not ndarray:
+                    return False
+                dtype, ndim, layout, readonly = want
+                flags = a.flags
+                if (
+                    a.dtype != dtype
+                    or a.ndim != ndim
+                    or flags.writeable == readonly
+                    or not flags.aligned
+                    or _layout(flags) != layout
+                ):
+                    return False
+            elif _scalar(a) != want:
+                return False
+        return True
+
+    return fits
+
+
+def _layout(flags) -> str:
+    return "C" if flags.c_contiguous else "F" if flags.f_contiguous else "A"
+
+
+def _scalar(x) -> str | None:
+    """numba's type of a scalar argument, for the kinds the kernels take."""
+    t = type(x)
+    if t is bool:
+        return "bool"
+    if t is int:
+        return "int64" if -(2**63) <= x < 2**63 else None
+    if t is float:
+        return "float64"
+    dtype = getattr(x, "dtype", None)
+    if dtype is not None and getattr(x, "ndim", None) == 0 and "numpy" in sys.modules:
+        return "bool" if dtype.kind == "b" else dtype.name
+    return None
+
+
+def __getattr__(name):
+    # `from core.jit import prange`: numba's own in "jit" mode (numba knows its parallel loop by
+    # that object), `range` in "aot" mode, where the kernels' Python bodies only ever reach numba
+    # again through `_Kernel.jit` (a call the ahead-of-time code was not built for), which then
+    # runs the loop on one thread, with the same result.
+    if name == "prange":
+        return _numba().prange if mode() == "jit" else range
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
