@@ -20,6 +20,7 @@ JIT as before; tests/unit/test_aot.py then fails, to say so in CI.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib
 import importlib.util
@@ -119,6 +120,9 @@ def _signatures() -> dict:
         s = scenario.load(root / name)
         for algorithm in ("aco", "eaco", "esaco"):
             pipeline.plan_half(s, algorithm=algorithm, seed=1, arm_stage=False)
+        # the paper's own final smoothing (shortcuts and B-spline) has a kernel of its own
+        paper = dataclasses.replace(s, planner=dataclasses.replace(s.planner, final="paper"))
+        pipeline.plan_half(paper, algorithm="esaco", seed=1, arm_stage=False)
     out = {}
     for full in kernels.ENTRY:
         mod_name, name = full.rsplit(".", 1)

@@ -9,8 +9,9 @@ machines can be compared through their references.
 Rows and how each is measured:
 - whole-process `esaco check` / `esaco plan` on the paper scene: wall time of the real command
   (`esaco plan` plans in a child process while it loads the arm stage's libraries,
-  esaco_tui/overlap.py; beside it the same command in one process, ESACO_OVERLAP=off, and a
-  probe's clock at each step of both processes)
+  esaco_tui/overlap.py, on the kernels compiled ahead of time, core/aot.py; beside it the same
+  two processes with the child on numba's JIT, ESACO_KERNELS=jit, the same command in one
+  process, ESACO_OVERLAP=off, and a probe's clock at each step of both processes)
   (subprocess), after one unmeasured run that fills the caches (arm mask, numba's disk cache):
   cold caches are excluded. Beside them, the wall time of `python -c pass` and of
   `python -c "import numpy"` (what any Python tool pays) and, from a probe process that does what
@@ -173,7 +174,7 @@ def wrap(owner, name, before, after):
         return r
     setattr(owner, name, inner)
 wrap(overlap, "_plan_in_child", "child forked", None)
-wrap(planners, "warm_up", None, "child: numba and its kernels loaded")
+wrap(planners, "warm_up", None, "child: its kernels loaded (compiled ahead of time, or numba's)")
 wrap(pipeline, "plan_half", None, "child: planned")
 from core.arm import pipeline as arm_pipeline
 wrap(arm_pipeline, "preload", None, "parent: arm stage's libraries loaded")
@@ -373,6 +374,10 @@ def main() -> int:
     plan_one = process_times(
         [*ESACO, "plan", str(PAPER)], args.runs, bench_env(ESACO_OVERLAP="off")
     )
+    # the same two processes with the child loading numba (the kernels on the JIT, core/jit.py)
+    plan_jit = process_times(
+        [*ESACO, "plan", str(PAPER)], args.runs, bench_env(ESACO_KERNELS="jit")
+    )
     with WarmServer() as served_env:
         plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
         app_served = None if args.quick else app_rows(3, served_env)
@@ -385,8 +390,9 @@ def main() -> int:
             " stage's libraries load)",
             f"{plan['wall']:.2f} s (cpu {plan['cpu']:.2f} s)",
             "≤ 1.0 s",
-            f"{ref_proc}; in one process (ESACO_OVERLAP=off) {plan_one['wall']:.2f} s"
-            f" (cpu {plan_one['cpu']:.2f} s)",
+            f"{ref_proc}; the child on numba's JIT (ESACO_KERNELS=jit) {plan_jit['wall']:.2f} s"
+            f" (cpu {plan_jit['cpu']:.2f} s); in one process (ESACO_OVERLAP=off)"
+            f" {plan_one['wall']:.2f} s (cpu {plan_one['cpu']:.2f} s)",
         )
     )
     rows.append(

@@ -17,17 +17,18 @@ from tests.unit.test_cli import PAPER, ROOT
 
 SCENES = ["paper-3-obstacles.toml", "paper-scenario-1.toml", "paper-scenario-2.toml"]
 
-# Every planner's result on a scene, as a digest of its path and figures, in a fresh process
+# Every planner's result on a scene (ESACO with the paper's final smoothing too), as a digest of its path and figures, in a fresh process
 # whose kernels are ESACO_KERNELS's.
 RUNS = """
-import hashlib, json, sys
+import dataclasses, hashlib, json, sys
 from core import jit, pipeline, scenario
 out = []
 for name in sys.argv[1:]:
     s = scenario.load("scenarios/" + name)
-    for algorithm in ("aco", "eaco", "esaco"):
+    paper = dataclasses.replace(s, planner=dataclasses.replace(s.planner, final="paper"))
+    for algorithm, scene in (("aco", s), ("eaco", s), ("esaco", s), ("esaco", paper)):
         for seed in (1, 2, 5):
-            r = pipeline.plan_half(s, algorithm=algorithm, seed=seed, arm_stage=False).result
+            r = pipeline.plan_half(scene, algorithm=algorithm, seed=seed, arm_stage=False).result
             out.append([name, algorithm, seed, bool(r.success), r.path_length,
                         r.iterations_to_best, r.path.tobytes().hex(),
                         list(map(float, r.convergence))])
@@ -60,8 +61,12 @@ def test_setup_built_the_kernels_for_the_current_sources():
     assert manifest["key"] == aot.key()
     names = {e for variants in manifest["exports"].values() for e, _ in variants}
     assert names and all(callable(getattr(module, e)) for e in names)
-    # the colony's whole loop is among them
-    assert "core.colony.run_iterations" in manifest["exports"]
+    # every kernel called from Python, the colony's whole loop among them
+    from core import kernels
+
+    assert set(kernels.ENTRY) <= set(manifest["exports"]), set(kernels.ENTRY) - set(
+        manifest["exports"]
+    )
 
 
 def test_the_ahead_of_time_kernels_plan_what_the_jit_plans_bit_for_bit():
