@@ -7,7 +7,9 @@ scipy.interpolate, toppra, pinocchio, python-fcl and pymunk. Neither needs the o
 cores they load at the same time:
 
 - the process forks before either is imported; the child plans every run in turn and sends each
-  run's planning half through a pipe, pickled without the grid (`Planned.portable`);
+  run's planning half through a pipe, pickled without the grid (`Planned.portable`). It plans on
+  the kernels compiled ahead of time when `./dev.sh setup` has built them (core.jit, core.aot:
+  milliseconds to import, where numba and its first kernel take 0.5-0.6 s), else on numba's JIT;
 - this process imports the arm stage's libraries (`core.arm.pipeline.preload`), builds the same
   problem (the grid and the arm's allowed cells are a function of the scenario,
   `core.planners.make_problem`, and come from the same caches), finds the board motion's
@@ -24,6 +26,7 @@ thread runs, and ESACO_OVERLAP is not "off" (docs/benchmarks.md has the A/B figu
 
 from __future__ import annotations
 
+import collections
 import os
 import sys
 import threading
@@ -74,6 +77,7 @@ class PlanningChild:
         self._problem = None
         self._arm = None
         self._ready = False
+        self._waiting = collections.deque()  # messages read ahead (`_read_ahead`)
 
     def _prepare(self) -> None:
         """This process's share of the first run: the arm stage's libraries, its arm and problem."""
@@ -91,9 +95,43 @@ class PlanningChild:
         if self._problem is not None and isinstance(self._arm, ArmPreset):
             from core.arm import motion
 
-            # the board motion's approach (home to the start's IK) while the child still plans
-            motion.prepare_approach(self.scenario, self._arm)
+            # The board motion's approach (home to the start's IK): a child ahead of this process
+            # has sent it after its first plan (`_plan_in_child`); else find it here while the
+            # child still plans.
+            if not self._read_ahead():
+                motion.prepare_approach(self.scenario, self._arm)
         self._ready = True
+
+    def _read_ahead(self) -> bool:
+        """Read what the child has sent so far without waiting, keeping the legs it found
+        (`core.arm.motion.keep_leg`) and the rest for `next`; whether a leg was kept."""
+        kept = False
+        while True:
+            try:
+                if not self._conn.poll(0):
+                    return kept
+                message = self._conn.recv()
+            except (EOFError, OSError):
+                return kept  # `next` says so when it needs a message
+            if message[0] == "leg":
+                self._keep(message[1])
+                kept = True
+            else:
+                self._waiting.append(message)
+
+    def _keep(self, entry) -> None:
+        from core.arm import motion
+
+        motion.keep_leg(entry)
+
+    def _recv(self):
+        if self._waiting:
+            return self._waiting.popleft()
+        while True:
+            message = self._conn.recv()
+            if message[0] != "leg":
+                return message
+            self._keep(message[1])
 
     def next(self):
         """The next run's `core.pipeline.Planned`; raises what the child's run raised (a Ctrl-C
@@ -101,7 +139,7 @@ class PlanningChild:
         if not self._ready:
             self._prepare()
         try:
-            kind, value = self._conn.recv()
+            kind, value = self._recv()
         except (EOFError, OSError):
             status = self._reap()
             raise ChildFailed(
@@ -207,11 +245,13 @@ def _plan_in_child(scenario, seeds, conn) -> None:
     from esaco_tui.cli_common import interrupted
 
     try:
-        for seed in seeds:
+        for i, seed in enumerate(seeds):
             if interrupted():
                 raise Cancelled
             planned = pipeline.plan_half(scenario, seed=seed, cancel=interrupted)
             conn.send(("planned", planned.portable()))
+            if i == 0 and planned.ended is None and jit.mode() == "aot":
+                _send_approach(scenario, planned.arm_model, conn)
     except (Cancelled, KeyboardInterrupt):
         _send(conn, ("cancelled", None))
     except (BrokenPipeError, ConnectionResetError):
@@ -225,6 +265,28 @@ def _plan_in_child(scenario, seeds, conn) -> None:
             _send(conn, ("error", e), strict=True)
         except Exception:  # noqa: BLE001 - an exception that does not pickle: its words
             _send(conn, ("error", RuntimeError(f"{type(e).__name__}: {e}")))
+
+
+def _send_approach(scenario, arm, conn) -> None:
+    """The board motion's approach of the runs (home to the start's IK, the same for every run),
+    for the command to keep: on the kernels compiled ahead of time this process has planned well
+    before the command has loaded the arm stage, and finding it here takes it off the command's
+    way (core.arm.motion.prepare_approach; it needs only kinematics and python-fcl)."""
+    from core.arm import motion
+    from core.arm.preset import ArmPreset
+
+    if not isinstance(arm, ArmPreset):
+        return
+    try:
+        entry = motion.prepare_approach(scenario, arm)
+    except Exception:  # noqa: BLE001 - not the run's error: the command finds the leg itself
+        if os.environ.get("ESACO_DEBUG"):
+            import traceback
+
+            traceback.print_exc()
+        return
+    if entry is not None:
+        conn.send(("leg", entry))
 
 
 def _send(conn, message, strict: bool = False) -> None:

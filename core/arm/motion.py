@@ -199,37 +199,59 @@ def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
     the start's IK, the same bit for bit from run to run (`esaco plan --runs`, a served plan, the
     app). `col` is the caller's ArmCollision of the same arm and obstacles, if it has one. A
     cached and an uncached leg are the same waypoints (tests/arm/test_motion.py)."""
-    global _LEGS
-    from core import cache
-
-    if _LEGS is None:
-        _LEGS = cache.Memo(8)
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    k = cache.key(
-        "leg", LEG_VERSION, arm, obstacles, q0, q1, APPROACH_SEED, APPROACH_ITERATIONS, STEP
-    )
-    if k not in _LEGS:
+    k = _leg_key(arm, obstacles, q0, q1)
+    if k not in _legs():
         if col is None:
             from core.arm.collision import ArmCollision
 
             col = ArmCollision(arm, obstacles)
         way = joint_path(arm, col, q0, q1)
-        _LEGS.put(k, (None if way is None else tuple(w.copy() for w in way),))
-    (way,) = _LEGS.get(k)
+        _legs().put(k, (None if way is None else tuple(w.copy() for w in way),))
+    (way,) = _legs().get(k)
     return None if way is None else [w.copy() for w in way]
 
 
-def prepare_approach(scenario, arm, home=None) -> None:
+def _legs():
+    global _LEGS
+    from core import cache
+
+    if _LEGS is None:
+        _LEGS = cache.Memo(8)
+    return _LEGS
+
+
+def _leg_key(arm, obstacles, q0, q1) -> str:
+    from core import cache
+
+    return cache.key(
+        "leg", LEG_VERSION, arm, obstacles, q0, q1, APPROACH_SEED, APPROACH_ITERATIONS, STEP
+    )
+
+
+def prepare_approach(scenario, arm, home=None):
     """Find, ahead of the plan, the approach a run of `scenario` will start with: from `home`
     (default the arm's) to the start's IK, as the arm stage solves it (`leg`). For a process that
-    waits for a plan anyway (esaco_tui/overlap.py). Nothing is kept when the start has no IK."""
+    waits for a plan anyway (esaco_tui/overlap.py). Nothing is kept when the start has no IK.
+    Returns the kept entry, (key, value), for `keep_leg` in another process, or None."""
     from core.arm.collision import obstacles_in_base, origin_in_base
 
     home_q = np.asarray(arm.home if home is None else home, float)
     pb = np.asarray(scenario.start.position) + np.asarray(origin_in_base(scenario))
     q = kinematics.ik_nearest(arm, kinematics.pose_rpy(pb, scenario.start.orientation_rpy), home_q)
-    if q is not None:
-        leg(arm, obstacles_in_base(scenario), home_q, q)
+    if q is None:
+        return None
+    obstacles = obstacles_in_base(scenario)
+    leg(arm, obstacles, home_q, q)
+    k = _leg_key(arm, obstacles, home_q, np.asarray(q, float))
+    return k, _legs().get(k)
+
+
+def keep_leg(entry) -> None:
+    """Keep a leg another process found (`prepare_approach`'s entry): its key covers every input
+    of the search, so a run here whose leg has that key would find those waypoints itself."""
+    k, value = entry
+    _legs().put(k, value)
 
 
 def _shortcut(free, path, rng, tries: int = 60):

@@ -232,3 +232,53 @@ def test_a_fork_that_fails_leaves_the_runs_to_this_process(monkeypatch):
     monkeypatch.setattr(overlap, "worth_it", lambda scenario: True)
     monkeypatch.setattr(os, "fork", no_fork)
     assert overlap.start(sc.load(PAPER), [1]) is None
+
+
+# `esaco plan ARGS` with the arm stage's libraries slow to load (so the child is surely ahead)
+# and a note of where the board motion's approach was found.
+SLOW_PARENT = """
+import contextlib, io, json, sys, time
+from core.arm import motion, pipeline as arm_pipeline
+from esaco_tui import cli
+seen = {"kept": 0, "found_here": 0}
+real_preload, real_keep, real_prepare = arm_pipeline.preload, motion.keep_leg, motion.prepare_approach
+def preload():
+    time.sleep(3.0)
+    real_preload()
+def keep(entry):
+    seen["kept"] += 1
+    real_keep(entry)
+def prepare(*a, **k):
+    seen["found_here"] += 1
+    return real_prepare(*a, **k)
+arm_pipeline.preload, motion.keep_leg, motion.prepare_approach = preload, keep, prepare
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    code = cli.main(sys.argv[1:])
+print(json.dumps({"code": code, "out": out.getvalue(), **seen}))
+"""
+
+
+@pytest.mark.parametrize("kernels", ["aot", "jit"])
+def test_the_child_ahead_finds_the_board_motions_approach_for_the_command(kernels):
+    env = dict(os.environ, ESACO_SERVER="off", ESACO_KERNELS=kernels)
+    env.pop(overlap.ENV, None)
+    p = subprocess.run(
+        [sys.executable, "-c", SLOW_PARENT, "plan", str(PAPER), "--json", "--runs", "2"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout.splitlines()[-1])
+    if kernels == "aot":  # the child, on the kernels compiled ahead of time, sent it
+        assert (d["kept"], d["found_here"]) == (1, 0)
+    else:  # a child on numba's JIT has no time to spare: the command finds it, as before
+        assert (d["kept"], d["found_here"]) == (0, 1)
+    one = probe("plan", PAPER, "--json", "--runs", "2", overlap_env="off")
+    a, b = [json.loads(line) for line in d["out"].splitlines()], runs(one)
+    assert all(r["motion"] == "verified" for r in a)
+    for ra, rb in zip(a, b, strict=True):
+        same_but_clocks(ra, rb)  # the same motion: approach_s, samples, clearance, duration
