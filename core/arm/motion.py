@@ -198,7 +198,7 @@ def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
     the step (and LEG_VERSION for the code). A run's approach starts at the same pose and ends at
     the start's IK, the same bit for bit from run to run (`esaco plan --runs`, a served plan, the
     app). `col` is the caller's ArmCollision of the same arm and obstacles, if it has one. A
-    cached and an uncached leg are the same waypoints (tests/arm/test_motion.py)."""
+    cached and an uncached leg are the same waypoints (tests/arm/test_legs.py)."""
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
     k = _leg_key(arm, obstacles, q0, q1)
     if k not in _legs():
