@@ -234,17 +234,35 @@ def test_a_fork_that_fails_leaves_the_runs_to_this_process(monkeypatch):
     assert overlap.start(sc.load(PAPER), [1]) is None
 
 
-# `esaco plan ARGS` with the arm stage's libraries slow to load (so the child is surely ahead)
-# and a note of where the board motion's approach was found.
+# `esaco plan ARGS` whose arm stage's libraries load only once the child is through its first
+# run (and has sent its approach, on the built kernels), so that the child is surely ahead, and
+# a note of where the board motion's approach was found.
 SLOW_PARENT = """
-import contextlib, io, json, sys, time
+import contextlib, io, json, os, sys, tempfile, time
+from core import pipeline
 from core.arm import motion, pipeline as arm_pipeline
-from esaco_tui import cli
+from esaco_tui import cli, overlap
 seen = {"kept": 0, "found_here": 0}
+flag = os.path.join(tempfile.mkdtemp(), "child-ahead")
+real_plan_half, real_send = pipeline.plan_half, overlap._send_approach
 real_preload, real_keep, real_prepare = arm_pipeline.preload, motion.keep_leg, motion.prepare_approach
-def preload():
-    time.sleep(3.0)
+def plan_half(*a, **k):  # the child's: on the JIT, the flag after its first run
+    r = real_plan_half(*a, **k)
+    if os.environ["ESACO_KERNELS"] == "jit":
+        open(flag, "a").close()
+    return r
+def send(*a, **k):  # the child's, on the built kernels: the flag once its approach is sent
+    try:
+        return real_send(*a, **k)
+    finally:
+        open(flag, "a").close()
+def preload():  # this process's: waits for the flag (at most a minute)
+    for _ in range(6000):
+        if os.path.exists(flag):
+            break
+        time.sleep(0.01)
     real_preload()
+pipeline.plan_half, overlap._send_approach = plan_half, send
 def keep(entry):
     seen["kept"] += 1
     real_keep(entry)
