@@ -30,13 +30,11 @@ class _SpecThrough(importlib.util._LazyModule):
         return super().__getattribute__(attr)
 
 
-class _PackageThrough(_SpecThrough):
-    """A lazy package whose lazy submodules (`_through`) are read without loading it."""
-
-    _through: frozenset = frozenset()
+class _Matplotlib(_SpecThrough):
+    """The lazy matplotlib package: its lazy `pyplot` is read without loading the package."""
 
     def __getattribute__(self, attr):
-        if attr in type(self)._through:
+        if attr == "pyplot":
             d = object.__getattribute__(self, "__dict__")
             if attr in d:
                 return d[attr]
@@ -68,9 +66,7 @@ def lazy_pyplot() -> None:
     )
     if sub is None or sub.loader is None:
         return
-    package = _lazy_from_spec(
-        spec, type("_Matplotlib", (_PackageThrough,), {"_through": {"pyplot"}})
-    )
+    package = _lazy_from_spec(spec, _Matplotlib)
     pyplot = _lazy_from_spec(sub, _SpecThrough)
     object.__setattr__(package, "pyplot", pyplot)
 

@@ -12,9 +12,11 @@ cores they load at the same time:
   milliseconds to import, where numba and its first kernel take 0.5-0.6 s), else on numba's JIT;
 - this process imports the arm stage's libraries (`core.arm.pipeline.preload`), builds the same
   problem (the grid and the arm's allowed cells are a function of the scenario,
-  `core.planners.make_problem`, and come from the same caches), finds the board motion's
-  approach (home to the start's IK, `core.arm.motion.prepare_approach`), and runs each run's arm
-  half as it arrives, while the child plans the next.
+  `core.planners.make_problem`, and come from the same caches), keeps the board motion's
+  approach (home to the start's IK, the same for every run) that a child on the built kernels,
+  far ahead, found after its first plan and sent (`core.arm.motion.keep_leg`), or else finds it
+  itself (`prepare_approach`), and runs each run's arm half as it arrives, while the child plans
+  the next.
 
 The output is the one process's, key for key, but for the timing keys
 (tests/unit/test_overlap.py). A run the child cannot plan gives the same error it would in one
