@@ -3,7 +3,7 @@
 `python -m core.aot` (`./dev.sh setup` runs it with --if-missing) compiles every kernel of
 core.kernels.ENTRY, with the signatures the planners call it with, into one extension module
 (numba's ahead-of-time compiler, numba.pycc, from the very functions the JIT compiles), and
-writes it with a manifest to core/__pycache__/aot/. core.jit uses it in the processes that ask
+writes it with a manifest to core/__pycache__/aot/ (ESACO_AOT_DIR elsewhere). core.jit uses it in the processes that ask
 (the planning child of a cold `esaco plan`): a few milliseconds to import, against 0.5-0.6 s for
 numba and its first cached kernel.
 
@@ -49,7 +49,8 @@ SCENES = ("paper-3-obstacles.toml", "paper-scenario-1.toml")
 
 
 def folder() -> Path:
-    return HERE / "__pycache__" / "aot"
+    """Where the module and its manifest live: ESACO_AOT_DIR, else core/__pycache__/aot/."""
+    return Path(os.environ.get("ESACO_AOT_DIR") or HERE / "__pycache__" / "aot")
 
 
 def key() -> str:
@@ -85,6 +86,15 @@ def load():
     except (ImportError, OSError):
         return None
     return module, manifest
+
+
+def stale() -> bool:
+    """Whether a module is built but for other sources (or another numba, numpy, Python)."""
+    try:
+        manifest = json.loads((folder() / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return not isinstance(manifest, dict) or manifest.get("key") != key()
 
 
 def _spec(args) -> list | None:

@@ -239,9 +239,17 @@ def _plan_in_child(scenario, seeds, conn) -> None:
     os.dup2(devnull, 1)
     os.close(devnull)
     sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the child's short life
-    from core import jit
+    from core import jit, kernels
 
-    jit.use_aot()  # the kernels compiled ahead of time, if built: no numba to load (core.jit)
+    # the kernels compiled ahead of time, if built: no numba to load (core.jit)
+    if not jit.use_aot() and jit.ENV not in os.environ and sys.stderr.isatty():
+        from core import aot
+
+        if aot.stale() and kernels.notify is not None:
+            kernels.notify(
+                "the kernels compiled ahead of time are for other sources (`./dev.sh setup` "
+                "builds them again); this plan loads numba"
+            )
     from core import pipeline
     from core.planners import Cancelled
     from esaco_tui.cli_common import interrupted

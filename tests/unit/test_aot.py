@@ -162,3 +162,47 @@ def test_the_cold_plans_child_plans_on_the_built_kernels_without_numba(tmp_path,
         assert child == {"mode": "jit", "numba": True}
     runs = [json.loads(line) for line in d["out"].splitlines()]
     assert [r["seed"] for r in runs] == [1, 2] and all(r["success"] for r in runs)
+
+
+def _plan_on_a_terminal(aot_dir) -> tuple[int, str]:
+    """`esaco plan` on the paper scene with its stderr on a terminal (a pty): (status, stderr)."""
+    import pty
+
+    main, sub = pty.openpty()
+    env = dict(os.environ, ESACO_SERVER="off", ESACO_AOT_DIR=str(aot_dir))
+    env.pop("ESACO_KERNELS", None)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "esaco_tui.cli", "plan", str(PAPER)],
+        stdout=subprocess.DEVNULL,
+        stderr=sub,
+        cwd=ROOT,
+        env=env,
+    )
+    os.close(sub)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main, 4096)
+        except OSError:  # the pty's other end closed
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(main)
+    return p.wait(timeout=600), b"".join(chunks).decode(errors="replace")
+
+
+def test_a_build_for_other_sources_is_said_on_a_terminal_and_the_plan_goes_on(tmp_path):
+    import shutil
+
+    fresh_dir, stale_dir = tmp_path / "fresh", tmp_path / "stale"
+    shutil.copytree(aot.folder(), fresh_dir)
+    shutil.copytree(aot.folder(), stale_dir)
+    manifest = json.loads((stale_dir / "manifest.json").read_text())
+    manifest["key"] = "0" * 32  # as after an edit to a kernel's source
+    (stale_dir / "manifest.json").write_text(json.dumps(manifest))
+    code, err = _plan_on_a_terminal(stale_dir)
+    assert code == 0, err
+    assert "compiled ahead of time are for other sources" in err and "./dev.sh setup" in err
+    code, err = _plan_on_a_terminal(fresh_dir)
+    assert code == 0 and "ahead of time" not in err, err
