@@ -193,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--if-missing" in argv and load() is not None:
         return 0
+    os.environ["ESACO_KERNELS"] = "jit"  # built from numba's own kernels, whatever the shell says
     print("compiling the kernels ahead of time (once per machine and source)...", file=sys.stderr)
     t0 = time.perf_counter()
     try:
