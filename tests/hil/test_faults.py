@@ -100,6 +100,9 @@ def test_at_frame_loss_every_segment_runs_once_in_order(firmware_image, frame_lo
         finally:
             board.close()
         uno = rig.uno
+        # the last widths go out at the next 20 ms servo frames, after the board reports IDLE
+        # (the final-pose check below failed once in five CI runs without this)
+        uno.run_for(0.15)
         start = first_segment_cycle(uno, since)
         frames = measure.servo_frames(uno, since=since)
         ids = accepted_ids(uno, since)
