@@ -74,6 +74,8 @@ def test_streamed_trajectory_is_followed_within_half_a_degree_rms_and_20_ms(rig,
     assert st.segments_executed - before.segments_executed == rep.segments == len(t) - 1
     assert st.state_name == "IDLE" and st.segment_id == rep.last_id
     if rig.is_sim:
+        # the last widths go out at the next 20 ms servo frames, after the board reports IDLE
+        rig.uno.run_for(0.15)
         frames = measure.servo_frames(rig.uno, since=since)
         tr = measure.tracking_error(frames, first_segment_cycle(rig.uno, since), t, q7(q))
         print(
