@@ -143,8 +143,9 @@ def _signatures() -> dict:
     return out
 
 
-def build(quiet: bool = False) -> Path:
-    """Compile the module and write it with its manifest (atomically); the module's path."""
+def build() -> tuple[Path, int]:
+    """Compile the module and write it with its manifest (atomically): (its path, how many
+    signatures it holds)."""
     import warnings
 
     with warnings.catch_warnings():
@@ -183,7 +184,7 @@ def build(quiet: bool = False) -> Path:
         for old in d.glob(f"{NAME}-*"):
             if old != target:
                 old.unlink(missing_ok=True)
-        return target
+        return target, sum(len(v) for v in exports.values())
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -197,15 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     print("compiling the kernels ahead of time (once per machine and source)...", file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        path = build()
+        path, n = build()
     except Exception as e:  # noqa: BLE001 - one line: setup goes on, plans run on the JIT
         print(
             f"core.aot: not built ({type(e).__name__}: {e}); plans use numba's JIT", file=sys.stderr
         )
         return 1
-    n = sum(
-        len(v) for v in json.loads((folder() / "manifest.json").read_text())["exports"].values()
-    )
     print(
         f"{n} kernels compiled ahead of time in {time.perf_counter() - t0:.0f} s: {path}",
         file=sys.stderr,

@@ -25,7 +25,6 @@ is fixed when the first kernel module is imported.
 from __future__ import annotations
 
 import os
-import sys
 import types
 
 ENV = "ESACO_KERNELS"
@@ -54,31 +53,25 @@ def mode() -> str:
     """ "jit" or "aot": what this process's kernels are (fixed at the first kernel's import)."""
     global _mode
     if _mode is None:
-        _mode = "jit"
         if os.environ.get(ENV, "").strip().lower() == "aot":
-            use_aot(fix=False)
+            use_aot()
+        else:
+            _mode = "jit"
     return _mode
 
 
-def use_aot(fix: bool = True) -> bool:
+def use_aot() -> bool:
     """Use the ahead-of-time kernels in this process if they are built for the current sources
     (core.aot.load) and no kernel module has been imported yet; whether they are used.
     ESACO_KERNELS=jit says never."""
     global _mode, _aot
-    if _mode is not None and fix:
-        return _mode == "aot"
-    if os.environ.get(ENV, "").strip().lower() == "jit":
-        _mode = "jit"
-        return False
-    from core import aot
+    if _mode is None:
+        if os.environ.get(ENV, "").strip().lower() != "jit":
+            from core import aot
 
-    loaded = aot.load()
-    if loaded is None:
-        _mode = "jit"
-        return False
-    _aot = loaded
-    _mode = "aot"
-    return True
+            _aot = aot.load()
+        _mode = "jit" if _aot is None else "aot"
+    return _mode == "aot"
 
 
 def njit(*args, **options):
@@ -202,7 +195,7 @@ def _scalar(x) -> str | None:
     if t is float:
         return "float64"
     dtype = getattr(x, "dtype", None)
-    if dtype is not None and getattr(x, "ndim", None) == 0 and "numpy" in sys.modules:
+    if dtype is not None and getattr(x, "ndim", None) == 0:
         return "bool" if dtype.kind == "b" else dtype.name
     return None
 

@@ -199,6 +199,12 @@ def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
     the start's IK, the same bit for bit from run to run (`esaco plan --runs`, a served plan, the
     app). `col` is the caller's ArmCollision of the same arm and obstacles, if it has one. A
     cached and an uncached leg are the same waypoints (tests/arm/test_legs.py)."""
+    (way,) = _kept_leg(arm, obstacles, q0, q1, col)[1]
+    return None if way is None else [w.copy() for w in way]
+
+
+def _kept_leg(arm, obstacles, q0, q1, col=None):
+    """`leg`'s memo entry (key, value), found first if it is not kept yet."""
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
     k = _leg_key(arm, obstacles, q0, q1)
     if k not in _legs():
@@ -208,8 +214,7 @@ def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
             col = ArmCollision(arm, obstacles)
         way = joint_path(arm, col, q0, q1)
         _legs().put(k, (None if way is None else tuple(w.copy() for w in way),))
-    (way,) = _legs().get(k)
-    return None if way is None else [w.copy() for w in way]
+    return k, _legs().get(k)
 
 
 def _legs():
@@ -241,10 +246,7 @@ def prepare_approach(scenario, arm, home=None):
     q = kinematics.ik_nearest(arm, kinematics.pose_rpy(pb, scenario.start.orientation_rpy), home_q)
     if q is None:
         return None
-    obstacles = obstacles_in_base(scenario)
-    leg(arm, obstacles, home_q, q)
-    k = _leg_key(arm, obstacles, home_q, np.asarray(q, float))
-    return k, _legs().get(k)
+    return _kept_leg(arm, obstacles_in_base(scenario), home_q, q)
 
 
 def keep_leg(entry) -> None:

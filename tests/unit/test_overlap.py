@@ -32,13 +32,13 @@ print(json.dumps({"code": code, "out": out.getvalue(), "modules": sorted(sys.mod
 """
 
 
-def probe(*args, overlap_env: str | None = None, tmp_path=None):
-    env = dict(os.environ, ESACO_SERVER="off")
+def probe(*args, overlap_env: str | None = None, tmp_path=None, code: str = PROBE, **extra_env):
+    env = dict(os.environ, ESACO_SERVER="off", **extra_env)
     env.pop(overlap.ENV, None)
     if overlap_env is not None:
         env[overlap.ENV] = overlap_env
     p = subprocess.run(
-        [sys.executable, "-c", PROBE, *map(str, args)],
+        [sys.executable, "-c", code, *map(str, args)],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -279,18 +279,8 @@ print(json.dumps({"code": code, "out": out.getvalue(), **seen}))
 
 @pytest.mark.parametrize("kernels", ["aot", "jit"])
 def test_the_child_ahead_finds_the_board_motions_approach_for_the_command(kernels):
-    env = dict(os.environ, ESACO_SERVER="off", ESACO_KERNELS=kernels)
-    env.pop(overlap.ENV, None)
-    p = subprocess.run(
-        [sys.executable, "-c", SLOW_PARENT, "plan", str(PAPER), "--json", "--runs", "2"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env=env,
-        timeout=600,
-    )
-    assert p.returncode == 0, p.stderr
-    d = json.loads(p.stdout.splitlines()[-1])
+    d = probe("plan", PAPER, "--json", "--runs", "2", code=SLOW_PARENT, ESACO_KERNELS=kernels)
+    assert d["code"] == 0, d["stderr"]
     if kernels == "aot":  # the child, on the kernels compiled ahead of time, sent it
         assert (d["kept"], d["found_here"]) == (1, 0)
     else:  # a child on numba's JIT has no time to spare: the command finds it, as before
