@@ -15,12 +15,13 @@ cd "$(dirname "$0")"
 
 # Everything a minimal Debian 12 lacks (CI proves it: .ci/run runs set-up and tests in a fresh
 # debootstrap --variant=minbase root).
-# libtbb12: Intel TBB, the threading layer numba picks for the colony's parallel loop when it is
-# there (core/colony.py); without it numba's own workqueue layer runs the loop about twice as
-# slowly (docs/benchmarks.md).
+# libgomp1 and libtbb12: GNU OpenMP, the threading layer numba runs the colony's parallel loop on,
+# and Intel TBB, the one for processes that fork planning children (`esaco serve`, the workers of
+# `esaco bench`), where GNU OpenMP cannot go (core/jit.py); without either, numba's own workqueue
+# layer runs the loop about twice as slowly (docs/benchmarks.md).
 # python3-dev: Python's C headers, for the kernels compiled ahead of time (core/aot.py).
 APT_PACKAGES=(python3 python3-venv python3-dev make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude
-    simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux libtbb12)
+    simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux libgomp1 libtbb12)
 PY=${PYTHON:-python3}
 VENV=.venv
 

@@ -31,8 +31,8 @@ N_MOVES = 26
 ROW_SHIFT = 32
 MOVE_BITS = (1 << N_MOVES) - 1
 
-# The parallel loop's threading layer is chosen where numba is loaded (core.jit._numba): TBB
-# where installed, else numba's workqueue layer.
+# The parallel loop's threading layer is chosen where numba is loaded (core.jit._numba): GNU
+# OpenMP, or TBB in a process that forks planning children, else numba's workqueue layer.
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -733,6 +733,28 @@ def run_iterations(
             best_dirs,
         )
         convergence[it] = state[2]
+
+
+_SERIAL = []
+
+
+def run_iterations_serial():
+    """`run_iterations` without a parallel region (its ants on this thread, the same run bit for
+    bit), for a process that may not launch one: a fork of a process that ran GNU OpenMP
+    (core.jit.parallel_ok). Made on first need, and cached on disk under its own name."""
+    if not _SERIAL:
+        from core import jit
+
+        if jit.mode() == "aot":  # the ahead-of-time loop runs on one thread already
+            _SERIAL.append(run_iterations)
+        else:
+            import types
+
+            f = run_iterations.py_func
+            twin = types.FunctionType(f.__code__, f.__globals__, "run_iterations_serial")
+            twin.__qualname__ = "run_iterations_serial"
+            _SERIAL.append(njit(cache=True, nogil=True)(twin))
+    return _SERIAL[0]
 
 
 @njit(cache=True)

@@ -25,6 +25,7 @@ is fixed when the first kernel module is imported.
 from __future__ import annotations
 
 import os
+import sys
 import types
 
 ENV = "ESACO_KERNELS"
@@ -33,20 +34,73 @@ _mode: str | None = None  # "jit" or "aot" once the first kernel is decorated
 _aot = None  # (module, manifest) in "aot" mode
 
 
+# What this process is for, as far as numba's threading layer goes (`fork_safe`), and whether it
+# is a fork of a process that had GNU OpenMP running (`_after_fork`).
+_FORK_SAFE = False
+_OMP_INHERITED = False
+
+
 def _numba():
-    """numba, with the colony's threading layer chosen before its first parallel loop."""
+    """numba, with the colony's threading layer chosen before its first parallel loop.
+
+    The loop launches one short parallel region per iteration (50 on the paper scene, about
+    0.3 ms of walking each). GNU OpenMP's workers wait for the next region spinning a while, so
+    both threads walk from the start; TBB's and numba's workqueue's go to sleep, and waking one
+    costs about as long as a region: on this kind of 2-core VM the second thread then adds
+    little (docs/benchmarks.md). So OpenMP first, then TBB, then the workqueue layer.
+
+    GNU OpenMP cannot run in a child forked after it ran (numba ends such a child with "fork()
+    called from a process already using GNU OpenMP"). A process that forks planning children
+    after planning itself (`esaco serve`, the fork server of `esaco bench`) calls `fork_safe`
+    first and gets a fork-safe layer (TBB, else the workqueue). A child forked from a process
+    that ran OpenMP anyway plans on one thread without a parallel region (`parallel_ok`).
+    NUMBA_THREADING_LAYER in the environment still wins."""
     import numba
 
-    # A fork-safe layer (TBB if installed, else numba's own workqueue; GNU OpenMP, numba's other
-    # default, hangs in a child forked after it ran, and `esaco bench` forks its workers).
-    # ./dev.sh installs TBB (Debian's libtbb12): the loop launches one short parallel region per
-    # iteration, and on the workqueue layer each launch costs so much that the paper scene's loop
-    # takes 22-23 ms of CPU on one thread against 14 ms on TBB (docs/benchmarks.md).
-    # core.planners.colony_threads serialises launches, which the workqueue layer needs.
-    # NUMBA_THREADING_LAYER in the environment still wins.
     if not os.environ.get("NUMBA_THREADING_LAYER"):
-        numba.config.THREADING_LAYER = "forksafe"
+        if _FORK_SAFE:
+            numba.config.THREADING_LAYER = "forksafe"
+        else:
+            numba.config.THREADING_LAYER = "default"
+            numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
     return numba
+
+
+def fork_safe() -> None:
+    """This process forks children that plan after it planned itself: give it a fork-safe
+    threading layer. Must come before its first parallel loop (a layer cannot change once
+    running); an error says so when it does not."""
+    global _FORK_SAFE
+    _FORK_SAFE = True
+    if "numba" in sys.modules:
+        layer = _running_layer()
+        if layer == "omp":
+            raise RuntimeError("core.jit.fork_safe: numba already runs GNU OpenMP in this process")
+        if layer is None:
+            _numba()
+
+
+def _running_layer() -> str | None:
+    """The threading layer numba runs in this process, None before its first parallel loop."""
+    npp = sys.modules.get("numba.np.ufunc.parallel")
+    if npp is None or not getattr(npp, "_is_initialized", False):
+        return None
+    return getattr(npp, "_threading_layer", None)
+
+
+def _after_fork() -> None:
+    global _OMP_INHERITED
+    if _running_layer() == "omp":
+        _OMP_INHERITED = True
+
+
+os.register_at_fork(after_in_child=_after_fork)
+
+
+def parallel_ok() -> bool:
+    """Whether this process may launch a parallel loop: not in a fork of a process that ran GNU
+    OpenMP (numba would end it)."""
+    return not _OMP_INHERITED
 
 
 def mode() -> str:

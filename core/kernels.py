@@ -71,6 +71,13 @@ def main(argv: list[str] | None = None) -> int:
     from core import planners
 
     planners.warm_up()
+    from core import colony
+
+    # The loop's one-thread twin, for forks of a process that ran GNU OpenMP (core.jit): the
+    # same signatures as the loop's, so that such a fork loads it instead of compiling it.
+    serial = colony.run_iterations_serial()
+    for sig in colony.run_iterations.signatures:
+        serial.compile(sig)
     left = missing()
     print(
         f"numba kernels ready in {time.perf_counter() - t0:.1f} s"

@@ -216,10 +216,10 @@ def default_threads() -> int:
     """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 2 when the process may
     use two cores or more, else 1. The path is the same bit for bit either way.
 
-    Measured on a 2-core machine with numba on TBB (docs/benchmarks.md): ESACO on the paper
-    scene takes 0.015 s on two threads against 0.019 s on one when both cores are idle; on a
-    machine already busy on both cores the hand-off costs more than it gains, and
-    ESACO_THREADS=1 is better.
+    Measured on a 2-core machine with numba on GNU OpenMP (docs/benchmarks.md): ESACO on the
+    paper scene's loop takes about 11 ms on two threads against 17 ms on one when both cores are
+    idle (on TBB, whose idle workers sleep, 13.5-15 ms: little gain); on a machine already busy
+    on both cores the hand-off costs more than it gains, and ESACO_THREADS=1 is better.
     """
     env = os.environ.get("ESACO_THREADS", "")
     if env.isdigit() and int(env) > 0:
@@ -242,16 +242,21 @@ _THREADS_LOCK = threading.Lock()
 
 @contextmanager
 def colony_threads(chunks: int):
-    """Run the colony's parallel loop on min(chunks, numba's pool) threads, one loop at a time.
+    """Run the colony's parallel loop on min(chunks, numba's pool) threads, one loop at a time;
+    yields the loop to call (`colony.run_iterations`, or its one-thread twin where this process
+    may not launch a parallel region: core.jit.parallel_ok).
 
-    numba's parallel pool is process-wide; with the "workqueue" layer (the one numba picks here
-    when TBB is missing; it is fork-safe, which `esaco bench`'s forked workers need) two threads
-    must not launch parallel loops at once, so launches are serialised by a lock. The kernels
-    compiled ahead of time (core.jit's "aot" mode) run the loop on one thread: nothing to set."""
-    from core import jit
+    numba's parallel pool is process-wide; with the "workqueue" layer (numba's own, the last
+    resort where neither GNU OpenMP nor TBB loads) two threads must not launch parallel loops at
+    once, so launches are serialised by a lock. The kernels compiled ahead of time (core.jit's
+    "aot" mode) run the loop on one thread: nothing to set."""
+    from core import colony, jit
 
     if jit.mode() == "aot" and "numba" not in sys.modules:
-        yield
+        yield colony.run_iterations
+        return
+    if not jit.parallel_ok():
+        yield colony.run_iterations_serial()
         return
     import numba
 
@@ -259,7 +264,7 @@ def colony_threads(chunks: int):
         before = numba.get_num_threads()
         numba.set_num_threads(max(1, min(chunks, numba.config.NUMBA_NUM_THREADS)))
         try:
-            yield
+            yield colony.run_iterations
         finally:
             numba.set_num_threads(before)
 
@@ -434,12 +439,12 @@ class AntColonyPlanner:
             corridors = taut.Corridors(
                 grid.neighbors, grid.coords, problem.start_cell, problem.checker.boxes
             )
-        with colony_threads(chunks):
+        with colony_threads(chunks) as run_iterations:
             while done < cfg.iterations:
                 if cancel is not None and cancel():
                     raise Cancelled()
                 upto = min(cfg.iterations, done + BLOCK)
-                colony.run_iterations(
+                run_iterations(
                     done,
                     upto,
                     seed,

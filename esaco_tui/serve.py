@@ -316,6 +316,11 @@ def _warm_up(log) -> None:
     /dev/null) in this process: kernels, grid and arm mask, toppra, pinocchio, fcl."""
     from esaco_tui import cli, overlap
 
+    from core import jit
+
+    # Its runs are forks of this process, after it planned: a threading layer that survives a
+    # fork (core.jit; GNU OpenMP does not).
+    jit.fork_safe()
     scene = root() / "scenarios" / "paper-3-obstacles.toml"
     t0 = time.perf_counter()
     if scene.exists():

@@ -2,7 +2,9 @@
 starts with the planning core and the arm stage imported and the compiled kernels loaded (but no OMPL object, so
 each worker can still seed OMPL once)."""
 
-from core import planners
+from core import jit, planners
+
+jit.fork_safe()  # the workers are forks of this process, after its warm-up plan (core.jit)
 from core.experiments import runner  # noqa: F401
 
 planners.warm_up()

@@ -298,35 +298,95 @@ def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_poin
         assert got == pytest.approx(want, rel=1e-12, abs=1e-12), trial
 
 
-def test_the_colony_runs_on_tbb_where_installed_and_plans_the_same_on_numbas_own_layer():
-    """./dev.sh installs libtbb12; numba's fork-safe layer then picks TBB, about twice as fast
-    for the colony's short parallel loops (docs/benchmarks.md). The path must not depend on the
-    layer: the same plan on numba's workqueue layer, key for key (timings aside)."""
-    import ctypes.util
-    import json
+def _layer_env():
     import os
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    # the plan in this process, on numba's JIT (a cold plan's child runs the built kernels on one
+    # thread, which says nothing about numba's layers)
+    env.update(ESACO_SERVER="off", ESACO_OVERLAP="off", ESACO_KERNELS="jit")
+    return env
+
+
+def _layer_of(code: str) -> str:
     import subprocess
     import sys
 
-    if ctypes.util.find_library("tbb") is None:
-        pytest.skip("no libtbb on this machine (./dev.sh setup installs libtbb12)")
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
-    env["ESACO_SERVER"] = "off"
-    layer = subprocess.run(
-        [sys.executable, "-c", "from core import planners; planners.warm_up(); "
+    p = subprocess.run(
+        [sys.executable, "-c", code + "; from core import planners; planners.warm_up(); "
          "import numba; print(numba.threading_layer())"],
-        capture_output=True, text=True, cwd=ROOT, env=env, timeout=300,
+        capture_output=True, text=True, cwd=ROOT, env=_layer_env(), timeout=300,
     )  # fmt: skip
-    assert layer.stdout.strip() == "tbb", layer.stderr
+    assert p.returncode == 0, p.stderr
+    return p.stdout.strip()
+
+
+def test_the_colony_runs_on_openmp_and_a_process_that_forks_planners_on_tbb():
+    """./dev.sh installs libgomp1 and libtbb12. A plan's process runs the loop on GNU OpenMP,
+    whose idle workers spin (docs/benchmarks.md: the second thread then pays); a process that
+    forks planning children after planning (`core.jit.fork_safe`: `esaco serve`, the fork server
+    of `esaco bench`) on TBB, which survives a fork."""
+    import ctypes.util
+
+    if ctypes.util.find_library("gomp") is None or ctypes.util.find_library("tbb") is None:
+        pytest.skip("no libgomp or libtbb on this machine (./dev.sh setup installs both)")
+    assert _layer_of("import core") == "omp"
+    assert _layer_of("from core import jit; jit.fork_safe()") == "tbb"
+
+
+def test_the_plan_is_the_same_on_every_threading_layer():
+    """The path must not depend on the layer: the same plan on OpenMP, TBB and numba's workqueue
+    layer, key for key (timings aside), each in a process of its own on two threads."""
+    import json
+    import subprocess
+    import sys
 
     def plan(**extra):
         r = subprocess.run(
             [sys.executable, "-m", "esaco_tui.cli", "plan", "scenarios/paper-scenario-1.toml",
              "--json", "--seed", "5", "--algorithm", "esaco"],
-            capture_output=True, text=True, cwd=ROOT, env={**env, **extra}, timeout=300,
+            capture_output=True, text=True, cwd=ROOT, env={**_layer_env(), **extra}, timeout=300,
         )  # fmt: skip
         assert r.returncode == 0, r.stderr
         run = json.loads(r.stdout.splitlines()[0])
         return {k: v for k, v in run.items() if not k.endswith("_s")}
 
-    assert plan() == plan(NUMBA_THREADING_LAYER="workqueue")
+    first = plan(ESACO_THREADS="2")
+    assert first["success"]
+    for layer in ("omp", "tbb", "workqueue"):
+        assert plan(ESACO_THREADS="2", NUMBA_THREADING_LAYER=layer) == first, layer
+
+
+def test_a_fork_of_a_process_that_ran_openmp_plans_the_same_on_one_thread():
+    """GNU OpenMP cannot run in a fork of a process that ran it (numba ends the child). Such a
+    fork (a user's multiprocessing pool, say) plans on the loop's one-thread twin
+    (`colony.run_iterations_serial`): the same path, and the child lives."""
+    import subprocess
+    import sys
+
+    code = """
+import os, sys
+from core import jit, planners, scenario as sc
+s = sc.load("scenarios/paper-3-obstacles.toml")
+p = planners.make_problem(s, arm=False)
+r = planners.get_planner("esaco").solve(p, 4, s.planner)
+import numba
+print(numba.threading_layer(), jit.parallel_ok(), flush=True)
+pid = os.fork()
+if pid == 0:
+    r2 = planners.get_planner("esaco").solve(p, 4, s.planner)
+    same = r2.path.tobytes() == r.path.tobytes() and r2.path_length == r.path_length
+    print(jit.parallel_ok(), same, flush=True)
+    os._exit(0 if same else 1)
+_, status = os.waitpid(pid, 0)
+print(os.waitstatus_to_exitcode(status))
+"""
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True, text=True, cwd=ROOT, env=_layer_env(), timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.split("\n")
+    if not lines[0].startswith("omp"):
+        pytest.skip(f"numba's layer here is {lines[0].split()[0]}, not GNU OpenMP")
+    assert lines[:3] == ["omp True", "False True", "0"], (p.stdout, p.stderr)
