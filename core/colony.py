@@ -35,6 +35,16 @@ MOVE_BITS = (1 << N_MOVES) - 1
 # OpenMP, or TBB in a process that forks planning children, else numba's workqueue layer.
 
 
+# The index of a 32-bit word's single set bit: (bit * _DEBRUIJN) mod 2^32, shifted right by 27,
+# indexes _BIT_INDEX (a de Bruijn sequence; a move mask has 26 bits).
+_DEBRUIJN = 0x077CB531
+_BIT_INDEX = np.array(
+    [0, 1, 28, 2, 29, 14, 24, 3, 30, 22, 20, 15, 25, 17, 4, 8,
+     31, 27, 13, 23, 21, 19, 16, 7, 26, 12, 18, 6, 11, 5, 10, 9],
+    dtype=np.int64,
+)  # fmt: skip
+assert all(_BIT_INDEX[(((1 << i) * _DEBRUIJN) & 0xFFFFFFFF) >> 27] == i for i in range(32))
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
@@ -213,24 +223,23 @@ def _walk(
         row = (dv >> ROW_SHIFT) - 1  # the cell's row of tau; -1: never deposited on
         if not heuristic_only:
             m = dv & MOVE_BITS
-            e = 0
-            while m != 0:
-                if m & 1:
-                    j = cur + delta[e]
-                    if stamp[j] < key:
-                        t = tau[row, e]
-                        if t == 0.0:
-                            t = base
-                        t = _clamp(t * g, tau_min, tau_max)
-                        x = ((t if alpha == 1.0 else t**alpha) - c0a) * (hrow[j, 0] * eta_dir[e])
-                        if x < 0.0:  # below tau0 * g: no deposit makes that; scan exactly
-                            ex = np.inf
-                        ex += x
-                        ex_d[n_ex] = e
-                        ex_cum[n_ex] = ex
-                        n_ex += 1
-                m = m >> 1
-                e += 1
+            while m != 0:  # the deposited moves, lowest first (one pass per set bit)
+                low = m & -m
+                m ^= low
+                e = _BIT_INDEX[((low * _DEBRUIJN) & 0xFFFFFFFF) >> 27]
+                j = cur + delta[e]
+                if stamp[j] < key:
+                    t = tau[row, e]
+                    if t == 0.0:
+                        t = base
+                    t = _clamp(t * g, tau_min, tau_max)
+                    x = ((t if alpha == 1.0 else t**alpha) - c0a) * (hrow[j, 0] * eta_dir[e])
+                    if x < 0.0:  # below tau0 * g: no deposit makes that; scan exactly
+                        ex = np.inf
+                    ex += x
+                    ex_d[n_ex] = e
+                    ex_cum[n_ex] = ex
+                    n_ex += 1
         plain = c0a * ht
         total = plain + ex
         d = -1
