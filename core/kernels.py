@@ -25,6 +25,9 @@ ENTRY = (
     "core.smoothing._subdivide",
     "core.smoothing._tighten",
     "core.taut._bends_newton",
+    "core.taut._solve_bends",
+    "core.taut._segment_distances",
+    "core.taut._nearest_edges",
     "core.taut._first_hit_nb",
     "core.taut.ant_signatures",
 )

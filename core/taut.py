@@ -62,9 +62,84 @@ def box_edges(boxes: np.ndarray, lift: float = LIFT) -> tuple[np.ndarray, np.nda
 
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance from point p to each segment a[e] -> b[e]."""
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
-    return np.linalg.norm(a + t[:, None] * d - p, axis=1)
+    out = np.empty(a.shape[0])
+    _segment_distances(
+        np.ascontiguousarray(p, np.float64),
+        np.ascontiguousarray(a, np.float64),
+        np.ascontiguousarray(b, np.float64),
+        out,
+    )
+    return out
+
+
+@njit(cache=True, inline="always")
+def _distance_to(p0, p1, p2, a, b, e):
+    """Distance from point (p0, p1, p2) to segment a[e] -> b[e]: the projection clipped to the
+    segment. Sums are taken in the order numpy's einsum and norm take them here (x0 + x2) + x1
+    and (x0 + x1) + x2, so the result is the numpy formula's bit for bit on this machine
+    (it was that formula, called per point: its per-call cost was most of the final path's)."""
+    d0 = b[e, 0] - a[e, 0]
+    d1 = b[e, 1] - a[e, 1]
+    d2 = b[e, 2] - a[e, 2]
+    w0 = p0 - a[e, 0]
+    w1 = p1 - a[e, 1]
+    w2 = p2 - a[e, 2]
+    t = ((w0 * d0 + w2 * d2) + w1 * d1) / ((d0 * d0 + d2 * d2) + d1 * d1)
+    t = min(max(t, 0.0), 1.0)
+    x0 = a[e, 0] + t * d0 - p0
+    x1 = a[e, 1] + t * d1 - p1
+    x2 = a[e, 2] + t * d2 - p2
+    return np.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+
+
+@njit(cache=True)
+def _segment_distances(p, a, b, out):
+    for e in range(a.shape[0]):
+        out[e] = _distance_to(p[0], p[1], p[2], a, b, e)
+
+
+@njit(cache=True)
+def _nearest_edges(points, a, b, out):
+    """For each point, the segment a[e] -> b[e] nearest to it (the first on ties, as argmin)."""
+    for i in range(points.shape[0]):
+        best = np.inf
+        k = 0
+        for e in range(a.shape[0]):
+            dist = _distance_to(points[i, 0], points[i, 1], points[i, 2], a, b, e)
+            if dist < best:
+                best = dist
+                k = e
+        out[i] = k
+
+
+@njit(cache=True)
+def _solve_bends(start, goal, ea, ed, idx, pts):
+    """`optimise_bends` on the edges ea[idx] + t ed[idx] (t from 0.5), its points written to
+    `pts` (n + 2, 3); returns (t, the lengths of its segments as core.geometry.path_length
+    takes them, bit for bit: their numpy sum is its length). One call for what was a dozen numpy
+    calls per edge sequence."""
+    n = idx.shape[0]
+    a = np.empty((n, 3))
+    d = np.empty((n, 3))
+    for i in range(n):
+        for ax in range(3):
+            a[i, ax] = ea[idx[i], ax]
+            d[i, ax] = ed[idx[i], ax]
+    t = np.full(n, 0.5)
+    _bends_newton(start, goal, a, d, t, 100)
+    for ax in range(3):
+        pts[0, ax] = start[ax]
+        pts[n + 1, ax] = goal[ax]
+    for i in range(n):
+        for ax in range(3):
+            pts[i + 1, ax] = a[i, ax] + t[i] * d[i, ax]
+    seg = np.empty(n + 1)
+    for j in range(n + 1):
+        x0 = pts[j + 1, 0] - pts[j, 0]
+        x1 = pts[j + 1, 1] - pts[j, 1]
+        x2 = pts[j + 1, 2] - pts[j, 2]
+        seg[j] = np.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+    return t, seg
 
 
 @njit(cache=True)
@@ -262,6 +337,7 @@ class _Edges:
                     break
         self.a = np.array(a_list).reshape(-1, 3)
         self.b = np.array(b_list).reshape(-1, 3)
+        self.d = self.b - self.a
         self.ids = np.array(ids, dtype=np.int64).reshape(-1, 3)
         self.span = np.array(spans).reshape(-1, 2)
         self.index = {}
@@ -311,13 +387,13 @@ def _interval_inside(p: np.ndarray, d: np.ndarray, box: np.ndarray, tol: float):
     return t0, t1
 
 
-def _solve(start, goal, edges: _Edges, seq: list[int], t0=None):
+def _solve(start, goal, edges: _Edges, seq: list[int]):
     if not seq:
         pts = np.vstack([start, goal])
         return np.zeros(0), pts, path_length(pts)
-    idx = np.array(seq)
-    t, pts = optimise_bends(start, goal, edges.a[idx], edges.b[idx], t0)
-    return t, pts, path_length(pts)
+    pts = np.empty((len(seq) + 2, 3))
+    t, seg = _solve_bends(start, goal, edges.a, edges.d, np.array(seq, np.int64), pts)
+    return t, pts, float(seg.sum())
 
 
 @njit(cache=True)
@@ -451,8 +527,9 @@ def pull_taut(points: np.ndarray, checker: BoxChecker, resolution: float, bounds
         return Taut(slid, (), path_length(slid), False)
     # Each interior bend of the slid path wraps its nearest edge; runs on one edge are one bend.
     seq: list[int] = []
-    for v in slid[1:-1]:
-        e = int(np.argmin(_point_segment_distance(v, edges.a, edges.b)))
+    nearest = np.empty(max(0, slid.shape[0] - 2), np.int64)
+    _nearest_edges(np.ascontiguousarray(slid[1:-1], np.float64), edges.a, edges.b, nearest)
+    for e in nearest.tolist():
         if not seq or seq[-1] != e:
             seq.append(e)
     seq, taut, length, ok = _refine(start, goal, edges, seq, checker)
