@@ -8,8 +8,8 @@ writes it with a manifest to core/__pycache__/aot/ (ESACO_AOT_DIR elsewhere). co
 numba and its first cached kernel.
 
 The manifest holds the key the module was built for: a hash of the kernels' sources (the five
-kernel modules, core.jit and this one), numba's version, numpy's, Python's and the machine's
-architecture. A module whose key is not the current one is never loaded (the JIT runs, as
+kernel modules, core.jit, core.kernels' list of them and this one), numba's version, numpy's,
+Python's and the machine's architecture. A module whose key is not the current one is never loaded (the JIT runs, as
 without it) and --if-missing builds it again. pycc compiles for the architecture's generic CPU,
 so the module is the same on any machine of the architecture.
 
@@ -43,6 +43,7 @@ SOURCES = (
     "grid_jit.py",
     "jit.py",
     "aot.py",
+    "kernels.py",  # ENTRY: which kernels the module exports
 )
 # Scenes whose runs give the signatures (beside core.planners.warm_up's tiny one): the paper's.
 SCENES = ("paper-3-obstacles.toml", "paper-scenario-1.toml")

@@ -24,7 +24,6 @@ ENTRY = (
     "core.smoothing._prune",
     "core.smoothing._subdivide",
     "core.smoothing._tighten",
-    "core.taut._bends_newton",
     "core.taut._solve_bends",
     "core.taut._segment_distances",
     "core.taut._nearest_edges",
