@@ -6,6 +6,7 @@ workspace clearance, exactly (slab test), with the touch convention of `core.geo
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,6 +69,13 @@ class BoxChecker:
         """(segment index, obstacle name) of the first touching segment, or None."""
         pts = np.asarray(points, dtype=np.float64)
         if pts.shape[0] < 2:
+            return None
+        compiled = sys.modules.get("core.geometry_jit")
+        if compiled is not None and compiled.polyline_free(
+            np.ascontiguousarray(pts), np.ascontiguousarray(self.boxes, np.float64), self.tol
+        ):
+            # Where the kernels are loaded already (a planning process; never `esaco check`):
+            # the same slab test compiled, a dense path's thousand segments in microseconds.
             return None
         ok = self.segments_free(pts[:-1], pts[1:])
         if ok.all():

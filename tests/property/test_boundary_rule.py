@@ -80,3 +80,29 @@ def test_a_start_exactly_on_the_inflated_boundary_exits_2(tmp_path, capsys):
     assert main(["plan", str(p)]) == 2
     err = capsys.readouterr().err
     assert "start.position" in err and "within the clearance of obstacle B" in err
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    pts=st.lists(
+        st.tuples(*[st.sampled_from([0.3, 0.45, 0.6, 0.2, 0.7]) | st.floats(0.0, 1.0)] * 3),
+        min_size=2,
+        max_size=6,
+    ),
+    ulps=st.integers(-2, 2),
+)
+def test_the_compiled_first_pass_of_first_collision_agrees_with_the_slab_test_in_numpy(pts, ulps):
+    """`BoxChecker.first_collision` asks the compiled polyline test first where the kernels are
+    loaded (a planning process) and numpy's slab test otherwise (`esaco check`): the two must
+    find the same thing on every path, segments grazing a face or an edge among them."""
+    from core import geometry, geometry_jit  # noqa: F401 - the compiled pass is on from here
+
+    boxes = np.array([[0.3, 0.3, 0.3, 0.6, 0.6, 0.6], [0.65, 0.1, 0.0, 0.8, 0.25, 0.5]])
+    checker = BoxChecker(boxes)
+    p = np.array([[_nudge(v, ulps) for v in q] for q in pts], dtype=np.float64)
+    numpy_free = bool(geometry.segments_free_np(p[:-1], p[1:], boxes, checker.tol).all())
+    hit = checker.first_collision(p)
+    assert (hit is None) == numpy_free
+    if hit is not None:  # the segment is the first that numpy's test finds
+        ok = geometry.segments_free_np(p[:-1], p[1:], boxes, checker.tol)
+        assert hit[0] == int(np.argmin(ok))
