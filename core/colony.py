@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.jit import njit, prange
+from core.jit import fetch_add, njit, prange
 
 N_MOVES = 26
 # `dep[i]` (int64): bit d set when move d of cell i has been deposited on, and from bit ROW_SHIFT
@@ -453,8 +453,7 @@ def _deposit(nbr, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amount
 
 @njit(cache=True, nogil=True)
 def walk_ants(
-    k0,
-    k1,
+    claim,
     iteration,
     seed,
     nbr,
@@ -488,16 +487,22 @@ def walk_ants(
     ant_len,
     max_steps,
 ):
-    """Walk ants k0..k1-1 of one iteration (the pheromone is only read), scoring each one.
+    """Walk ants of one iteration (the pheromone is only read), scoring each one, until none is
+    left: each takes the next ant from the shared counter `claim[0]` (`fetch_add`), so the threads
+    of the parallel loop share the ants as they go, however long each walk is.
 
     Each ant draws from its own random stream, seeded from (seed, iteration, ant), and uses its
     own tabu mark, so ants can walk on several threads (this function releases the GIL) and the
-    result is the same bit for bit whatever the number of threads. The buffers (stamp,
-    walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and ant_len
-    are written only at rows k0..k1-1.
+    result is the same bit for bit whatever the number of threads and whichever thread walks
+    which ant. The buffers (stamp, walk_cells, walk_dirs, sm_cells) belong to the calling
+    thread, whose ants come in increasing order (the tabu test needs the marks in a buffer to
+    grow); ant_dirs, ant_moves and ant_len are written only at the rows of the ants taken.
     """
     rng = np.empty(1, np.uint64)
-    for k in range(k0, k1):
+    while True:
+        k = fetch_add(claim, 0)
+        if k >= ants:
+            break
         mark = iteration * ants + k + 1
         rng[0] = stream_seed(seed, mark)
         L = _walk(
@@ -655,28 +660,33 @@ def run_iterations(
     recent_dirs,
     recent_moves,
     recent_len,
+    claim,
 ):
     """Iterations it0..it1-1 of the colony, compiled end to end; the state carries over between
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
-    The ants of an iteration are split into chunks `bounds[t]:bounds[t+1]`; chunk t walks with
-    its own buffers (row t of stamp, walk_cells, walk_dirs, sm_cells) and the chunks
-    run in parallel (`prange`). Every ant draws from its own stream and writes only its own rows,
-    so the run is the same bit for bit whatever the number of chunks and threads. After the walks,
+    The ants of an iteration are walked by `bounds.shape[0] - 1` chunks in parallel (`prange`),
+    chunk t with its own buffers (row t of stamp, walk_cells, walk_dirs, sm_cells), each taking
+    the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
+    short takes more, so neither thread waits long for the other at the iteration's end. Every
+    ant draws from its own stream and writes only its own rows, so the run is the same bit for
+    bit whatever the number of chunks and threads. After the walks,
     `update_pheromone` takes the ants in index order. `convergence[it]` gets the best length so
     far. The best walk of each iteration (lowest index on ties) is kept in a ring of
     `recent_*.shape[0]` rows (row it % rows): the last iterations' best ant paths, for the caller
-    to pick distinct alternatives from (`recent_len` is inf where no ant arrived).
+    to pick distinct alternatives from (`recent_len` is inf where no ant arrived). `claim` (one
+    int64) is the chunks' counter of ants taken; the caller's, because an array made in a
+    parallel function costs an unpickling of numpy's array class per block here.
     """
     chunks = bounds.shape[0] - 1
     ring = recent_moves.shape[0]
     for it in range(it0, it1):
         g = state[0]
         base = state[1]
+        claim[0] = 0
         for t in prange(chunks):
             walk_ants(
-                bounds[t],
-                bounds[t + 1],
+                claim,
                 it,
                 seed,
                 nbr,

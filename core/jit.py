@@ -180,12 +180,60 @@ class _Kernel:
                     names[k] = v.jit()
             if names.get("prange") is range:
                 names["prange"] = numba.prange
+            for k, v in list(names.items()):
+                if v is _fetch_add_stand_in:
+                    names[k] = _fetch_add()
             twin = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
             twin.__qualname__, twin.__module__ = f.__qualname__, f.__module__
             twin.__kwdefaults__ = f.__kwdefaults__
             self._jit = numba.njit(**self._options)(twin)
             names[f.__name__] = self._jit  # a kernel that calls itself calls its JIT twin
         return self._jit
+
+
+_FETCH_ADD = []
+
+
+def _fetch_add():
+    """`fetch_add(counter, i)`: adds 1 to counter[i] (a 1-D int64 array) atomically and returns
+    the value before, for the compiled kernels (numba has no atomic operations of its own on the
+    CPU; this is LLVM's atomicrmw, sequentially consistent). The threads of a parallel loop take
+    work items from one counter with it, each item once, every thread's in increasing order."""
+    if not _FETCH_ADD:
+        _numba()
+        from numba.core import cgutils, types
+        from numba.extending import intrinsic
+
+        @intrinsic
+        def fetch_add(typingctx, counter, index):
+            if not (
+                isinstance(counter, types.Array)
+                and counter.dtype == types.int64
+                and counter.ndim == 1
+                and counter.mutable
+                and isinstance(index, types.Integer)
+            ):
+                return None
+
+            def codegen(context, builder, signature, args):
+                aryty, idxty = signature.args
+                ary = context.make_array(aryty)(context, builder, args[0])
+                i = context.cast(builder, args[1], idxty, types.intp)
+                ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i])
+                one = context.get_constant(types.int64, 1)
+                return builder.atomic_rmw("add", ptr, one, "seq_cst")
+
+            return types.int64(counter, index), codegen
+
+        _FETCH_ADD.append(fetch_add)
+    return _FETCH_ADD[0]
+
+
+def _fetch_add_stand_in(counter, i):
+    """`fetch_add` in a process on the ahead-of-time kernels, in Python (one thread)."""
+    old = counter[i]
+    counter[i] += 1
+    return old
 
 
 def _names_read(code) -> set[str]:
@@ -261,4 +309,10 @@ def __getattr__(name):
     # runs the loop on one thread, with the same result.
     if name == "prange":
         return _numba().prange if mode() == "jit" else range
+    # `from core.jit import fetch_add`: the compiled atomic counter in "jit" mode (and in the
+    # module core.aot builds, which is compiled on the JIT), a stand-in in "aot" mode whose body
+    # never runs (the kernels that call it run ahead-of-time code, or their JIT twins, which get
+    # the compiled one).
+    if name == "fetch_add":
+        return _fetch_add() if mode() == "jit" else _fetch_add_stand_in
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

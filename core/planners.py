@@ -407,6 +407,8 @@ class AntColonyPlanner:
         walk_cells = np.zeros((chunks, n + 1), np.int64)
         walk_dirs = np.zeros((chunks, n + 1), np.int8)
         sm_cells = np.zeros((chunks, n + 1), np.int64)
+        # One row per chunk (the ants are shared out as they go: core.colony.walk_ants); the
+        # loop reads the number of chunks from it.
         bounds = np.linspace(0, cfg.ants, chunks + 1).round().astype(np.int64)
         ant_dirs = np.zeros((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
@@ -416,6 +418,7 @@ class AntColonyPlanner:
         recent_dirs = np.zeros((RECENT, n + 1), np.int8)
         recent_moves = np.zeros(RECENT, np.int64)
         recent_len = np.full(RECENT, math.inf)
+        claim = np.zeros(1, np.int64)  # the ants taken so far in an iteration (core.colony)
         if self.elite:
             deposit_q, theta2 = (1.0 - cfg.rho) * cfg.q, cfg.theta**2
         else:
@@ -485,6 +488,7 @@ class AntColonyPlanner:
                     recent_dirs,
                     recent_moves,
                     recent_len,
+                    claim,
                 )
                 if corridors is not None:  # the ants of the block's last iteration
                     corridors.offer(ant_len, ant_moves, ant_dirs)
