@@ -269,6 +269,15 @@ def colony_threads(chunks: int):
             numba.set_num_threads(before)
 
 
+def scratch(shape, dtype) -> np.ndarray:
+    """A buffer the colony writes before it reads (`np.empty`): not cleared. np.zeros of the same
+    cleared all of it on every run (glibc serves blocks below its mmap threshold, which freed
+    large blocks raise up to 32 MB, from its heap, and calloc clears them): at 0.25 cm (1.03 M
+    cells) 73 MB a run, about 6 ms. tests/unit/test_colony.py fills them with -1 (no move, no
+    cell) to show that nothing reads them before writing."""
+    return np.empty(shape, dtype)
+
+
 # How many heuristic tables a grid keeps (one per goal, heuristic and beta; 32 bytes a cell).
 HEURISTIC_TABLES = 2
 _HEURISTIC_LOCK = threading.Lock()
@@ -401,21 +410,22 @@ class AntColonyPlanner:
         dep = np.zeros(n, np.int64)
         state = np.array([1.0, TAU0, math.inf, 0.0, 0.0, 0.0])
         chunks = max(1, min(self.threads, cfg.ants))
-        # Per-chunk buffers: tabu stamps (with the positions on the walk), the walk and its loop-free copy
-        # (zeros: mapped as the ants touch them).
+        # Per-chunk buffers: tabu stamps (with the positions on the walk; zeros), the walk and its
+        # loop-free copy (scratch: written before read).
         stamp = np.zeros((chunks, n), np.int64)
-        walk_cells = np.zeros((chunks, n + 1), np.int64)
-        walk_dirs = np.zeros((chunks, n + 1), np.int8)
-        sm_cells = np.zeros((chunks, n + 1), np.int64)
+        walk_cells = scratch((chunks, n + 1), np.int64)
+        walk_dirs = scratch((chunks, n + 1), np.int8)
+        sm_cells = scratch((chunks, n + 1), np.int64)
         # One row per chunk (the ants are shared out as they go: core.colony.walk_ants); the
         # loop reads the number of chunks from it.
         bounds = np.linspace(0, cfg.ants, chunks + 1).round().astype(np.int64)
-        ant_dirs = np.zeros((cfg.ants, n + 1), np.int8)
+        # Each ant's moves (row k read only up to ant_moves[k]; the rest is never read).
+        ant_dirs = scratch((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
         ant_len = np.zeros(cfg.ants)
-        best_dirs = np.zeros(n + 1, np.int8)
+        best_dirs = scratch(n + 1, np.int8)  # read up to state[3] moves, written before
         # The best walk of each of the last RECENT iterations (alternatives to the best path).
-        recent_dirs = np.zeros((RECENT, n + 1), np.int8)
+        recent_dirs = scratch((RECENT, n + 1), np.int8)  # read up to recent_moves
         recent_moves = np.zeros(RECENT, np.int64)
         recent_len = np.full(RECENT, math.inf)
         claim = np.zeros(1, np.int64)  # the ants taken so far in an iteration (core.colony)

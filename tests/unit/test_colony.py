@@ -390,3 +390,23 @@ print(os.waitstatus_to_exitcode(status))
     if not lines[0].startswith("omp"):
         pytest.skip(f"numba's layer here is {lines[0].split()[0]}, not GNU OpenMP")
     assert lines[:3] == ["omp True", "False True", "0"], (p.stdout, p.stderr)
+
+
+def test_the_colonys_scratch_buffers_are_written_before_they_are_read(monkeypatch):
+    """`planners.scratch` hands out uncleared memory (np.empty) for the walks, the ants' moves and
+    the kept paths. Filled with -1 (no move, no cell) instead, every planner gives the same runs
+    bit for bit: nothing is read before it is written."""
+    s = sc.load(ROOT / "scenarios" / "paper-3-obstacles.toml")
+    problem = planners.make_problem(s, arm=True)
+
+    def runs():
+        out = []
+        for name in ("aco", "eaco", "esaco"):
+            for threads in (1, 2):
+                r = planners.AntColonyPlanner(name, threads=threads).solve(problem, 7)
+                out.append((r.path.tobytes(), r.waypoints.tobytes(), r.convergence.tobytes()))
+        return out
+
+    plain = runs()
+    monkeypatch.setattr(planners, "scratch", lambda shape, dtype: np.full(shape, -1, dtype))
+    assert runs() == plain
