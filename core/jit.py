@@ -53,8 +53,9 @@ def _numba():
     called from a process already using GNU OpenMP"). A process that forks planning children
     after planning itself (`esaco serve`, the fork server of `esaco bench`) calls `fork_safe`
     first and gets a fork-safe layer (TBB, else the workqueue). A child forked from a process
-    that ran OpenMP anyway plans on one thread without a parallel region (`parallel_ok`).
-    NUMBA_THREADING_LAYER in the environment still wins."""
+    that ran OpenMP anyway plans on one thread without a parallel region (`parallel_ok`). The
+    terminal app's planning process, which shares the cores with the app's screen, asks for
+    sleeping workers (`share_cores`). NUMBA_THREADING_LAYER in the environment still wins."""
     import numba
 
     if not os.environ.get("NUMBA_THREADING_LAYER"):
@@ -77,6 +78,19 @@ def fork_safe() -> None:
         if layer == "omp":
             raise RuntimeError("core.jit.fork_safe: numba already runs GNU OpenMP in this process")
         if layer is None:
+            _numba()
+
+
+def share_cores() -> None:
+    """This process shares the cores with a busy one (the terminal app's planning process, beside
+    the app drawing its screen): a layer whose idle workers sleep (TBB, else numba's workqueue),
+    as `fork_safe` gives. GNU OpenMP's workers spin between regions and after a plan, taking the
+    core the screen needs (measured in the app: ESACO runs of 35 ms against 27 ms on TBB,
+    docs/benchmarks.md). Before the first parallel loop; a no-op after it."""
+    global _FORK_SAFE
+    if _running_layer() is None:
+        _FORK_SAFE = True
+        if "numba" in sys.modules:
             _numba()
 
 

@@ -325,13 +325,16 @@ def test_the_colony_runs_on_openmp_and_a_process_that_forks_planners_on_tbb():
     """./dev.sh installs libgomp1 and libtbb12. A plan's process runs the loop on GNU OpenMP,
     whose idle workers spin (docs/benchmarks.md: the second thread then pays); a process that
     forks planning children after planning (`core.jit.fork_safe`: `esaco serve`, the fork server
-    of `esaco bench`) on TBB, which survives a fork."""
+    of `esaco bench`) on TBB, which survives a fork, and so does one that shares the cores with
+    the terminal app's screen (`core.jit.share_cores`)."""
     import ctypes.util
 
     if ctypes.util.find_library("gomp") is None or ctypes.util.find_library("tbb") is None:
         pytest.skip("no libgomp or libtbb on this machine (./dev.sh setup installs both)")
     assert _layer_of("import core") == "omp"
     assert _layer_of("from core import jit; jit.fork_safe()") == "tbb"
+    # the terminal app's planning process, beside the app's screen: workers that sleep
+    assert _layer_of("from core import jit; jit.share_cores()") == "tbb"
 
 
 def test_the_plan_is_the_same_on_every_threading_layer():
