@@ -426,7 +426,7 @@ def sight_length(coords, cells, m, boxes, tol):
 
 
 @njit(cache=True)
-def _deposit(nbr, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amount):
+def _deposit(delta, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amount):
     """Deposit `amount` (raw: amount / g) on the moves `dirs` from `start`. A cell gets its row of
     `tau` on its first deposit (rows in the order of deposits, `used` of them so far), so the
     rows a run touches are packed at the top of the table; returns the new `used`."""
@@ -447,7 +447,7 @@ def _deposit(nbr, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amount
         x = old + raw
         tau[row, d] = x if x < cap else cap
         dep[cur] = v | (np.int64(1) << np.int64(d))
-        cur = nbr[cur, d]
+        cur += delta[d]  # the move's cell (nbr[cur, d], without reading the neighbour table)
     return used
 
 
@@ -550,7 +550,7 @@ def walk_ants(
 
 @njit(cache=True)
 def update_pheromone(
-    nbr,
+    delta,
     tau,
     dep,
     state,
@@ -603,12 +603,12 @@ def update_pheromone(
         if ant_moves[k] > 0:
             amount = (deposit_q - theta2) / ant_len[k]
             used = _deposit(
-                nbr, tau, dep, used, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount
+                delta, tau, dep, used, base, g, tau_max, start, ant_dirs[k], ant_moves[k], amount
             )
     if elite > 0 and state[3] > 0:
         amount = elite * (deposit_q - theta2) / state[2]
         used = _deposit(
-            nbr, tau, dep, used, base, g, tau_max, start, best_dirs, int(state[3]), amount
+            delta, tau, dep, used, base, g, tau_max, start, best_dirs, int(state[3]), amount
         )
     state[0] = g
     state[1] = base
@@ -735,7 +735,7 @@ def run_iterations(
                 for i in range(ant_moves[kb]):
                     recent_dirs[r, i] = ant_dirs[kb, i]
         update_pheromone(
-            nbr,
+            delta,
             tau,
             dep,
             state,

@@ -450,7 +450,7 @@ class AntColonyPlanner:
         corridors = None
         if self.smooth and cfg.final == "taut" and isinstance(problem.checker, BoxChecker):
             corridors = taut.Corridors(
-                grid.neighbors, grid.coords, problem.start_cell, problem.checker.boxes
+                heur[1], grid.coords, problem.start_cell, problem.checker.boxes
             )
         with colony_threads(chunks) as run_iterations:
             while done < cfg.iterations:

@@ -570,7 +570,7 @@ def side_signature(points: np.ndarray, boxes: np.ndarray) -> bytes:
 
 
 @njit(cache=True)
-def ant_signatures(nbr, coords, start, boxes, ant_dirs, ant_moves):
+def ant_signatures(delta, coords, start, boxes, ant_dirs, ant_moves):
     """`side_signature` of every ant's path of an iteration, as one integer each (0: no path):
     for every box, the region (below, across or above it on each axis) of the path's cell
     nearest to the box's centre, in base 3. Paths through different corridors almost always
@@ -589,7 +589,7 @@ def ant_signatures(nbr, coords, start, boxes, ant_dirs, ant_moves):
         cur = start
         for i in range(m + 1):
             if i > 0:
-                cur = nbr[cur, ant_dirs[k, i - 1]]
+                cur += delta[ant_dirs[k, i - 1]]  # the move's cell, as the colony steps
             for b in range(nb):
                 d = 0.0
                 for ax in range(3):
@@ -615,8 +615,9 @@ class Corridors:
     `offer` is called once per iteration with the colony's per-ant arrays (after the pheromone
     update, which does not change them)."""
 
-    def __init__(self, nbr: np.ndarray, coords: np.ndarray, start: int, boxes: np.ndarray):
-        self.args = (nbr, coords, start, np.ascontiguousarray(boxes, np.float64))
+    def __init__(self, delta: np.ndarray, coords: np.ndarray, start: int, boxes: np.ndarray):
+        # delta[d]: the index offset of move d (core.planners.heuristic_table)
+        self.args = (delta, coords, start, np.ascontiguousarray(boxes, np.float64))
         self.paths: dict[int, tuple[float, bytes]] = {}
 
     def offer(self, ant_len: np.ndarray, ant_moves: np.ndarray, ant_dirs: np.ndarray) -> None:

@@ -214,6 +214,7 @@ def test_the_packed_pheromone_rows_read_as_a_full_table_updated_by_eq_12_and_15(
     state = np.array([1.0, planners.TAU0, np.inf, 0.0, 0.0, 0.0])
     best = np.zeros(n + 1, np.int8)
     full = np.full((n, colony.N_MOVES), planners.TAU0)  # effective pheromone, every edge
+    delta = planners.heuristic_table(grid, problem.goal_cell, "goal", s.planner.beta)[1]
     for _ in range(12):
         ant_dirs = np.zeros((ants, n + 1), np.int8)
         moves = np.zeros(ants, np.int64)
@@ -227,7 +228,7 @@ def test_the_packed_pheromone_rows_read_as_a_full_table_updated_by_eq_12_and_15(
                 cur = grid.neighbors[cur, d]
                 moves[k] = i + 1
         colony.update_pheromone(
-            grid.neighbors,
+            delta,
             tau,
             dep,
             state,
