@@ -27,6 +27,8 @@ ENTRY = (
     "core.taut._solve_bends",
     "core.taut._segment_distances",
     "core.taut._nearest_edges",
+    "core.taut._nearest_edge_nb",
+    "core.taut._side_codes",
     "core.taut._first_hit_nb",
     "core.taut.ant_signatures",
 )

@@ -416,13 +416,55 @@ def _nearest_edge(p, q, edges: _Edges, checker: BoxChecker, box: int, skip) -> i
     edge the segment should wrap instead of cutting through), other than those in `skip`."""
     ids = np.nonzero(edges.ids[:, 0] == box)[0]
     ids = ids[~np.isin(ids, list(skip))]
-    samples = p + np.linspace(0.0, 1.0, 65)[:, None] * (q - p)
-    lo, hi = checker.boxes[box, :3] - checker.tol, checker.boxes[box, 3:] + checker.tol
-    inside = np.all((samples >= lo) & (samples <= hi), axis=1)
     if ids.size == 0:
         return None
-    x = samples[inside].mean(axis=0) if inside.any() else 0.5 * (p + q)
-    return int(ids[np.argmin(_point_segment_distance(x, edges.a[ids], edges.b[ids]))])
+    return int(
+        ids[
+            _nearest_edge_nb(
+                np.ascontiguousarray(p, np.float64),
+                np.ascontiguousarray(q, np.float64),
+                checker.boxes,
+                float(checker.tol),
+                box,
+                edges.a,
+                edges.b,
+                np.ascontiguousarray(ids, np.int64),
+            )
+        ]
+    )
+
+
+@njit(cache=True)
+def _nearest_edge_nb(p, q, boxes, tol, box, a, b, ids):
+    """`_nearest_edge`'s arithmetic (it was numpy's, a dozen calls): 65 samples of p -> q, the
+    mean of those inside the box grown by tol (or the segment's middle when none is), and the
+    position in `ids` of the edge nearest to it. The mean is numpy's (sums in sample order, then
+    the division), the distances `_distance_to`'s: the same answer bit for bit."""
+    acc = np.zeros(3)
+    k = 0
+    for i in range(65):
+        t = i * (1.0 / 64.0)
+        inside = True
+        s = np.empty(3)
+        for ax in range(3):
+            s[ax] = p[ax] + t * (q[ax] - p[ax])
+            if not (s[ax] >= boxes[box, ax] - tol and s[ax] <= boxes[box, 3 + ax] + tol):
+                inside = False
+        if inside:
+            for ax in range(3):
+                acc[ax] = s[ax] if k == 0 else acc[ax] + s[ax]
+            k += 1
+    x = np.empty(3)
+    for ax in range(3):
+        x[ax] = acc[ax] / k if k > 0 else 0.5 * (p[ax] + q[ax])
+    best = np.inf
+    pick = 0
+    for r in range(ids.shape[0]):
+        dist = _distance_to(x[0], x[1], x[2], a, b, ids[r])
+        if dist < best:
+            best = dist
+            pick = r
+    return pick
 
 
 def _repair(start, goal, edges: _Edges, seq: list[int], checker: BoxChecker):
@@ -561,12 +603,33 @@ def side_signature(points: np.ndarray, boxes: np.ndarray) -> bytes:
     """Which side of each box a polyline passes, as `ant_signatures` reads it for ant paths: for
     every box, the region (below, across or above it on each axis) of the polyline's vertex
     nearest to the box's centre."""
-    pts = np.asarray(points, dtype=np.float64)
-    lo, hi = boxes[:, :3], boxes[:, 3:]
-    centre = 0.5 * (lo + hi)
-    near = np.argmin(np.linalg.norm(pts[None, :, :] - centre[:, None, :], axis=2), axis=1)
-    p = pts[near]
-    return ((p > hi).astype(np.int8) - (p < lo).astype(np.int8)).tobytes()
+    b = np.ascontiguousarray(boxes, np.float64)
+    out = np.empty((b.shape[0], 3), np.int8)
+    _side_codes(np.ascontiguousarray(points, np.float64), b, out)
+    return out.tobytes()
+
+
+@njit(cache=True)
+def _side_codes(pts, boxes, out):
+    """`side_signature`'s codes (it was numpy's: the norms of every vertex to every centre, the
+    first nearest, the comparisons), the distances summed as numpy's norm sums them."""
+    for bx in range(boxes.shape[0]):
+        c0 = 0.5 * (boxes[bx, 0] + boxes[bx, 3])
+        c1 = 0.5 * (boxes[bx, 1] + boxes[bx, 4])
+        c2 = 0.5 * (boxes[bx, 2] + boxes[bx, 5])
+        best = np.inf
+        near = 0
+        for i in range(pts.shape[0]):
+            x0 = pts[i, 0] - c0
+            x1 = pts[i, 1] - c1
+            x2 = pts[i, 2] - c2
+            dist = np.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+            if dist < best:
+                best = dist
+                near = i
+        for ax in range(3):
+            v = pts[near, ax]
+            out[bx, ax] = (1 if v > boxes[bx, 3 + ax] else 0) - (1 if v < boxes[bx, ax] else 0)
 
 
 @njit(cache=True)

@@ -109,3 +109,55 @@ def test_within_1pct_is_the_first_iteration_within_one_percent_of_the_final_best
     conv = np.array([np.inf, 30.0, 28.0, 27.2, 27.1, 27.0])
     assert planners.within_1pct(conv) == 4  # 27.2 <= 1.01 * 27.0 = 27.27
     assert planners.within_1pct(np.full(3, np.inf)) == 0
+
+
+# The final path's small geometric steps are compiled; each must give what its numpy formula
+# (the code they replaced, written out here) gives, bit for bit, so that no path changes.
+grid_coord = st.sampled_from([-0.1, -0.05, 0.0, 0.02, 0.05, 0.1]) | coord
+grid_point = st.tuples(grid_coord, grid_coord, grid_coord).map(np.array)
+BOXES = np.array([[-0.05, -0.05, -0.05, 0.05, 0.05, 0.05], [0.06, -0.1, 0.0, 0.12, 0.0, 0.1]])
+
+
+def _numpy_distances(p, a, b):
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * d - p, axis=1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(pts=st.lists(grid_point, min_size=2, max_size=12))
+def test_the_compiled_side_signature_and_edge_distances_are_numpys(pts):
+    pts = np.array(pts)
+    lo, hi = BOXES[:, :3], BOXES[:, 3:]
+    centre = 0.5 * (lo + hi)
+    near = np.argmin(np.linalg.norm(pts[None, :, :] - centre[:, None, :], axis=2), axis=1)
+    p = pts[near]
+    want = ((p > hi).astype(np.int8) - (p < lo).astype(np.int8)).tobytes()
+    assert taut.side_signature(pts, BOXES) == want
+    edges = taut._edges_of(BOXES, taut.LIFT)
+    for v in pts:
+        # (bit for bit here; numpy's einsum may sum in another order on another CPU's SIMD)
+        np.testing.assert_allclose(
+            taut._point_segment_distance(v, edges.a, edges.b),
+            _numpy_distances(v, edges.a, edges.b),
+            rtol=1e-14,
+            atol=1e-17,
+        )
+
+
+@settings(max_examples=200, deadline=None)
+@given(p=grid_point, q=grid_point, box=st.sampled_from([0, 1]), skip=st.sets(st.integers(0, 30)))
+def test_the_compiled_nearest_edge_is_numpys(p, q, box, skip):
+    checker = BoxChecker(BOXES)
+    edges = taut._edges_of(BOXES, taut.LIFT)
+    ids = np.nonzero(edges.ids[:, 0] == box)[0]
+    ids = ids[~np.isin(ids, list(skip))]
+    samples = p + np.linspace(0.0, 1.0, 65)[:, None] * (q - p)
+    lo, hi = checker.boxes[box, :3] - checker.tol, checker.boxes[box, 3:] + checker.tol
+    inside = np.all((samples >= lo) & (samples <= hi), axis=1)
+    if ids.size == 0:
+        want = None
+    else:
+        x = samples[inside].mean(axis=0) if inside.any() else 0.5 * (p + q)
+        want = int(ids[np.argmin(_numpy_distances(x, edges.a[ids], edges.b[ids]))])
+    assert taut._nearest_edge(p, q, edges, checker, box, skip) == want
