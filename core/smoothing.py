@@ -22,7 +22,6 @@ import numpy as np
 from core.jit import njit
 
 from core.collision import BoxChecker
-from core.geometry_jit import segment_free
 
 
 @njit(cache=True)
@@ -36,7 +35,7 @@ def _prune(pts, boxes, tol):
         j = a + 1
         # Farthest vertex visible from a (scan from the far end: the shortcut is global).
         for c in range(n - 1, a + 1, -1):
-            if segment_free(pts[a], pts[c], boxes, tol):
+            if _free(pts[a], pts[c], boxes, tol):
                 j = c
                 break
         keep[m] = j
@@ -78,43 +77,94 @@ def _subdivide(pts, max_seg):
     return out
 
 
+@njit(cache=True, inline="always")
+def _free(p, q, boxes, tol):
+    """`geometry_jit.segment_free(p, q, boxes, tol)`, its slab test written out with the boxes
+    indexed in place: a view of each box per test (reference counted) cost more than the test
+    in the slide below, which makes tens of thousands of them per path."""
+    for bi in range(boxes.shape[0]):
+        t0 = 0.0
+        t1 = 1.0
+        hit = True
+        for ax in range(3):
+            lo = boxes[bi, ax] - tol
+            hi = boxes[bi, 3 + ax] + tol
+            d = q[ax] - p[ax]
+            if abs(d) < 1e-300:
+                if p[ax] < lo or p[ax] > hi:
+                    hit = False
+                    break
+            else:
+                ta = (lo - p[ax]) / d
+                tb = (hi - p[ax]) / d
+                if ta > tb:
+                    ta, tb = tb, ta
+                if ta > t0:
+                    t0 = ta
+                if tb < t1:
+                    t1 = tb
+                if t0 > t1:
+                    hit = False
+                    break
+        if hit:
+            return False
+    return True
+
+
 @njit(cache=True)
 def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
-    """Taut-string shortening by shortcuts inside segments (see the module docstring)."""
+    """Taut-string shortening by shortcuts inside segments (see the module docstring).
+
+    The 3-vectors of each step live in buffers made once (a, b, v, the target and the bisection's
+    candidate) and are computed component by component: the arithmetic of the vector form, with
+    none of its small arrays (each one a heap allocation, most of the time this took)."""
     pts = _prune(pts, boxes, tol)
     best = _length(pts)
+    a = np.empty(3)
+    b = np.empty(3)
+    v = np.empty(3)
+    target = np.empty(3)
+    cand = np.empty(3)
     for _ in range(rounds):
         pts = _subdivide(pts, max_seg)
         n = pts.shape[0]
         for _sweep in range(4):
             for i in range(1, n - 1):
-                a = pts[i - 1]
-                b = pts[i + 1]
-                v = pts[i]
-                ab = b - a
-                denom = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]
+                for k in range(3):
+                    a[k] = pts[i - 1, k]
+                    b[k] = pts[i + 1, k]
+                    v[k] = pts[i, k]
+                ab0 = b[0] - a[0]
+                ab1 = b[1] - a[1]
+                ab2 = b[2] - a[2]
+                denom = ab0 * ab0 + ab1 * ab1 + ab2 * ab2
                 if denom <= 0.0:
                     continue
-                t = ((v[0] - a[0]) * ab[0] + (v[1] - a[1]) * ab[1] + (v[2] - a[2]) * ab[2]) / denom
+                t = ((v[0] - a[0]) * ab0 + (v[1] - a[1]) * ab1 + (v[2] - a[2]) * ab2) / denom
                 if t < 0.0:
                     t = 0.0
                 elif t > 1.0:
                     t = 1.0
-                target = a + t * ab
-                if segment_free(a, target, boxes, tol) and segment_free(target, b, boxes, tol):
-                    pts[i] = target
+                target[0] = a[0] + t * ab0
+                target[1] = a[1] + t * ab1
+                target[2] = a[2] + t * ab2
+                if _free(a, target, boxes, tol) and _free(target, b, boxes, tol):
+                    for k in range(3):
+                        pts[i, k] = target[k]
                     continue
                 lo = 0.0
                 hi = 1.0
                 for _b in range(10):
                     mid = 0.5 * (lo + hi)
-                    cand = v + mid * (target - v)
-                    if segment_free(a, cand, boxes, tol) and segment_free(cand, b, boxes, tol):
+                    for k in range(3):
+                        cand[k] = v[k] + mid * (target[k] - v[k])
+                    if _free(a, cand, boxes, tol) and _free(cand, b, boxes, tol):
                         lo = mid
                     else:
                         hi = mid
                 if lo > 0.0:
-                    pts[i] = v + lo * (target - v)
+                    for k in range(3):
+                        pts[i, k] = v[k] + lo * (target[k] - v[k])
         pts = _prune(pts, boxes, tol)
         length = _length(pts)
         if best - length < min_gain:

@@ -3,10 +3,9 @@ starts with the planning core and the arm stage imported and the compiled kernel
 each worker can still seed OMPL once)."""
 
 from core import jit, planners
-
-jit.fork_safe()  # the workers are forks of this process, after its warm-up plan (core.jit)
 from core.experiments import runner  # noqa: F401
 
+jit.fork_safe()  # the workers are forks of this process, after its warm-up plan (core.jit)
 planners.warm_up()
 try:  # the arm stage's libraries (pinocchio, python-fcl, toppra), imported once in the server
     import pinocchio  # noqa: F401
