@@ -4,6 +4,7 @@
     .venv/bin/python scripts/bench_colony.py                  # seeds 1-9, point and arm, 1 cm
     .venv/bin/python scripts/bench_colony.py --fine           # and 0.25 cm (point and arm)
     .venv/bin/python scripts/bench_colony.py --json out.json  # the raw figures as well
+    .venv/bin/python scripts/bench_colony.py --wall --reps 7  # the parts in wall time
 
 In one warm process (kernels loaded, grids built before the first timed run), each seed's
 `AntColonyPlanner.solve` on the paper scene (m = 30, N = 50) is timed in CPU time of the whole
@@ -13,7 +14,9 @@ other work sharing the caches and cores), and its parts are timed around their c
 (`smoothing.taut_final`), the exact check of it (`finish`); the rest is set-up and bookkeeping.
 Also printed: wall time (`runtime_s`), the median path length and the successes. Medians over the
 seeds. Run it from a checkout (PYTHONPATH) to compare two trees in the same minutes; nothing is
-asserted.
+asserted. With --wall every part and the run are timed by the wall clock instead (the run of
+least wall time per seed counts): on GNU OpenMP, numba's layer in such a process, the idle worker
+spins through the serial parts, so their CPU time counts two threads where one works.
 """
 
 from __future__ import annotations
@@ -38,18 +41,21 @@ PARTS = ("loop", "final", "corridors", "check")
 
 
 class Timer:
-    """CPU time spent inside a wrapped function, summed per run."""
+    """Time spent inside a wrapped function, summed per run: CPU time of the whole process
+    (`time.process_time`), or wall time with --wall (`time.perf_counter`). On GNU OpenMP, whose
+    idle worker spins, the CPU time of the serial parts after the loop counts that worker too."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock=time.process_time) -> None:
+        self.clock = clock
         self.acc = dict.fromkeys(PARTS, 0.0)
 
     def wrap(self, part: str, fn):
         def inner(*a, **k):
-            c0 = time.process_time()
+            c0 = self.clock()
             try:
                 return fn(*a, **k)
             finally:
-                self.acc[part] += time.process_time() - c0
+                self.acc[part] += self.clock() - c0
 
         return inner
 
@@ -69,9 +75,9 @@ def measure(s: sc.Scenario, arm: bool, seeds, timer: Timer, reps: int = 1) -> di
     for _ in range(reps):  # seeds in turn, so a burst of load hits every seed alike
         for seed in seeds:
             timer.acc = dict.fromkeys(PARTS, 0.0)
-            c0 = time.process_time()
+            c0 = timer.clock()
             r = planner.solve(problem, seed, s.planner)
-            cpu = time.process_time() - c0
+            cpu = timer.clock() - c0
             row = {"cpu": cpu, "wall": r.runtime_s, "ok": r.success, "length": r.path_length * 100}
             row.update(timer.acc)
             row["rest"] = cpu - sum(timer.acc.values())
@@ -95,9 +101,12 @@ def main() -> int:
     ap.add_argument("--no-arm", action="store_true", help="the gripper point only")
     ap.add_argument("--reps", type=int, default=1, help="runs per seed; the least CPU counts")
     ap.add_argument("--json", help="write the medians here too")
+    ap.add_argument(
+        "--wall", action="store_true", help="time the parts (and the run) in wall time, not CPU"
+    )
     args = ap.parse_args()
     planners.warm_up()
-    timer = Timer()
+    timer = Timer(time.perf_counter if args.wall else time.process_time)
     colony.run_iterations = timer.wrap("loop", colony.run_iterations)
     smoothing.taut_final = timer.wrap("final", smoothing.taut_final)
     planners.finish = timer.wrap("check", planners.finish)
@@ -108,9 +117,10 @@ def main() -> int:
         f"tree {ROOT}; load average {a[0]:.2f} {a[1]:.2f} {a[2]:.2f}; "
         f"threads {planners.default_threads()}; {time.strftime('%H:%M:%S')}"
     )
+    clock = "wall" if args.wall else "cpu"
     print(
-        "| scene | res / cm | cells | cpu / ms | wall / ms | loop | final | corridors | check | rest "
-        "| length / cm | ok |"
+        f"| scene | res / cm | cells | {clock} / ms | runtime_s / ms | loop | final | corridors "
+        "| check | rest | length / cm | ok |"
     )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     out = {}
