@@ -162,19 +162,30 @@ def _bends_newton(start, goal, a, d, t, iters):
     h = np.empty((n, n))
     cand = np.empty(n)
     best_t = np.empty(n)
+    w = np.empty(3)
     for it in range(iters):
-        q[0] = start
-        q[n + 1] = goal
+        # (component by component, into buffers made once: the vector expressions' arithmetic
+        # without their small arrays)
+        for k in range(3):
+            q[0, k] = start[k]
+            q[n + 1, k] = goal[k]
         for i in range(n):
-            q[i + 1] = a[i] + t[i] * d[i]
+            for k in range(3):
+                q[i + 1, k] = a[i, k] + t[i] * d[i, k]
         f = 0.0
         for j in range(n + 1):
-            s = q[j + 1] - q[j]
-            ln[j] = np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
+            s0 = q[j + 1, 0] - q[j, 0]
+            s1 = q[j + 1, 1] - q[j, 1]
+            s2 = q[j + 1, 2] - q[j, 2]
+            ln[j] = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2 + eps2)
             f += ln[j]
-            u[j] = s / ln[j]
+            u[j, 0] = s0 / ln[j]
+            u[j, 1] = s1 / ln[j]
+            u[j, 2] = s2 / ln[j]
         for i in range(n):
-            g[i] = np.dot(d[i], u[i] - u[i + 1])
+            for k in range(3):
+                w[k] = u[i, k] - u[i + 1, k]
+            g[i] = np.dot(d[i], w)
         h[:, :] = 0.0
         for j in range(n + 1):
             inv = 1.0 / ln[j]
@@ -229,14 +240,16 @@ def _bends_newton(start, goal, a, d, t, iters):
                 for r in range(m):
                     cand[idx[r]] = min(1.0, max(0.0, t[idx[r]] + alpha * step[r]))
                 fc = 0.0
-                prev = start
+                p0, p1, p2 = start[0], start[1], start[2]
                 for i in range(n):
-                    cur = a[i] + cand[i] * d[i]
-                    s = cur - prev
-                    fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
-                    prev = cur
-                s = goal - prev
-                fc += np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + eps2)
+                    c0 = a[i, 0] + cand[i] * d[i, 0]
+                    c1 = a[i, 1] + cand[i] * d[i, 1]
+                    c2 = a[i, 2] + cand[i] * d[i, 2]
+                    s0, s1, s2 = c0 - p0, c1 - p1, c2 - p2
+                    fc += np.sqrt(s0 * s0 + s1 * s1 + s2 * s2 + eps2)
+                    p0, p1, p2 = c0, c1, c2
+                s0, s1, s2 = goal[0] - p0, goal[1] - p1, goal[2] - p2
+                fc += np.sqrt(s0 * s0 + s1 * s1 + s2 * s2 + eps2)
                 dec = 0.0
                 for i in range(n):
                     dec += g[i] * (cand[i] - t[i])
