@@ -216,10 +216,11 @@ def default_threads() -> int:
     """Threads the ants of an iteration walk on: ESACO_THREADS if set, else 2 when the process may
     use two cores or more, else 1. The path is the same bit for bit either way.
 
-    Measured on a 2-core machine with numba on GNU OpenMP (docs/benchmarks.md): ESACO on the
-    paper scene's loop takes about 11 ms on two threads against 17 ms on one when both cores are
-    idle (on TBB, whose idle workers sleep, 13.5-15 ms: little gain); on a machine already busy
-    on both cores the hand-off costs more than it gains, and ESACO_THREADS=1 is better.
+    Measured on a 2-core machine with numba on GNU OpenMP (docs/benchmarks.md, "Threads"): the
+    paper scene's colony loop takes about 8.5 ms on two threads against 14 ms on one when both
+    cores are idle (on TBB, whose idle workers sleep, the second thread gained little); on a
+    machine already busy on both cores the hand-off costs more than it gains, and
+    ESACO_THREADS=1 is better.
     """
     env = os.environ.get("ESACO_THREADS", "")
     if env.isdigit() and int(env) > 0:
