@@ -450,9 +450,7 @@ class AntColonyPlanner:
         # needs the boxes' edges, so scenes with mesh obstacles keep the paper's smoothing.
         corridors = None
         if self.smooth and cfg.final == "taut" and isinstance(problem.checker, BoxChecker):
-            corridors = taut.Corridors(
-                heur[1], grid.coords, problem.start_cell, problem.checker.boxes
-            )
+            corridors = taut.Corridors(grid, problem.start_cell, problem.checker.boxes)
         with colony_threads(chunks) as run_iterations:
             while done < cfg.iterations:
                 if cancel is not None and cancel():

@@ -646,38 +646,58 @@ def _side_codes(pts, boxes, out):
 
 
 @njit(cache=True)
-def ant_signatures(delta, coords, start, boxes, ant_dirs, ant_moves):
+def ant_signatures(steps, axes, start_ijk, boxes, ant_dirs, ant_moves):
     """`side_signature` of every ant's path of an iteration, as one integer each (0: no path):
     for every box, the region (below, across or above it on each axis) of the path's cell
     nearest to the box's centre, in base 3. Paths through different corridors almost always
-    differ in it; the ants of one corridor mostly share it."""
+    differ in it; the ants of one corridor mostly share it.
+
+    A path is followed on the lattice's indices (`steps[d]`: move d's step on each axis, from
+    the start's indices `start_ijk`), and a cell's coordinates are read from the lattice's axes
+    (`axes[a, i]`, the grid's coordinates, which it builds axis by axis): three small tables
+    instead of the grid's (N, 3) coordinates, which the walks have pushed out of the caches by
+    the time this runs."""
     ants = ant_moves.shape[0]
     nb = boxes.shape[0]
     out = np.zeros(ants, np.int64)
     best = np.empty(nb)
-    cell_of = np.empty(nb, np.int64)
+    at = np.empty((nb, 3), np.int64)
+    centre = np.empty((nb, 3))
+    for b in range(nb):
+        for ax in range(3):
+            centre[b, ax] = 0.5 * (boxes[b, ax] + boxes[b, 3 + ax])
+    ijk = np.empty(3, np.int64)
     for k in range(ants):
         m = ant_moves[k]
         if m == 0:
             continue
         for b in range(nb):
             best[b] = np.inf
-        cur = start
+        for ax in range(3):
+            ijk[ax] = start_ijk[ax]
         for i in range(m + 1):
             if i > 0:
-                cur += delta[ant_dirs[k, i - 1]]  # the move's cell, as the colony steps
-            for b in range(nb):
-                d = 0.0
+                d = ant_dirs[k, i - 1]
                 for ax in range(3):
-                    c = 0.5 * (boxes[b, ax] + boxes[b, 3 + ax]) - coords[cur, ax]
-                    d += c * c
-                if d < best[b]:
-                    best[b] = d
-                    cell_of[b] = cur
+                    ijk[ax] += steps[d, ax]
+            x0 = axes[0, ijk[0]]
+            x1 = axes[1, ijk[1]]
+            x2 = axes[2, ijk[2]]
+            for b in range(nb):
+                c = centre[b, 0] - x0
+                dist = 0.0 + c * c
+                c = centre[b, 1] - x1
+                dist += c * c
+                c = centre[b, 2] - x2
+                dist += c * c
+                if dist < best[b]:
+                    best[b] = dist
+                    for ax in range(3):
+                        at[b, ax] = ijk[ax]
         code = 1
         for b in range(nb):
             for ax in range(3):
-                x = coords[cell_of[b], ax]
+                x = axes[ax, at[b, ax]]
                 r = 0 if x < boxes[b, ax] else (2 if x > boxes[b, 3 + ax] else 1)
                 code = code * 3 + r
         out[k] = code
@@ -691,9 +711,18 @@ class Corridors:
     `offer` is called once per iteration with the colony's per-ant arrays (after the pheromone
     update, which does not change them)."""
 
-    def __init__(self, delta: np.ndarray, coords: np.ndarray, start: int, boxes: np.ndarray):
-        # delta[d]: the index offset of move d (core.planners.heuristic_table)
-        self.args = (delta, coords, start, np.ascontiguousarray(boxes, np.float64))
+    def __init__(self, grid, start: int, boxes: np.ndarray):
+        from core.grid import DIRECTIONS
+
+        nx, ny, nz = grid.shape
+        c = grid.coords  # the lattice's points, axis by axis (core.grid): read back per axis
+        axes = np.zeros((3, max(nx, ny, nz)))
+        axes[0, :nx] = c[0 : nx * ny * nz : ny * nz, 0]
+        axes[1, :ny] = c[0 : ny * nz : nz, 1]
+        axes[2, :nz] = c[0:nz, 2]
+        start_ijk = np.array([start // (ny * nz), (start // nz) % ny, start % nz], np.int64)
+        steps = np.ascontiguousarray(DIRECTIONS, np.int64)
+        self.args = (steps, axes, start_ijk, np.ascontiguousarray(boxes, np.float64))
         self.paths: dict[int, tuple[float, bytes]] = {}
 
     def offer(self, ant_len: np.ndarray, ant_moves: np.ndarray, ant_dirs: np.ndarray) -> None:

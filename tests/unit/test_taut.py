@@ -161,3 +161,51 @@ def test_the_compiled_nearest_edge_is_numpys(p, q, box, skip):
         x = samples[inside].mean(axis=0) if inside.any() else 0.5 * (p + q)
         want = int(ids[np.argmin(_numpy_distances(x, edges.a[ids], edges.b[ids]))])
     assert taut._nearest_edge(p, q, edges, checker, box, skip) == want
+
+
+def test_the_corridors_signatures_on_the_lattice_are_those_read_from_the_grids_coordinates():
+    """`ant_signatures` follows a path on the lattice's indices and reads its axes; the codes must
+    be those of the grid's (N, 3) coordinates, cell by cell (the formula it replaced, here)."""
+    s = Scenario(
+        name="sig",
+        workspace=Workspace((0.0, 0.0, 0.0), (0.1, 0.08, 0.06), 0.01, 0.0),
+        start=Pose((0.0, 0.0, 0.0)),
+        goal=Pose((0.1, 0.08, 0.06)),
+        obstacles=(
+            Box("a", (0.03, 0.02, 0.0), (0.05, 0.05, 0.04)),
+            Box("b", (0.07, 0.0, 0.02), (0.09, 0.03, 0.06)),
+        ),
+        planner=PlannerConfig(),
+    )
+    problem = planners.make_problem(s, arm=False)
+    grid = problem.grid
+    rng = np.random.default_rng(5)
+    ants, n = 40, grid.n_cells
+    dirs = np.zeros((ants, n + 1), np.int8)
+    moves = np.zeros(ants, np.int64)
+    for k in range(ants):  # random walks of valid moves (some of none: no path)
+        cur = problem.start_cell
+        for i in range(int(rng.integers(0, 40))):
+            ok = np.flatnonzero(grid.neighbors[cur] >= 0)
+            d = int(rng.choice(ok))
+            dirs[k, i] = d
+            cur = grid.neighbors[cur, d]
+            moves[k] = i + 1
+    boxes = problem.checker.boxes
+    got = taut.Corridors(grid, problem.start_cell, boxes)
+    codes = taut.ant_signatures(*got.args, dirs, moves)
+    for k in range(ants):
+        if moves[k] == 0:
+            assert codes[k] == 0
+            continue
+        cells = [problem.start_cell]
+        for i in range(moves[k]):
+            cells.append(grid.neighbors[cells[-1], dirs[k, i]])
+        code = 1
+        for b in range(boxes.shape[0]):
+            centre = 0.5 * (boxes[b, :3] + boxes[b, 3:])
+            dist = [sum((centre[a] - grid.coords[c, a]) ** 2 for a in range(3)) for c in cells]
+            x = grid.coords[cells[int(np.argmin(dist))]]
+            for a in range(3):
+                code = code * 3 + (0 if x[a] < boxes[b, a] else 2 if x[a] > boxes[b, 3 + a] else 1)
+        assert codes[k] == code, k
