@@ -6,18 +6,21 @@ Same convention as core.geometry: closed boxes grown by `tol`; `boxes` is (B, 6)
 
 from __future__ import annotations
 
+import numpy as np
+
 from core.jit import njit
 
 
 @njit(cache=True, inline="always")
-def slab_clip(p, q, box, tol):
-    """Slab method: the parameter interval (t0, t1) of segment p->q, t in [0, 1], inside the closed
-    box grown by tol; t0 > t1 when the segment misses the box."""
+def _clip(p, q, boxes, b, tol):
+    """Slab method: the parameter interval (t0, t1) of segment p->q, t in [0, 1], inside box b of
+    `boxes` grown by tol, read in place (a view of the box per test, reference counted, cost
+    more than the test where a path's slide makes tens of thousands); t0 > t1 when it misses."""
     t0 = 0.0
     t1 = 1.0
     for a in range(3):
-        lo = box[a] - tol
-        hi = box[3 + a] + tol
+        lo = boxes[b, a] - tol
+        hi = boxes[b, 3 + a] + tol
         d = q[a] - p[a]
         if abs(d) < 1e-300:
             if p[a] < lo or p[a] > hi:
@@ -36,6 +39,12 @@ def slab_clip(p, q, box, tol):
     return t0, t1
 
 
+@njit(cache=True, inline="always")
+def slab_clip(p, q, box, tol):
+    """`_clip` for one box (a (6,) array)."""
+    return _clip(p, q, np.ascontiguousarray(box).reshape((1, 6)), 0, tol)
+
+
 @njit(cache=True)
 def segment_hits_box(p, q, box, tol) -> bool:
     """Does segment p->q touch the closed box grown by tol?"""
@@ -43,10 +52,12 @@ def segment_hits_box(p, q, box, tol) -> bool:
     return t0 <= t1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def segment_free(p, q, boxes, tol) -> bool:
+    # inlined into the compiled callers (the slide calls it tens of thousands of times a path)
     for b in range(boxes.shape[0]):
-        if segment_hits_box(p, q, boxes[b], tol):
+        t0, t1 = _clip(p, q, boxes, b, tol)
+        if t0 <= t1:
             return False
     return True
 

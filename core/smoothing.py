@@ -22,6 +22,7 @@ import numpy as np
 from core.jit import njit
 
 from core.collision import BoxChecker
+from core.geometry_jit import segment_free
 
 
 @njit(cache=True)
@@ -35,7 +36,7 @@ def _prune(pts, boxes, tol):
         j = a + 1
         # Farthest vertex visible from a (scan from the far end: the shortcut is global).
         for c in range(n - 1, a + 1, -1):
-            if _free(pts[a], pts[c], boxes, tol):
+            if segment_free(pts[a], pts[c], boxes, tol):
                 j = c
                 break
         keep[m] = j
@@ -77,40 +78,6 @@ def _subdivide(pts, max_seg):
     return out
 
 
-@njit(cache=True, inline="always")
-def _free(p, q, boxes, tol):
-    """`geometry_jit.segment_free(p, q, boxes, tol)`, its slab test written out with the boxes
-    indexed in place: a view of each box per test (reference counted) cost more than the test
-    in the slide below, which makes tens of thousands of them per path."""
-    for bi in range(boxes.shape[0]):
-        t0 = 0.0
-        t1 = 1.0
-        hit = True
-        for ax in range(3):
-            lo = boxes[bi, ax] - tol
-            hi = boxes[bi, 3 + ax] + tol
-            d = q[ax] - p[ax]
-            if abs(d) < 1e-300:
-                if p[ax] < lo or p[ax] > hi:
-                    hit = False
-                    break
-            else:
-                ta = (lo - p[ax]) / d
-                tb = (hi - p[ax]) / d
-                if ta > tb:
-                    ta, tb = tb, ta
-                if ta > t0:
-                    t0 = ta
-                if tb < t1:
-                    t1 = tb
-                if t0 > t1:
-                    hit = False
-                    break
-        if hit:
-            return False
-    return True
-
-
 @njit(cache=True)
 def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
     """Taut-string shortening by shortcuts inside segments (see the module docstring).
@@ -148,7 +115,7 @@ def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
                 target[0] = a[0] + t * ab0
                 target[1] = a[1] + t * ab1
                 target[2] = a[2] + t * ab2
-                if _free(a, target, boxes, tol) and _free(target, b, boxes, tol):
+                if segment_free(a, target, boxes, tol) and segment_free(target, b, boxes, tol):
                     for k in range(3):
                         pts[i, k] = target[k]
                     continue
@@ -158,7 +125,7 @@ def _tighten(pts, boxes, tol, max_seg, rounds, min_gain):
                     mid = 0.5 * (lo + hi)
                     for k in range(3):
                         cand[k] = v[k] + mid * (target[k] - v[k])
-                    if _free(a, cand, boxes, tol) and _free(cand, b, boxes, tol):
+                    if segment_free(a, cand, boxes, tol) and segment_free(cand, b, boxes, tol):
                         lo = mid
                     else:
                         hi = mid
