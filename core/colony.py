@@ -642,7 +642,6 @@ def run_iterations(
     use_omega,
     die,
     smooth,
-    bounds,
     stamp,
     walk_cells,
     walk_dirs,
@@ -665,7 +664,7 @@ def run_iterations(
     """Iterations it0..it1-1 of the colony, compiled end to end; the state carries over between
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
-    The ants of an iteration are walked by `bounds.shape[0] - 1` chunks in parallel (`prange`),
+    The ants of an iteration are walked by `stamp.shape[0]` chunks in parallel (`prange`),
     chunk t with its own buffers (row t of stamp, walk_cells, walk_dirs, sm_cells), each taking
     the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
     short takes more, so neither thread waits long for the other at the iteration's end. Every
@@ -678,7 +677,7 @@ def run_iterations(
     int64) is the chunks' counter of ants taken; the caller's, because an array made in a
     parallel function costs an unpickling of numpy's array class per block here.
     """
-    chunks = bounds.shape[0] - 1
+    chunks = stamp.shape[0]
     ring = recent_moves.shape[0]
     for it in range(it0, it1):
         g = state[0]

@@ -417,9 +417,6 @@ class AntColonyPlanner:
         walk_cells = scratch((chunks, n + 1), np.int64)
         walk_dirs = scratch((chunks, n + 1), np.int8)
         sm_cells = scratch((chunks, n + 1), np.int64)
-        # One row per chunk (the ants are shared out as they go: core.colony.walk_ants); the
-        # loop reads the number of chunks from it.
-        bounds = np.linspace(0, cfg.ants, chunks + 1).round().astype(np.int64)
         # Each ant's moves (row k read only up to ant_moves[k]; the rest is never read).
         ant_dirs = scratch((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
@@ -479,7 +476,6 @@ class AntColonyPlanner:
                     self.elite,
                     die,
                     self.smooth,
-                    bounds,
                     stamp,
                     walk_cells,
                     walk_dirs,
