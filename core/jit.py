@@ -71,14 +71,9 @@ def fork_safe() -> None:
     """This process forks children that plan after it planned itself: give it a fork-safe
     threading layer. Must come before its first parallel loop (a layer cannot change once
     running); an error says so when it does not."""
-    global _FORK_SAFE
-    _FORK_SAFE = True
-    if "numba" in sys.modules:
-        layer = _running_layer()
-        if layer == "omp":
-            raise RuntimeError("core.jit.fork_safe: numba already runs GNU OpenMP in this process")
-        if layer is None:
-            _numba()
+    if _running_layer() == "omp":
+        raise RuntimeError("core.jit.fork_safe: numba already runs GNU OpenMP in this process")
+    _sleeping_workers()
 
 
 def share_cores() -> None:
@@ -87,11 +82,16 @@ def share_cores() -> None:
     as `fork_safe` gives. GNU OpenMP's workers spin between regions and after a plan, taking the
     core the screen needs (measured in the app: ESACO runs of 35 ms against 27 ms on TBB,
     docs/benchmarks.md). Before the first parallel loop; a no-op after it."""
-    global _FORK_SAFE
     if _running_layer() is None:
-        _FORK_SAFE = True
-        if "numba" in sys.modules:
-            _numba()
+        _sleeping_workers()
+
+
+def _sleeping_workers() -> None:
+    """Ask for TBB (else the workqueue) at numba's first parallel loop, if it has not run one."""
+    global _FORK_SAFE
+    _FORK_SAFE = True
+    if "numba" in sys.modules and _running_layer() is None:
+        _numba()
 
 
 def _running_layer() -> str | None:
