@@ -30,8 +30,13 @@ Rows and how each is measured:
 - grid rows: the grid build (free cells, moves, exact tests near the boxes) and the walk from the
   start that answers "is the goal reachable", median of several builds.
 - the terminal app (skipped with --quick or when the app cannot be driven headless): from the
-  key that starts a run to the result row in Table 4, and the app's ESACO `runtime_s` over the
-  CLI's for the same seed, both in a Textual pilot (the app's own worker).
+  key that starts a run to the result row in Table 4, in a Textual pilot (the app's own worker),
+  and the app's ESACO `runtime_s` over the CLI's for the same seeds 1-3, one run each: the CLI's
+  as `esaco plan --algorithm esaco --seed 1 --runs 3 --json` reports them, in a fresh process as
+  the app is (its planning child on the kernels compiled ahead of time, one thread, while the
+  command loads the arm stage on the other core), and with the warm server beside the app's run
+  with it (both forks of the server); beside them the same seeds in this warm process (numba's
+  JIT on GNU OpenMP, as the ESACO `runtime_s` row).
 Nothing here is asserted (timing tests flake on shared machines); the load average before and
 after is printed with the figures.
 """
@@ -325,6 +330,19 @@ print(json.dumps(out))
 """
 
 
+def cli_runtimes(env: dict, runs: int = 3) -> list[float] | str:
+    """`runtime_s` of seeds 1..runs as `esaco plan --json` reports them, in one fresh process
+    (after one unmeasured run, as every process row), ESACO on the paper scene."""
+    cmd = [*ESACO, "plan", str(PAPER), "--algorithm", "esaco", "--seed", "1", "--runs", str(runs)]
+    cmd.append("--json")
+    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    rows = [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
+    if p.returncode != 0 or len(rows) != runs:
+        return (p.stderr.strip().splitlines() or ["failed"])[-1][:160]
+    return [r["runtime_s"] for r in rows]
+
+
 def app_rows(runs: int, env: dict | None = None) -> dict | str:
     env = env or bench_env()
     cmd = [PY, "-c", APP_PROBE, str(PAPER), str(runs)]
@@ -381,6 +399,7 @@ def main() -> int:
     with WarmServer() as served_env:
         plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
         app_served = None if args.quick else app_rows(3, served_env)
+        cli_served = None if args.quick else cli_runtimes(served_env)
     bc = breakdown("check", PAPER, args.runs)
     bp = breakdown("plan", PAPER, args.runs)
     timeline = overlap_timeline(PAPER, args.runs)
@@ -414,11 +433,11 @@ def main() -> int:
 
     # the terminal app
     app = None if args.quick else app_rows(3)
+    cli_cold = None if args.quick else cli_runtimes(bench_env())
     paper = sc.load(PAPER)
     # one run per seed, as the app makes them: like with like (the least of 3 would favour the CLI)
     cli_esaco = planner_times(paper, "esaco", range(1, 4), arm=True, reps=1)
     if isinstance(app, dict):
-        ratio = med(app["runtime_s"]) / cli_esaco["time"]
         rows.append(
             (
                 "first plan after `esaco-tui` opens (key to row in Table 4)",
@@ -427,14 +446,32 @@ def main() -> int:
                 f"app open {app['open']:.2f} s",
             )
         )
+    ratio_what = (
+        "app's ESACO time / CLI's ESACO time, same seeds 1-3 (`esaco plan --json`; fresh"
+        " processes both)"
+    )
+    if isinstance(app, dict) and isinstance(cli_cold, list):
+        a_med, c_med = med(app["runtime_s"]), med(cli_cold)
+        refs = ["medians of runtime_s"]
+        if isinstance(app_served, dict) and isinstance(cli_served, list):
+            sa, sc_ = med(app_served["runtime_s"]), med(cli_served)
+            refs.append(
+                f"with the warm server (forks of it both) {sa / sc_:.2f} ({sa:.4f} / {sc_:.4f} s)"
+            )
+        refs.append(
+            f"over the same seeds in one warm process (JIT, OpenMP) {a_med / cli_esaco['time']:.2f}"
+            f" ({a_med:.4f} / {cli_esaco['time']:.4f} s)"
+        )
         rows.append(
             (
-                "app's ESACO time / CLI's ESACO time, same seeds 1-3",
-                f"{ratio:.2f} ({med(app['runtime_s']):.4f} / {cli_esaco['time']:.4f} s)",
+                ratio_what,
+                f"{a_med / c_med:.2f} ({a_med:.4f} / {c_med:.4f} s)",
                 "≤ 1.2",
-                "medians of runtime_s",
+                "; ".join(refs),
             )
         )
+    elif isinstance(app, dict):
+        rows.append((ratio_what, f"not measured: esaco plan: {cli_cold}", "≤ 1.2", ""))
     if isinstance(app_served, dict):
         rows.append(
             (
@@ -449,7 +486,7 @@ def main() -> int:
         rows.append(
             ("first plan after `esaco-tui` opens (key to row in Table 4)", why, "≤ 1.0 s", "")
         )
-        rows.append(("app's ESACO time / CLI's ESACO time, same seed", why, "≤ 1.2", ""))
+        rows.append((ratio_what, why, "≤ 1.2", ""))
 
     # planners on the paper scene
     seeds = range(1, args.seeds + 1)
