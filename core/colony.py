@@ -13,9 +13,10 @@ the grid; the bounds [tau_min, tau_max] are applied where pheromone is read and 
 never deposited on reads `base`, the raw value every edge started with (TAU0, scaled with the table
 when it is renormalised). Only cells with a deposit have a row of raw values (`tau[row]`, rows
 given out in the order of first deposits, `dep` holds each cell's row and which of its moves were
-deposited on); the table starts as zeros, which read as `base` too. Zeros cost nothing until
-touched (pages are mapped on first write) and the rows in use are packed, so a fine grid's table
-is neither filled up front nor touched all over; the values read are the same as from an (N, 26)
+deposited on); a row is cleared when it is given out, and a zero reads as `base` too. The table
+itself is never cleared (`core.planners.scratch`: np.zeros cleared all of it on every run, 3.7 MB
+on the paper grid, 29 MB at 0.5 cm) and the rows in use are packed, so a fine grid's table is
+neither filled up front nor touched all over; the values read are the same as from an (N, 26)
 table filled with TAU0.
 """
 
@@ -441,6 +442,8 @@ def _deposit(delta, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amou
             row = used
             used += 1
             v |= (row + 1) << ROW_SHIFT
+            for e in range(N_MOVES):  # a new row: the table is uncleared memory (see above)
+                tau[row, e] = 0.0
         old = tau[row, d]
         if old == 0.0:
             old = base

@@ -405,8 +405,9 @@ class AntColonyPlanner:
         heur = heuristic_table(
             grid, problem.goal_cell, cfg.heuristic, effective_beta(cfg, grid.resolution)
         )
-        # Raw pheromone, a row per cell deposited on; 0 reads state[1] = TAU0 (core.colony).
-        tau = np.zeros((n, colony.N_MOVES))
+        # Raw pheromone, a row per cell deposited on, cleared when given out; 0 reads
+        # state[1] = TAU0 (core.colony).
+        tau = scratch((n, colony.N_MOVES), np.float64)
         # Per cell: the moves deposited on and the cell's row of tau (core.colony, `dep`).
         dep = np.zeros(n, np.int64)
         state = np.array([1.0, TAU0, math.inf, 0.0, 0.0, 0.0])

@@ -397,8 +397,9 @@ print(os.waitstatus_to_exitcode(status))
 
 
 def test_the_colonys_scratch_buffers_are_written_before_they_are_read(monkeypatch):
-    """`planners.scratch` hands out uncleared memory (np.empty) for the walks, the ants' moves and
-    the kept paths. Filled with -1 (no move, no cell) instead, every planner gives the same runs
+    """`planners.scratch` hands out uncleared memory (np.empty) for the walks, the ants' moves,
+    the kept paths and the pheromone table (a row is cleared when a cell first gets one). Filled
+    with -1 (no move, no cell, a negative pheromone) instead, every planner gives the same runs
     bit for bit: nothing is read before it is written."""
     s = sc.load(ROOT / "scenarios" / "paper-3-obstacles.toml")
     problem = planners.make_problem(s, arm=True)
