@@ -2,7 +2,9 @@
 
 A cell is free when it does not touch any inflated obstacle; an edge between two free cells is
 valid only when the whole straight segment between them misses every inflated obstacle, so a
-diagonal move never cuts a box corner or slips through a box thinner than the grid spacing.
+diagonal move never cuts a box corner or slips through a box thinner than the grid spacing. A
+move and its reverse are one segment and share one answer: blocked when its exact test fails
+either way (a segment grazing a box's edge can round differently in the two directions).
 """
 
 from __future__ import annotations
@@ -233,6 +235,11 @@ def build_grid(
             hit = ~segments_free_np(p, q, box[None, :], tol)
             if hit.any():
                 plane[tuple(x[hit] for x in loc)] = False
+                # The reverse move is the same segment: blocked too. A segment that grazes a
+                # box's edge can round to free one way and to touching the other; a move is
+                # free only when its test passes both ways, so the moves stay symmetric.
+                back = valid[len(DIRECTIONS) - 1 - d]
+                back[tuple(x[hit] + b_lo[a] + off[a] for a, x in enumerate(loc))] = False
     # The neighbour table: cell + the move's index offset where valid, else -1 (in chunks that
     # stay in cache: the planes are per move, the table per cell).
     delta = (DIRECTIONS @ np.array([ny * nz, nz, 1])).astype(np.int32)

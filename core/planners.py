@@ -618,7 +618,8 @@ from core.registry import PLANNERS, get_planner, planner_names, register  # noqa
 __all__ = ["PLANNERS", "get_planner", "planner_names", "register", "Problem", "PlanResult", "plan"]
 
 
-GRID_VERSION = 1  # bump when what a cached grid holds changes
+# bump when what a cached grid holds changes (2: a move blocked one way is blocked both ways)
+GRID_VERSION = 2
 
 
 def _grid_key(s: Scenario, arm: bool = True) -> str:

@@ -9,13 +9,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from core.collision import BoxChecker
-from core.geometry import boxes_array
+from core.geometry import boxes_array, segments_free_np
 from core.grid import DIRECTIONS, build_grid
 
 
 def reference_grid(lo, hi, resolution, checker, allowed=None):
     """The build as it was first written: every move of every free cell to a free cell, and each
-    move from a cell within one spacing of any box tested exactly against every box."""
+    move from a cell within one spacing of any box tested exactly against every box; a move whose
+    reverse failed its test is blocked too (one segment, one answer)."""
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
     shape = tuple(int(np.floor((h - l) / resolution + 1e-9)) + 1 for l, h in zip(lo, hi))
@@ -45,6 +46,10 @@ def reference_grid(lo, hi, resolution, checker, allowed=None):
         test = near[src]
         clear[test] = checker.segments_free(coords[src[test]], coords[dst[test]])
         neighbors[src[clear], d] = dst[clear]
+    # A move and its reverse are one segment: blocked when the test failed either way.
+    c, d = np.nonzero(neighbors >= 0)
+    one_way = neighbors[neighbors[c, d], len(DIRECTIONS) - 1 - d] != c
+    neighbors[c[one_way], d[one_way]] = -1
     return coords, free, neighbors
 
 
@@ -100,3 +105,27 @@ def test_both_walks_reach_the_same_cells_and_the_moves_are_symmetric(scene, data
     inside = np.nonzero(numpy_walk)[0]
     nb = g.neighbors[inside]
     assert numpy_walk[nb[nb >= 0]].all()
+
+
+def test_a_move_grazing_a_box_edge_is_blocked_both_ways():
+    """Found by the property test above: the diagonal between (1.02, 0, 0) cm and (0.32, 0, 0.7)
+    cm passes through the box's edge at x = 0.82, z = 0.2 cm. The exact segment test rounds to
+    "touching" one way and to "free" the other, and the grid had the move one way only."""
+    lo = np.array([0.0032019019315827277, 0.0, 0.0])
+    hi = np.array([0.06570190193158273, 0.0, 0.0625])
+    box = [-0.0017980990684172723, -0.00010000100000000001, -0.002000001]
+    box += [0.008201900931582727, 9.9999e-05, 0.001999999]
+    checker = BoxChecker(np.array([box]), ("b0",), 1e-9)
+    g = build_grid(lo, hi, 0.007, checker)
+    a, b = g.index_of((1, 0, 0)), g.index_of((0, 0, 1))
+    p, q = g.coords[[a]], g.coords[[b]]
+    # the rounding that made the move one-way (if the test ever agrees with itself both ways,
+    # this example no longer shows anything and needs replacing)
+    one_way = segments_free_np(p, q, checker.boxes, checker.tol)
+    other_way = segments_free_np(q, p, checker.boxes, checker.tol)
+    assert one_way[0] != other_way[0]
+    assert b not in g.neighbors[a] and a not in g.neighbors[b]
+    src, d = np.nonzero(g.neighbors >= 0)
+    assert np.all(g.neighbors[g.neighbors[src, d], len(DIRECTIONS) - 1 - d] == src)
+    coords, free, neighbors = reference_grid(lo, hi, 0.007, checker)
+    assert np.array_equal(g.neighbors, neighbors)
