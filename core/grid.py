@@ -49,6 +49,11 @@ class Grid:
     def n_cells(self) -> int:
         return int(self.coords.shape[0])
 
+    @cached_property
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The lattice's coordinates along each axis, computed as `coords` is (bit for bit)."""
+        return tuple(_axis(self.origin[a], self.resolution, self.shape[a]) for a in range(3))
+
     @property
     def n_edges(self) -> int:
         return int((self.neighbors >= 0).sum())

@@ -715,11 +715,9 @@ class Corridors:
         from core.grid import DIRECTIONS
 
         nx, ny, nz = grid.shape
-        c = grid.coords  # the lattice's points, axis by axis (core.grid): read back per axis
         axes = np.zeros((3, max(nx, ny, nz)))
-        axes[0, :nx] = c[0 : nx * ny * nz : ny * nz, 0]
-        axes[1, :ny] = c[0 : ny * nz : nz, 1]
-        axes[2, :nz] = c[0:nz, 2]
+        for a, ax in enumerate(grid.axes):
+            axes[a, : ax.shape[0]] = ax
         start_ijk = np.array([start // (ny * nz), (start // nz) % ny, start % nz], np.int64)
         steps = np.ascontiguousarray(DIRECTIONS, np.int64)
         self.args = (steps, axes, start_ijk, np.ascontiguousarray(boxes, np.float64))
