@@ -24,9 +24,11 @@ is fixed when the first kernel module is imported.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import types
+from pathlib import Path
 
 ENV = "ESACO_KERNELS"
 
@@ -151,7 +153,7 @@ def njit(*args, **options):
 
 def _decorate(f, options):
     if mode() == "jit":
-        return _numba().njit(**options)(f)
+        return _fresh(_numba().njit(**options)(f))
     module, manifest = _aot
     variants = [
         (getattr(module, name), _checker(spec))
@@ -200,9 +202,81 @@ class _Kernel:
             twin = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
             twin.__qualname__, twin.__module__ = f.__qualname__, f.__module__
             twin.__kwdefaults__ = f.__kwdefaults__
-            self._jit = numba.njit(**self._options)(twin)
+            self._jit = _fresh(numba.njit(**self._options)(twin))
             names[f.__name__] = self._jit  # a kernel that calls itself calls its JIT twin
         return self._jit
+
+
+# numba's disk cache (`cache=True`) keys each kernel on its own source file's stamp alone: a
+# kernel compiled with another module's kernels in it (core.smoothing's call core.geometry_jit's
+# segment test, the colony's loop core.jit's atomic counter) is not compiled again when only
+# that other module changes, and would go on running its old code. So the cached kernels of these
+# modules are one entry, keyed on all their sources together: when any of them changes, all of
+# their cached code is dropped (`drop_stale_cache`) before the process loads any of it, and numba
+# compiles it afresh (a minute or two, as after an edit to the kernel's own module).
+KERNEL_SOURCES = (
+    "colony.py",
+    "smoothing.py",
+    "taut.py",
+    "geometry_jit.py",
+    "grid_jit.py",
+    "jit.py",
+)
+CACHE_STAMP = "esaco-kernel-sources.key"
+_CHECKED: set[str] = set()  # the cache folders checked in this process
+
+
+def sources_key(folder: Path | None = None) -> str:
+    """The hash of KERNEL_SOURCES' contents (in `folder`, by default this package)."""
+    folder = Path(__file__).resolve().parent if folder is None else Path(folder)
+    h = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        h.update(name.encode() + b"\0" + (folder / name).read_bytes() + b"\0")
+    return h.hexdigest()[:32]
+
+
+def drop_stale_cache(folder, key: str) -> list[str]:
+    """Remove numba's cached kernels of KERNEL_SOURCES from the cache `folder` unless its stamp
+    holds `key`, then write the stamp; the names removed. Other modules' cached code stays."""
+    folder = Path(folder)
+    stamp = folder / CACHE_STAMP
+    try:
+        if stamp.read_text() == key:
+            return []
+    except OSError:
+        pass  # no stamp: a cache of unknown sources (or none yet)
+    stems = tuple(Path(n).stem + "." for n in KERNEL_SOURCES)
+    removed = []
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        entries = sorted(folder.iterdir())
+    except OSError:
+        return removed  # numba cannot cache there either: nothing to keep consistent
+    for p in entries:
+        if p.name.startswith(stems) and p.suffix in (".nbi", ".nbc"):
+            try:
+                p.unlink()
+                removed.append(p.name)
+            except OSError:
+                pass  # another process dropped it first (or numba could not write there)
+    tmp = folder / f".{CACHE_STAMP}.{os.getpid()}"
+    try:
+        tmp.write_text(key)
+        os.replace(tmp, stamp)  # whole or not at all
+    except OSError:
+        pass
+    return removed
+
+
+def _fresh(dispatcher):
+    """`dispatcher`, its cache folder checked once in this process (`drop_stale_cache`) before
+    any of its kernels is loaded from it."""
+    cache = getattr(dispatcher, "_cache", None)
+    folder = getattr(cache, "_cache_path", None)  # numba's FunctionCache; NullCache has none
+    if folder is not None and folder not in _CHECKED:
+        _CHECKED.add(folder)
+        drop_stale_cache(folder, sources_key())
+    return dispatcher
 
 
 _FETCH_ADD = []
