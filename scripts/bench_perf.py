@@ -51,6 +51,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -89,8 +90,6 @@ class WarmServer:
     """`esaco serve --detach` in a folder of its own, for the rows measured with a server."""
 
     def __enter__(self) -> dict:
-        import tempfile
-
         self.dir = tempfile.mkdtemp(prefix="esaco-bench-")
         self.env = bench_env(ESACO_SERVER="manual", ESACO_SERVER_DIR=self.dir)
         p = subprocess.run(
@@ -197,8 +196,6 @@ sys.exit(code)
 
 def overlap_timeline(scenario: Path, runs: int) -> dict:
     """Median time (from the spawn) of each step of the two-process `esaco plan`."""
-    import tempfile
-
     env = bench_env()
     rows = []
     for i in range(runs + 1):  # the first fills the caches
@@ -297,36 +294,47 @@ def with_resolution(s, cm: float):
 
 # ------------------------------------------------------------------ the terminal app
 
+# Run as a script file, as `.venv/bin/esaco-tui` is: its top imports the app, and
+# multiprocessing's spawn would run it again in the app's planning child if the app let it
+# (esaco_tui/data/planning.py); a `python -c` probe would never show that cost.
 APP_PROBE = r"""
-import asyncio, json, sys, time, tempfile, shutil
-from pathlib import Path
-src = Path(sys.argv[1]); runs = int(sys.argv[2])
-tmp = Path(tempfile.mkdtemp()); path = tmp / src.name; shutil.copy(src, path)
+import asyncio, json, shutil, sys, tempfile, time
 t_open = time.perf_counter()
-from textual.widgets import DataTable, Input, SelectionList
-from esaco_tui.app import EsacoApp
-from esaco_tui.data.document import ScenarioDocument
-out = {}
-async def go():
-    app = EsacoApp(ScenarioDocument.open(path), record_dir=str(tmp / "rec"))
-    async with app.run_test(size=(120, 40)) as pilot:
-        await pilot.pause()
-        out["open"] = time.perf_counter() - t_open
-        sl = app.query_one("#planners", SelectionList)
-        sl.deselect_all(); sl.select("esaco")
-        app.query_one("#runs-per-planner", Input).value = str(runs)
-        table = app.query_one("#table4", DataTable)
-        t0 = time.perf_counter()
-        await pilot.press("ctrl+r")
-        while table.row_count < 1:
-            await pilot.pause(0.005)
-        out["first_row"] = time.perf_counter() - t0
-        while table.row_count < runs or app.query_one("#run").disabled:
-            await pilot.pause(0.02)
-        out["runtime_s"] = [r.result.runtime_s for r in app.runs_tab.runs]
-        out["seeds"] = [r.result.seed for r in app.runs_tab.runs]
-asyncio.run(go())
-print(json.dumps(out))
+from esaco_tui.app import EsacoApp  # the console script's top line
+from pathlib import Path
+
+
+def run():
+    src = Path(sys.argv[1]); runs = int(sys.argv[2])
+    tmp = Path(tempfile.mkdtemp()); path = tmp / src.name; shutil.copy(src, path)
+    from textual.widgets import DataTable, Input, SelectionList
+    from esaco_tui.data.document import ScenarioDocument
+    out = {}
+
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(path), record_dir=str(tmp / "rec"))
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.pause()
+            out["open"] = time.perf_counter() - t_open
+            sl = app.query_one("#planners", SelectionList)
+            sl.deselect_all(); sl.select("esaco")
+            app.query_one("#runs-per-planner", Input).value = str(runs)
+            table = app.query_one("#table4", DataTable)
+            t0 = time.perf_counter()
+            await pilot.press("ctrl+r")
+            while table.row_count < 1:
+                await pilot.pause(0.005)
+            out["first_row"] = time.perf_counter() - t0
+            while table.row_count < runs or app.query_one("#run").disabled:
+                await pilot.pause(0.02)
+            out["runtime_s"] = [r.result.runtime_s for r in app.runs_tab.runs]
+            out["seeds"] = [r.result.seed for r in app.runs_tab.runs]
+    asyncio.run(go())
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    run()
 """
 
 
@@ -345,7 +353,9 @@ def cli_runtimes(env: dict, runs: int = 3) -> list[float] | str:
 
 def app_rows(runs: int, env: dict | None = None) -> dict | str:
     env = env or bench_env()
-    cmd = [PY, "-c", APP_PROBE, str(PAPER), str(runs)]
+    probe = Path(tempfile.mkdtemp()) / "esaco_tui_probe.py"
+    probe.write_text(APP_PROBE)
+    cmd = [PY, str(probe), str(PAPER), str(runs)]
     subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     if p.returncode != 0:

@@ -28,10 +28,12 @@ import multiprocessing as mp
 import os
 import pickle
 import queue
+import sys
 import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from multiprocessing import resource_tracker
 
 PROGRESS_PERIOD_S = 0.05  # at most one progress report per this long (and the first and last)
@@ -289,6 +291,28 @@ class _ServedChild:
         pass
 
 
+@contextmanager
+def _main_script_hidden():
+    """While a spawned child starts: multiprocessing's spawn runs the parent's main script again
+    in the child, as `__mp_main__`, in case what it pickled lives there. The app's is
+    `esaco-tui`, whose top line imports the whole app (Textual, its widgets, plotext: about
+    0.45 s of the child's start, on the core the app itself is opening on), and the child's
+    target lives in this module, so the script (or the module run with `-m`) is left out, as
+    multiprocessing does for a main module without a file (an interactive session). Planners
+    the app registers by import come by name (`plugins`)."""
+    main = sys.modules.get("__main__")
+    if main is None or not hasattr(main, "__file__"):
+        yield
+        return
+    path, spec = main.__file__, getattr(main, "__spec__", None)
+    del main.__file__
+    main.__spec__ = None  # `python -m esaco_tui.app`: spawn would import it by name
+    try:
+        yield
+    finally:
+        main.__file__, main.__spec__ = path, spec
+
+
 class PlanningProcess:
     """One child process that plans, one job at a time (see the module docstring)."""
 
@@ -332,7 +356,8 @@ class PlanningProcess:
             name="esaco-planner",
             daemon=True,
         )
-        self._proc.start()
+        with _main_script_hidden():
+            self._proc.start()
 
     def _call(self, kind: str, args, on_message, cancelled: Callable[[], bool]):
         """Send one job and wait for its answer, relaying progress and cancel meanwhile."""

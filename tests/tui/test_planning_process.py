@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from core import scenario as sc
 from esaco_tui.data.planning import PlanningProcess
@@ -49,3 +50,55 @@ def test_a_plan_asked_for_during_the_warm_up_skips_its_short_run_and_plans_the_s
     assert hurried.motion is not None and full.motion is not None
     assert np.array_equal(hurried.motion.trajectory.q, full.motion.trajectory.q)
     assert hurried.motion.min_clearance == full.motion.min_clearance
+
+
+MAIN_LIKE_THE_CONSOLE_SCRIPT = """\
+import sys
+from esaco_tui.app import main  # the top of .venv/bin/esaco-tui
+
+if __name__ == "__main__":
+    from esaco_tui.data.planning import PlanningProcess
+
+    proc = PlanningProcess(["probe_plugin"])
+    proc.start()  # answers once the child has imported its plugins and warmed up
+    proc.close()
+"""
+
+PROBE_PLUGIN = """\
+import os, sys
+heavy = [m for m in ("textual", "esaco_tui.app", "plotext") if m in sys.modules]
+with open(os.environ["PROBE_OUT"], "w") as f:
+    f.write(",".join(heavy) or "none")
+"""
+
+
+@pytest.mark.parametrize("how", ["script", "module"])
+def test_the_planning_child_does_not_import_the_apps_main_script(tmp_path, how):
+    """multiprocessing's spawn runs the parent's main script again in the child (to find what
+    it pickled there); the app's is `esaco-tui`, whose top imports the whole app (Textual, about
+    0.4 s), which the planning child never uses; `python -m` it imports by name."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "esaco_tui_like.py").write_text(MAIN_LIKE_THE_CONSOLE_SCRIPT)
+    (tmp_path / "probe_plugin.py").write_text(PROBE_PLUGIN)
+    out = tmp_path / "child-modules.txt"
+    repo = Path(__file__).resolve().parents[2]
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(repo), str(tmp_path)]),
+        PROBE_OUT=str(out),
+        ESACO_SERVER="off",
+    )
+    main = [str(tmp_path / "esaco_tui_like.py")] if how == "script" else ["-m", "esaco_tui_like"]
+    done = subprocess.run(
+        [sys.executable, *main],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert out.read_text() == "none"
