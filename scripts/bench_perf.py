@@ -29,10 +29,13 @@ Rows and how each is measured:
   (`ompl-rrtconnect`, the same exact checker).
 - grid rows: the grid build (free cells, moves, exact tests near the boxes) and the walk from the
   start that answers "is the goal reachable", median of several builds.
-- the terminal app (skipped with --quick or when the app cannot be driven headless): from the
-  key that starts a run to the result row in Table 4, in a Textual pilot (the app's own worker),
-  and the app's ESACO `runtime_s` over the CLI's for the same seeds 1-3, one run each: the CLI's
-  as `esaco plan --algorithm esaco --seed 1 --runs 3 --json` reports them, in a fresh process as
+- the terminal app (skipped with --quick or when the app cannot be driven headless), started
+  as a script file as `esaco-tui` is: from the key that starts a run (ctrl+r pressed as soon as
+  the app is up) to the result row in Table 4, in a Textual pilot (the app's own worker), and the
+  app's ESACO `runtime_s` over the CLI's for the same seeds 1-6, one run each, three sessions of
+  each in turn (all their runs pooled; the first row and the open time are medians of the
+  sessions): the CLI's
+  as `esaco plan --algorithm esaco --seed 1 --runs 6 --json` reports them, in a fresh process as
   the app is (its planning child on the kernels compiled ahead of time, one thread, while the
   command loads the arm stage on the other core), and with the warm server beside the app's run
   with it (both forks of the server); beside them the same seeds in this warm process (numba's
@@ -338,12 +341,18 @@ if __name__ == "__main__":
 """
 
 
-def cli_runtimes(env: dict, runs: int = 3) -> list[float] | str:
+# The app against `esaco plan`: rounds of both in turn, seeds 1..APP_SEEDS in each.
+APP_ROUNDS = 3
+APP_SEEDS = 6
+
+
+def cli_runtimes(env: dict, runs: int = APP_SEEDS, warm: bool = True) -> list[float] | str:
     """`runtime_s` of seeds 1..runs as `esaco plan --json` reports them, in one fresh process
-    (after one unmeasured run, as every process row), ESACO on the paper scene."""
+    (after one unmeasured run with `warm`, as every process row), ESACO on the paper scene."""
     cmd = [*ESACO, "plan", str(PAPER), "--algorithm", "esaco", "--seed", "1", "--runs", str(runs)]
     cmd.append("--json")
-    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
+    if warm:
+        subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     rows = [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
     if p.returncode != 0 or len(rows) != runs:
@@ -351,16 +360,40 @@ def cli_runtimes(env: dict, runs: int = 3) -> list[float] | str:
     return [r["runtime_s"] for r in rows]
 
 
-def app_rows(runs: int, env: dict | None = None) -> dict | str:
+def app_rows(runs: int, env: dict | None = None, warm: bool = True) -> dict | str:
+    """One app session (after one unmeasured one, with `warm`): its open time, ctrl+r to the
+    first row, and the `runtime_s` of seeds 1..runs."""
     env = env or bench_env()
     probe = Path(tempfile.mkdtemp()) / "esaco_tui_probe.py"
     probe.write_text(APP_PROBE)
     cmd = [PY, str(probe), str(PAPER), str(runs)]
-    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
+    if warm:
+        subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     if p.returncode != 0:
         return (p.stderr.strip().splitlines() or ["failed"])[-1][:160]
     return json.loads(p.stdout.splitlines()[-1])
+
+
+def app_and_cli(env: dict, rounds: int = APP_ROUNDS, runs: int = APP_SEEDS):
+    """The app and `esaco plan --json` in turn, `rounds` times, seeds 1..runs each (one
+    process each): (the app's open and first-row times, medians over the rounds, and every
+    `runtime_s`; the CLI's every `runtime_s`), or a line saying what failed in place of
+    either. In turn, so that a slow minute falls on both."""
+    opens, firsts, app_t, cli_t = [], [], [], []
+    for r in range(rounds):
+        app = app_rows(runs, env, warm=r == 0)
+        if not isinstance(app, dict):
+            return app, None
+        opens.append(app["open"])
+        firsts.append(app["first_row"])
+        app_t += app["runtime_s"]
+        pooled = {"open": med(opens), "first_row": med(firsts), "runtime_s": app_t}
+        cli = cli_runtimes(env, runs, warm=r == 0)
+        if not isinstance(cli, list):
+            return pooled, cli
+        cli_t += cli
+    return pooled, cli_t
 
 
 # ------------------------------------------------------------------ main
@@ -408,8 +441,7 @@ def main() -> int:
     )
     with WarmServer() as served_env:
         plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
-        app_served = None if args.quick else app_rows(3, served_env)
-        cli_served = None if args.quick else cli_runtimes(served_env)
+        app_served, cli_served = (None, None) if args.quick else app_and_cli(served_env)
     bc = breakdown("check", PAPER, args.runs)
     bp = breakdown("plan", PAPER, args.runs)
     timeline = overlap_timeline(PAPER, args.runs)
@@ -442,23 +474,22 @@ def main() -> int:
     )
 
     # the terminal app
-    app = None if args.quick else app_rows(3)
-    cli_cold = None if args.quick else cli_runtimes(bench_env())
+    app, cli_cold = (None, None) if args.quick else app_and_cli(bench_env())
     paper = sc.load(PAPER)
     # one run per seed, as the app makes them: like with like (the least of 3 would favour the CLI)
-    cli_esaco = planner_times(paper, "esaco", range(1, 4), arm=True, reps=1)
+    cli_esaco = planner_times(paper, "esaco", range(1, APP_SEEDS + 1), arm=True, reps=1)
     if isinstance(app, dict):
         rows.append(
             (
                 "first plan after `esaco-tui` opens (key to row in Table 4)",
                 f"{app['first_row']:.2f} s",
                 "≤ 1.0 s",
-                f"app open {app['open']:.2f} s",
+                f"app open {app['open']:.2f} s; medians of {APP_ROUNDS} sessions",
             )
         )
     ratio_what = (
-        "app's ESACO time / CLI's ESACO time, same seeds 1-3 (`esaco plan --json`; fresh"
-        " processes both)"
+        f"app's ESACO time / CLI's ESACO time, same seeds 1-{APP_SEEDS}, {APP_ROUNDS} rounds in"
+        " turn (`esaco plan --json`; fresh processes both)"
     )
     if isinstance(app, dict) and isinstance(cli_cold, list):
         a_med, c_med = med(app["runtime_s"]), med(cli_cold)
