@@ -5,6 +5,7 @@ is the reference it is tested against (tests/unit/test_grid_build.py)."""
 from __future__ import annotations
 
 import numpy as np
+
 from core.jit import njit
 
 

@@ -19,10 +19,10 @@ is not clear is dropped in favour of its input.
 from __future__ import annotations
 
 import numpy as np
-from core.jit import njit
 
 from core.collision import BoxChecker
 from core.geometry_jit import segment_free
+from core.jit import njit
 
 
 @njit(cache=True)

@@ -22,10 +22,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from core.jit import njit
 
 from core.collision import BoxChecker
 from core.geometry import path_length, segment_hits_box
+from core.jit import njit
 
 SMOOTH = 1e-9  # metres: see _bends_newton
 LIFT = 1e-6  # metres: bends sit this far outside the edge they wrap, in both of its normals

@@ -314,9 +314,8 @@ def detach(idle_exit_s: float, timeout_s: float = 300.0) -> int:
 def _warm_up(log) -> None:
     """Import and first-use everything `esaco plan` needs, by planning the paper scene once (to
     /dev/null) in this process: kernels, grid and arm mask, toppra, pinocchio, fcl."""
-    from esaco_tui import cli, overlap
-
     from core import jit
+    from esaco_tui import cli, overlap
 
     # Its runs are forks of this process, after it planned: a threading layer that survives a
     # fork (core.jit; GNU OpenMP does not).

@@ -61,7 +61,11 @@ def test_the_key_changes_with_every_input():
     moved = [(n, lo + [0.0, 0.0, 0.001], hi + [0.0, 0.0, 0.001]) for n, lo, hi in obstacles]
     other_end = q + np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 1e-12]
     lighter = dataclasses.replace(arm, home=tuple(np.asarray(arm.home) + 1e-9))
-    variants = [(arm, moved, home, q), (arm, obstacles, home, other_end), (lighter, obstacles, home, q)]
+    variants = [
+        (arm, moved, home, q),
+        (arm, obstacles, home, other_end),
+        (lighter, obstacles, home, q),
+    ]
     for i, (a, obs, q0, q1) in enumerate(variants, start=2):
         got = motion.leg(a, obs, q0, q1)
         assert len(motion._LEGS) == i  # not taken from the memo
