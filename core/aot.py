@@ -33,18 +33,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from core.jit import KERNEL_SOURCES
+
 NAME = "esaco_kernels"
 HERE = Path(__file__).resolve().parent
-SOURCES = (
-    "colony.py",
-    "smoothing.py",
-    "taut.py",
-    "geometry_jit.py",
-    "grid_jit.py",
-    "jit.py",
-    "aot.py",
-    "kernels.py",  # ENTRY: which kernels the module exports
-)
+# The kernel modules (those whose JIT cache is one entry too, core.jit), then this builder and
+# the list of kernels the module exports (core.kernels.ENTRY).
+SOURCES = (*KERNEL_SOURCES, "aot.py", "kernels.py")
 # Scenes whose runs give the signatures (beside core.planners.warm_up's tiny one): the paper's.
 SCENES = ("paper-3-obstacles.toml", "paper-scenario-1.toml")
 

@@ -47,6 +47,7 @@ after is printed with the figures.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -360,13 +361,19 @@ def cli_runtimes(env: dict, runs: int = APP_SEEDS, warm: bool = True) -> list[fl
     return [r["runtime_s"] for r in rows]
 
 
+@functools.cache
+def _app_probe() -> Path:
+    """APP_PROBE as a script file, written once a run."""
+    probe = Path(tempfile.mkdtemp(prefix="esaco-bench-")) / "esaco_tui_probe.py"
+    probe.write_text(APP_PROBE)
+    return probe
+
+
 def app_rows(runs: int, env: dict | None = None, warm: bool = True) -> dict | str:
     """One app session (after one unmeasured one, with `warm`): its open time, ctrl+r to the
     first row, and the `runtime_s` of seeds 1..runs."""
     env = env or bench_env()
-    probe = Path(tempfile.mkdtemp()) / "esaco_tui_probe.py"
-    probe.write_text(APP_PROBE)
-    cmd = [PY, str(probe), str(PAPER), str(runs)]
+    cmd = [PY, str(_app_probe()), str(PAPER), str(runs)]
     if warm:
         subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False, timeout=600)
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
