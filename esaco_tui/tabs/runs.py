@@ -45,6 +45,7 @@ from esaco_tui.messages import (
 )
 from esaco_tui.tabs import while_shown
 from esaco_tui.widgets.convergence import ConvergencePlot
+from esaco_tui.widgets.results_table import ResultsTable
 from esaco_tui.widgets.run_progress import RunProgress
 
 DEFAULT_SELECTED = ("aco", "eaco", "esaco", "astar")
@@ -85,7 +86,7 @@ class RunsTab(Vertical):
             "Runs (Table 4) iter: to best; coll 1: path hits a box; arm: whole arm",
             classes="section",
         )
-        t4 = DataTable(id="table4", cursor_type="row", zebra_stripes=True)
+        t4 = ResultsTable(id="table4", cursor_type="row", zebra_stripes=True)
         t4.add_columns(*TABLE4_COLUMNS)
         yield t4
         yield Label("Per planner (Table 5; std = sample standard deviation)", classes="section")
@@ -247,9 +248,19 @@ class RunsTab(Vertical):
         row = self._row(m.index)
         if row:
             row.advance(0, 1)
-            self.query_one("#progress").scroll_to_widget(row, animate=False)
+            self._keep_in_view(row)
         a, s = self.jobs[m.index]
         self.query_one(ConvergencePlot).live = (f"{a} s{s}", [])
+
+    def _keep_in_view(self, row: RunProgress) -> None:
+        """Scroll the run list a page at a time: when the running row is out of view, it becomes
+        the top one. A scroll repaints the whole screen (Textual redraws every widget after a
+        scroll that follows a layout, 60-75 ms here), so scrolling to each run in turn, one row
+        at a time, cost a full repaint per run once the list was longer than its box."""
+        prog = self.query_one("#progress", VerticalScroll)
+        y, top, shown = row.virtual_region.y, prog.scroll_y, prog.scrollable_content_region.height
+        if not top <= y < top + max(shown, 1):
+            prog.scroll_to(y=y, animate=False)
 
     @on(RunProgressed)
     @while_shown
