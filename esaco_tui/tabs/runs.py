@@ -254,9 +254,9 @@ class RunsTab(Vertical):
 
     def _keep_in_view(self, row: RunProgress) -> None:
         """Scroll the run list a page at a time: when the running row is out of view, it becomes
-        the top one. A scroll repaints the whole screen (Textual redraws every widget after a
-        scroll that follows a layout, 60-75 ms here), so scrolling to each run in turn, one row
-        at a time, cost a full repaint per run once the list was longer than its box."""
+        the top one. Each scroll of the list repainted the whole screen (60-75 ms here:
+        Textual's scroll path found every widget moved, docs/benchmarks.md), so scrolling to each
+        run in turn, a row at a time, cost a full repaint per run once the list outgrew its box."""
         prog = self.query_one("#progress", VerticalScroll)
         y, top, shown = row.virtual_region.y, prog.scroll_y, prog.scrollable_content_region.height
         if not top <= y < top + max(shown, 1):
