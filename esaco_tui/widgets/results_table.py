@@ -2,10 +2,11 @@
 whole screen.
 
 Textual's DataTable sets its scrollable size (`virtual_size`) when a row is added, and that
-reactive asks for a layout: in Textual a layout is of the whole screen, and on the runs tab each
-one cost 48-62 ms of the app's process, followed by a repaint of every widget it moved or
-exposed (docs/benchmarks.md, "The app's screen during a batch"). A 10-run batch made about ten
-of them for Table 4 alone, on the cores the planning process runs on.
+reactive asks for a layout: in Textual a layout is of the whole screen (48-62 ms on the runs
+tab, with the repaint after it). A 10-run batch made about ten of them for Table 4 alone.
+Measured (docs/benchmarks.md, "The round's fourth part"): over 30 runs this table takes the
+screen's layouts from 45-51 to 16-17, but the app's CPU over the batch about the same, as the
+repaints a new row still needs are most of that cost.
 
 Table 4's size is set by the stylesheet (`height: 1fr`, the full width), not by its rows, so a
 new row changes what it draws, not where anything is. Here its scrollable size repaints the
