@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.jit import fetch_add, njit, prange
+from core.jit import fetch_add, njit, prange, prefetch
 
 N_MOVES = 26
 # `dep[i]` (int64): bit d set when move d of cell i has been deposited on, and from bit ROW_SHIFT
@@ -90,6 +90,8 @@ def stream_seed(seed, index):
 # its exact roulette does (`_walk`).
 TRIES = 8
 PROPOSALS = 16
+# How many moves ahead of a deposit the line of its cell's `dep` is asked for (`_deposit`).
+AHEAD = 4
 
 
 @njit(cache=True, nogil=True)
@@ -224,6 +226,8 @@ def _walk(
         row = (dv >> ROW_SHIFT) - 1  # the cell's row of tau; -1: never deposited on
         if not heuristic_only:
             m = dv & MOVE_BITS
+            if row >= 0:
+                prefetch(tau, row)
             while m != 0:  # the deposited moves, lowest first (one pass per set bit)
                 low = m & -m
                 m ^= low
@@ -263,8 +267,13 @@ def _walk(
                         z, u = _next(z)
                         q = int(u * N_MOVES)
                         if q < N_MOVES and (vm >> q) & 1:
+                            jq = cur + delta[q]
+                            # Accepted, the move's tabu test reads stamp[jq] and the next
+                            # decision dep[jq]: their lines come in beside hrow[jq]'s.
+                            prefetch(stamp, jq)
+                            prefetch(dep, jq)
                             z, u = _next(z)
-                            if u * hm < hrow[cur + delta[q], 0] * eta_dir[q]:
+                            if u * hm < hrow[jq, 0] * eta_dir[q]:
                                 c = q
                                 break
                     if c < 0:
@@ -386,6 +395,8 @@ def sight_length(coords, cells, m, boxes, tol):
         j = a + 1
         while j + 1 < m:
             cb = cells[j + 1]
+            if j + 2 < m:
+                prefetch(coords, cells[j + 2])
             free = True
             for b in range(boxes.shape[0]):
                 t0 = 0.0
@@ -434,8 +445,14 @@ def _deposit(delta, tau, dep, used, base, g, tau_max, start, dirs, n_moves, amou
     cur = start
     raw = amount / g
     cap = tau_max / g
+    ahead = cur  # the cell AHEAD moves on, whose dep line is asked for now
+    for i in range(min(AHEAD, n_moves)):
+        ahead += delta[dirs[i]]
     for i in range(n_moves):
         d = dirs[i]
+        if i + AHEAD < n_moves:
+            prefetch(dep, ahead)
+            ahead += delta[dirs[i + AHEAD]]
         v = dep[cur]
         row = (v >> ROW_SHIFT) - 1
         if row < 0:

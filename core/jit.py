@@ -199,6 +199,8 @@ class _Kernel:
             for k, v in list(names.items()):
                 if v is _fetch_add_stand_in:
                     names[k] = _fetch_add()
+                elif v is _prefetch_stand_in:
+                    names[k] = _prefetch()
             twin = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
             twin.__qualname__, twin.__module__ = f.__qualname__, f.__module__
             twin.__kwdefaults__ = f.__kwdefaults__
@@ -317,6 +319,56 @@ def _fetch_add():
     return _FETCH_ADD[0]
 
 
+_PREFETCH = []
+
+
+def _prefetch():
+    """`prefetch(array, i)`: asks the CPU to bring the cache line of array[i] (a 1-D array) in,
+    without waiting for it (LLVM's llvm.prefetch, a read kept in every level). No result, no
+    effect on what the kernel computes: where a load would miss, issuing it early lets it
+    overlap with the loads before it."""
+    if not _PREFETCH:
+        _numba()
+        from llvmlite import ir
+        from numba.core import cgutils, types
+        from numba.extending import intrinsic
+
+        @intrinsic
+        def prefetch(typingctx, array, index):
+            # array[index] of a 1-D array, or the row array[index] (its first item) of a 2-D one
+            if not (
+                isinstance(array, types.Array)
+                and array.ndim in (1, 2)
+                and isinstance(index, types.Integer)
+            ):
+                return None
+
+            def codegen(context, builder, signature, args):
+                aryty, idxty = signature.args
+                ary = context.make_array(aryty)(context, builder, args[0])
+                i = context.cast(builder, args[1], idxty, types.intp)
+                at = [i] + [context.get_constant(types.intp, 0)] * (aryty.ndim - 1)
+                ptr = cgutils.get_item_pointer(context, builder, aryty, ary, at)
+                i8p = ir.IntType(8).as_pointer()
+                i32 = ir.IntType(32)
+                fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+                fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+                builder.call(
+                    fn,
+                    [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)],
+                )
+                return context.get_dummy_value()
+
+            return types.void(array, index), codegen
+
+        _PREFETCH.append(prefetch)
+    return _PREFETCH[0]
+
+
+def _prefetch_stand_in(array, i):
+    """`prefetch` in a process on the ahead-of-time kernels: nothing to do in Python."""
+
+
 def _fetch_add_stand_in(counter, i):
     """`fetch_add` in a process on the ahead-of-time kernels, in Python (one thread)."""
     old = counter[i]
@@ -403,4 +455,6 @@ def __getattr__(name):
     # the compiled one).
     if name == "fetch_add":
         return _fetch_add() if mode() == "jit" else _fetch_add_stand_in
+    if name == "prefetch":
+        return _prefetch() if mode() == "jit" else _prefetch_stand_in
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
