@@ -196,6 +196,12 @@ def _walk(
 
     Written as one function on purpose: numba reference-counts the array arguments of every call,
     even an inlined one, which cost more than a decision itself.
+
+    On a grid whose tables outgrow the core's cache (0.25 cm: 1 M cells) most of a decision is
+    waiting on memory, a miss costing about 150 ns on the machines of docs/benchmarks.md. So the
+    lines a decision is about to read are asked for (`prefetch`, a hint that changes no value)
+    beside the load it waits on: a proposed move's stamp and dep with its eta, the cell's row of
+    tau before its deposited moves are read.
     """
     ex_d = np.empty(N_MOVES, np.int64)
     ex_cum = np.empty(N_MOVES, np.float64)
