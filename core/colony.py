@@ -153,7 +153,8 @@ def _walk(
     use_omega,
     die,
     stamp,
-    mark,
+    seen,
+    drop,
     cells,
     dirs,
     max_steps,
@@ -165,9 +166,13 @@ def _walk(
     and `eta_dir` already raised to the power beta (their product is eta^beta); `delta[d]` is the
     index offset of move d (the move d from cell i, when valid, goes to i + delta[d]).
 
-    `stamp[c]` is (mark << 32) | (position of c on the walk) for the cells this ant has visited
-    (tabu), and below mark << 32 for the others (earlier ants' marks are smaller); the position
-    lets `_remove_loops` find walk cells without another array.
+    The cells this ant has visited (tabu) are the set bits of `seen` (bit c & 63 of word c >> 6;
+    all clear when the ant starts, and cleared again when it is done: `clear_seen`), and
+    `stamp[c]` is the position of such a cell on the walk (read only where its bit is set, so
+    never cleared), which lets `_remove_loops` find walk cells. The cells the ant stepped back
+    from are `drop[1 : 1 + drop[0]]`. The bits are 1/64 of the stamps' size: at 0.25 cm (1 M
+    cells) 128 KB a thread, which stays in the core's cache where the stamps (8 MB) did not,
+    so the tabu tests, several a decision, read no memory that misses.
 
     Eq. 11 (ACO) or Eq. 14 (EACO, `use_omega`): for each decision omega0 ~ U[0, 1]; omega0 <= omega
     chooses by the heuristic alone, otherwise by pheromone and heuristic. Moves to cells already
@@ -177,7 +182,7 @@ def _walk(
     How a decision is made. Its distribution is the roulette over the allowed moves with weights
     w_d = tau_d^alpha * eta_d^beta (eta_d^beta alone by the heuristic): the distribution over all
     valid moves conditioned on the move's cell not being tabu. So a move is drawn from the valid
-    moves and kept when its cell is not tabu (rejection; only the drawn cell's mark is read); after
+    moves and kept when its cell is not tabu (rejection; only the drawn cell's tabu bit is read); after
     TRIES tabu draws (mostly a dead end) the exact scan of the allowed moves decides, the roulette
     as it was always made. Both ways give that same distribution.
 
@@ -200,8 +205,8 @@ def _walk(
     On a grid whose tables outgrow the core's cache (0.25 cm: 1 M cells) most of a decision is
     waiting on memory, a miss costing about 150 ns on the machines of docs/benchmarks.md. So the
     lines a decision is about to read are asked for (`prefetch`, a hint that changes no value)
-    beside the load it waits on: a proposed move's stamp and dep with its eta, the cell's row of
-    tau before its deposited moves are read.
+    beside the load it waits on: a proposed move's dep with its eta, the cell's row of tau
+    before its deposited moves are read.
     """
     ex_d = np.empty(N_MOVES, np.int64)
     ex_cum = np.empty(N_MOVES, np.float64)
@@ -211,11 +216,13 @@ def _walk(
     c0 = _clamp(base * g, tau_min, tau_max)
     c0a = c0 if alpha == 1.0 else c0**alpha
     z = rng[0]
-    key = np.int64(mark) << 32
     cells[0] = start
-    stamp[start] = key
+    stamp[start] = 0
+    seen[start >> 6] |= np.int64(1) << (start & 63)
     n_cells = 1
+    n_drop = 0
     steps = 0
+    ok = True
     while cells[n_cells - 1] != goal:
         cur = cells[n_cells - 1]
         heuristic_only = False
@@ -239,7 +246,7 @@ def _walk(
                 m ^= low
                 e = _BIT_INDEX[((low * _DEBRUIJN) & 0xFFFFFFFF) >> 27]
                 j = cur + delta[e]
-                if stamp[j] < key:
+                if ((seen[j >> 6] >> (j & 63)) & 1) == 0:
                     t = tau[row, e]
                     if t == 0.0:
                         t = base
@@ -274,9 +281,8 @@ def _walk(
                         q = int(u * N_MOVES)
                         if q < N_MOVES and (vm >> q) & 1:
                             jq = cur + delta[q]
-                            # Accepted, the move's tabu test reads stamp[jq] and the next
-                            # decision dep[jq]: their lines come in beside hrow[jq]'s.
-                            prefetch(stamp, jq)
+                            # Accepted, the next decision reads dep[jq]: its line comes in
+                            # beside hrow[jq]'s.
                             prefetch(dep, jq)
                             z, u = _next(z)
                             if u * hm < hrow[jq, 0] * eta_dir[q]:
@@ -292,7 +298,8 @@ def _walk(
                                 c = q  # the last valid move, if r is within rounding of ht
                                 if acc > r:
                                     break
-                if stamp[cur + delta[c]] < key:
+                jc = cur + delta[c]
+                if ((seen[jc >> 6] >> (jc & 63)) & 1) == 0:
                     d = c
                     break
         if d < 0:
@@ -302,7 +309,7 @@ def _walk(
             tot = 0.0
             for q in range(N_MOVES):
                 j = nbr[cur, q]
-                if j < 0 or stamp[j] >= key:
+                if j < 0 or ((seen[j >> 6] >> (j & 63)) & 1) != 0:
                     continue
                 h = hrow[j, 0] * eta_dir[q]
                 if heuristic_only:
@@ -336,34 +343,51 @@ def _walk(
                 d = cand_d[pick]
         if d < 0:
             if die:
-                rng[0] = z
-                return 0
+                ok = False
+                break
             n_cells -= 1  # step back; the dead-end cell stays tabu
+            drop[1 + n_drop] = cur
+            n_drop += 1
             if n_cells == 0:
-                rng[0] = z
-                return 0
+                ok = False
+                break
             continue
         j = cur + delta[d]
         dirs[n_cells - 1] = d
         cells[n_cells] = j
-        stamp[j] = key | n_cells
+        stamp[j] = n_cells
+        seen[j >> 6] |= np.int64(1) << (j & 63)
         n_cells += 1
         steps += 1
         if steps > max_steps:
-            rng[0] = z
-            return 0
+            ok = False
+            break
     rng[0] = z
+    drop[0] = n_drop
+    if not ok:
+        clear_seen(seen, cells, n_cells, drop)
+        return 0
     return n_cells
 
 
+@njit(cache=True, inline="always")
+def clear_seen(seen, cells, n_cells, drop):
+    """Clear an ant's bits of `seen` (`_walk`): the words of its walk's cells and of the cells
+    it stepped back from, whose bits are all that ant's."""
+    for i in range(n_cells):
+        seen[cells[i] >> 6] = 0
+    for i in range(drop[0]):
+        seen[drop[1 + i] >> 6] = 0
+
+
 @njit(cache=True)
-def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, mark, out_cells, out_dirs):
+def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, seen, out_cells, out_dirs):
     """ESACO's in-search smoothing, first half: from each cell of the walk, jump to the farthest
     later cell of the walk that is one valid move away (this removes loops and detours).
 
-    The walk's own stamps tell where a cell is on it (`_walk`); a cell the ant stepped back from
-    keeps a stale position, so a position counts only where the walk has that cell."""
-    key = np.int64(mark) << 32
+    The walk's own stamps tell where a cell is on it, for the cells whose `seen` bit is set
+    (`_walk`); a cell the ant stepped back from keeps a stale position, so a position counts
+    only where the walk has that cell. Only the few neighbours on the walk read their stamp."""
     out_cells[0] = cells[0]
     m = 1
     i = 0
@@ -375,7 +399,9 @@ def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, mark, out_cells, out
         for d in range(N_MOVES):
             if (vm >> d) & 1:
                 j = cur + delta[d]
-                p = stamp[j] - key
+                if ((seen[j >> 6] >> (j & 63)) & 1) == 0:
+                    continue
+                p = stamp[j]
                 if p > best and p < n_cells and cells[p] == j:
                     best = p
                     best_d = d
@@ -505,6 +531,8 @@ def walk_ants(
     die,
     smooth,
     stamp,
+    seen,
+    drop,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -517,12 +545,12 @@ def walk_ants(
     left: each takes the next ant from the shared counter `claim[0]` (`fetch_add`), so the threads
     of the parallel loop share the ants as they go, however long each walk is.
 
-    Each ant draws from its own random stream, seeded from (seed, iteration, ant), and uses its
-    own tabu mark, so ants can walk on several threads (this function releases the GIL) and the
-    result is the same bit for bit whatever the number of threads and whichever thread walks
-    which ant. The buffers (stamp, walk_cells, walk_dirs, sm_cells) belong to the calling
-    thread, whose ants come in increasing order (the tabu test needs the marks in a buffer to
-    grow); ant_dirs, ant_moves and ant_len are written only at the rows of the ants taken.
+    Each ant draws from its own random stream, seeded from (seed, iteration, ant), and leaves
+    its thread's tabu bits clear when it is done (`clear_seen`), so ants can walk on several
+    threads (this function releases the GIL) and the result is the same bit for bit whatever
+    the number of threads and whichever thread walks which ant. The buffers (stamp, seen, drop,
+    walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and
+    ant_len are written only at the rows of the ants taken.
     """
     rng = np.empty(1, np.uint64)
     while True:
@@ -549,7 +577,8 @@ def walk_ants(
             use_omega,
             die,
             stamp,
-            mark,
+            seen,
+            drop,
             walk_cells,
             walk_dirs,
             max_steps,
@@ -561,7 +590,7 @@ def walk_ants(
             continue
         if smooth:
             m = _remove_loops(
-                hrow, delta, walk_cells, walk_dirs, L, stamp, mark, sm_cells, ant_dirs[k]
+                hrow, delta, walk_cells, walk_dirs, L, stamp, seen, sm_cells, ant_dirs[k]
             )
             ant_len[k] = sight_length(coords, sm_cells, m, boxes, tol)
             ant_moves[k] = m - 1
@@ -572,6 +601,7 @@ def walk_ants(
                 length += step_len[walk_dirs[i]]
             ant_len[k] = length
             ant_moves[k] = L - 1
+        clear_seen(seen, walk_cells, L, drop)
 
 
 @njit(cache=True)
@@ -669,6 +699,8 @@ def run_iterations(
     die,
     smooth,
     stamp,
+    seen,
+    drop,
     walk_cells,
     walk_dirs,
     sm_cells,
@@ -691,7 +723,8 @@ def run_iterations(
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
     The ants of an iteration are walked by `stamp.shape[0]` chunks in parallel (`prange`),
-    chunk t with its own buffers (row t of stamp, walk_cells, walk_dirs, sm_cells), each taking
+    chunk t with its own buffers (row t of stamp, seen, drop, walk_cells, walk_dirs, sm_cells; seen
+    all clear), each taking
     the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
     short takes more, so neither thread waits long for the other at the iteration's end. Every
     ant draws from its own stream and writes only its own rows, so the run is the same bit for
@@ -737,6 +770,8 @@ def run_iterations(
                 die,
                 smooth,
                 stamp[t],
+                seen[t],
+                drop[t],
                 walk_cells[t],
                 walk_dirs[t],
                 sm_cells[t],
@@ -841,12 +876,13 @@ def decision_counts(
     rng = np.empty(1, np.uint64)
     rng[0] = stream_seed(seed, 1)
     stamp = np.zeros(n, np.int64)
+    seen = np.zeros(n // 64 + 1, np.int64)
+    drop = np.zeros(n + 2, np.int64)
     cells = np.zeros(2, np.int64)
     dirs = np.zeros(1, np.int8)
     for k in range(draws):
-        mark = k + 1
         for c in tabu:
-            stamp[c] = np.int64(mark) << 32
+            seen[c >> 6] |= np.int64(1) << (c & 63)
         dirs[0] = -1
         _walk(
             nbr,
@@ -866,12 +902,15 @@ def decision_counts(
             heuristic_only,
             True,
             stamp,
-            mark,
+            seen,
+            drop,
             cells,
             dirs,
             0,
             rng,
         )
+        for c in tabu:  # the walk cleared its own cells' words (`clear_seen`)
+            seen[c >> 6] = 0
         out[dirs[0] if dirs[0] >= 0 else N_MOVES] += 1
     return out
 

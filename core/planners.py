@@ -412,9 +412,12 @@ class AntColonyPlanner:
         dep = np.zeros(n, np.int64)
         state = np.array([1.0, TAU0, math.inf, 0.0, 0.0, 0.0])
         chunks = max(1, min(self.threads, cfg.ants))
-        # Per-chunk buffers: tabu stamps (with the positions on the walk; zeros), the walk and its
-        # loop-free copy (scratch: written before read).
-        stamp = np.zeros((chunks, n), np.int64)
+        # Per-chunk buffers: the tabu bits (a bit a cell; zeros, and each ant clears its own), the
+        # cells' positions on the walk (read only where the bit is set), the cells stepped back
+        # from, the walk and its loop-free copy (scratch: written before read).
+        seen = np.zeros((chunks, n // 64 + 1), np.int64)
+        stamp = scratch((chunks, n), np.int64)
+        drop = scratch((chunks, n + 2), np.int64)
         walk_cells = scratch((chunks, n + 1), np.int64)
         walk_dirs = scratch((chunks, n + 1), np.int8)
         sm_cells = scratch((chunks, n + 1), np.int64)
@@ -478,6 +481,8 @@ class AntColonyPlanner:
                     die,
                     self.smooth,
                     stamp,
+                    seen,
+                    drop,
                     walk_cells,
                     walk_dirs,
                     sm_cells,

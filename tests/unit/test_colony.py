@@ -415,3 +415,96 @@ def test_the_colonys_scratch_buffers_are_written_before_they_are_read(monkeypatc
     plain = runs()
     monkeypatch.setattr(planners, "scratch", lambda shape, dtype: np.full(shape, -1, dtype))
     assert runs() == plain
+
+
+def _walk_once(problem, heur, k, seen, stamp, drop, cells, dirs, die, max_steps):
+    s = problem.scenario
+    n = problem.grid.n_cells
+    rng = np.empty(1, np.uint64)
+    rng[0] = colony.stream_seed(3, k + 1)
+    return colony._walk(
+        problem.grid.neighbors,
+        *heur,
+        np.zeros((n, colony.N_MOVES)),
+        np.zeros(n, np.int64),
+        planners.TAU0,
+        1.0,
+        planners.TAU_MIN,
+        planners.TAU_MAX,
+        problem.start_cell,
+        problem.goal_cell,
+        s.planner.alpha,
+        s.planner.omega,
+        True,
+        die,
+        stamp,
+        seen,
+        drop,
+        cells,
+        dirs,
+        max_steps,
+        rng,
+    )
+
+
+@pytest.mark.parametrize("die, max_steps", [(False, None), (True, None), (False, 300)])
+def test_each_ant_leaves_its_threads_tabu_bits_clear_and_walks_as_on_fresh_ones(
+    paper_point, die, max_steps
+):
+    """The tabu bits of a thread (`seen`, a bit a cell) are shared by its ants in turn: each
+    ant clears its own (the walk's cells and those it stepped back from) when it is done,
+    arrived or not, so the next one walks as it would with fresh bits and stamps."""
+    # the paper's literal heuristic (no pull to the goal): the walks wander, step back from dead
+    # ends, some far from the walk's cells (in other words of the bits), and, with `die` or few
+    # steps allowed, fail
+    s, problem = paper_point
+    heur = planners.heuristic_table(problem.grid, problem.goal_cell, "paper", s.planner.beta)
+    n = problem.grid.n_cells
+    steps = 4 * n if max_steps is None else max_steps
+    seen = np.zeros(n // 64 + 1, np.int64)
+    stamp = np.full(n, -1, np.int64)  # scratch: read only where a bit is set
+    drop = np.full(n + 2, -1, np.int64)
+    cells = np.full(n + 1, -1, np.int64)
+    dirs = np.full(n + 1, -1, np.int8)
+    outcomes = set()
+    for k in range(60):
+        L = _walk_once(problem, heur, k, seen, stamp, drop, cells, dirs, die, steps)
+        walk = cells[:L].copy()
+        outcomes.add((bool(L > 0), bool(drop[0] > 0)))
+        if L > 0:
+            # set: the bits of the walk's cells and of those stepped back from, and no others
+            dropped = drop[1 : 1 + drop[0]]
+            assert not np.isin(dropped, walk).any()
+            both = np.concatenate([walk, dropped])
+            assert (seen[both >> 6] >> (both & 63) & 1).all()
+            assert sum(bin(w & (2**64 - 1)).count("1") for w in seen.tolist()) == len(both)
+            # what walk_ants does once the walk is scored
+            colony.clear_seen(seen, cells, L, drop)
+        assert not seen.any(), f"ant {k} left tabu bits set"
+        fresh = [
+            np.zeros(n // 64 + 1, np.int64),
+            np.full(n, -1, np.int64),
+            np.full(n + 2, -1, np.int64),
+            np.full(n + 1, -1, np.int64),
+            np.full(n + 1, -1, np.int8),
+        ]
+        L2 = _walk_once(problem, heur, k, *fresh[:3], fresh[3], fresh[4], die, steps)
+        assert L2 == L and np.array_equal(fresh[3][:L2], walk)
+    # the cases the clearing must cover were met: walks that failed where they may, and walks
+    # with cells stepped back from where the ant steps back
+    if die or max_steps is not None:
+        assert any(not arrived for arrived, _ in outcomes)
+    if not die:
+        assert any(stepped_back for _, stepped_back in outcomes)
+
+
+def test_clearing_an_ants_tabu_bits_covers_the_cells_it_stepped_back_from():
+    # cells stepped back from can lie far from the walk's cells, in words of their own
+    n = 10_000
+    seen = np.zeros(n // 64 + 1, np.int64)
+    cells = np.array([5, 6, 70, -1], np.int64)
+    drop = np.array([2, 4_000, 9_999, -1], np.int64)
+    for c in (5, 6, 70, 4_000, 9_999):
+        seen[c >> 6] |= np.int64(1) << (c & 63)
+    colony.clear_seen(seen, cells, 3, drop)
+    assert not seen.any()
