@@ -29,6 +29,9 @@ Rows and how each is measured:
   (`ompl-rrtconnect`, the same exact checker).
 - grid rows: the grid build (free cells, moves, exact tests near the boxes) and the walk from the
   start that answers "is the goal reachable", median of several builds.
+- ESACO at 0.25 cm against 1 cm: the same seeds 1-5 at both spacings, each seed's runs on the
+  two grids in turn (`paired_times`), so that a minute of load falls on both; beside it the
+  ratio against the point row (seeds 1-9, measured minutes earlier), as the row read before.
 - the terminal app (skipped with --quick or when the app cannot be driven headless), started
   as a script file as `esaco-tui` is: from the key that starts a run (ctrl+r pressed as soon as
   the app is up) to the result row in Table 4, in a Textual pilot (the app's own worker), and the
@@ -259,6 +262,47 @@ def planner_times(s, algorithm: str, seeds, arm: bool, reps: int = REPS) -> dict
         "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
         "ok": f"{len(ok)}/{len(res)}",
     }
+
+
+def paired_times(pair, algorithm: str, seeds, arm: bool, reps: int = REPS) -> tuple[dict, dict]:
+    """`planner_times` of two scenes, measured in the same minutes: for each seed, its runs on
+    the two scenes in turn (a, b, a, b, ...), each run's least time kept. A burst of load on
+    this VM then falls on both scenes alike, which a ratio of the two needs; measured minutes
+    apart, and over other seeds, the ratio swung with the load of each minute."""
+    from core import planners
+
+    problems = [planners.make_problem(s, arm=arm) for s in pair]
+    planner = planners.get_planner(algorithm)
+    for s, problem in zip(pair, problems):
+        planner.solve(problem, 0, s.planner)  # the grid's per-problem tables, off the clock
+    runs = [{"res": [], "cpu": [], "wall": []} for _ in pair]
+    for seed in seeds:
+        best = [[float("inf"), float("inf")] for _ in pair]
+        last = [None] * len(pair)
+        for _ in range(reps):
+            for i, (s, problem) in enumerate(zip(pair, problems)):
+                c0 = time.process_time()
+                r = planner.solve(problem, seed, s.planner)
+                best[i][0] = min(best[i][0], time.process_time() - c0)
+                best[i][1] = min(best[i][1], r.runtime_s)
+                last[i] = r
+        for i in range(len(pair)):
+            runs[i]["res"].append(last[i])
+            runs[i]["cpu"].append(best[i][0])
+            runs[i]["wall"].append(best[i][1])
+    out = []
+    for run in runs:
+        ok = [r for r in run["res"] if r.success]
+        out.append(
+            {
+                "time": med(run["wall"]),
+                "cpu": med(run["cpu"]),
+                "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
+                "ok": f"{len(ok)}/{len(run['res'])}",
+                "walls": run["wall"],
+            }
+        )
+    return out[0], out[1]
 
 
 def grid_times(s, runs: int, arm: bool = False) -> dict:
@@ -567,18 +611,21 @@ def main() -> int:
         )
     )
     fine_seeds = range(1, min(args.seeds, 5) + 1)
-    es_fine = planner_times(fine, "esaco", fine_seeds, arm=False)
+    # the same seeds at the two spacings, their runs in turn (`paired_times`)
+    es_one, es_fine = paired_times((paper, fine), "esaco", fine_seeds, arm=False)
+    per_seed = med([f / c for f, c in zip(es_fine["walls"], es_one["walls"])])
     # the paper's beta at every spacing (beta_scale = "none"): the 1/h^2 walk, for reference
     fixed = fine.with_planner(beta_scale="none")
     es_fixed = planner_times(fixed, "esaco", fine_seeds, arm=False)
     rows.append(
         (
-            "ESACO at 0.25 cm / at 1 cm (point)",
-            f"{es_fine['time'] / es_point['time']:.1f}x ({es_fine['time']:.3f} / {es_point['time']:.4f} s;"
-            f" cpu {es_fine['cpu'] / es_point['cpu']:.1f}x)",
+            f"ESACO at 0.25 cm / at 1 cm (point, seeds 1-{len(fine_seeds)}, run in turn)",
+            f"{es_fine['time'] / es_one['time']:.1f}x ({es_fine['time']:.3f} / {es_one['time']:.4f} s;"
+            f" cpu {es_fine['cpu'] / es_one['cpu']:.1f}x; per seed {per_seed:.1f}x)",
             "≤ 8x",
-            f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_point['length']:.2f} cm;"
-            f' with beta_scale = "none" {es_fixed["time"] / es_point["time"]:.1f}x ({es_fixed["time"]:.3f} s,'
+            f"against the point row's {es_point['time']:.4f} s {es_fine['time'] / es_point['time']:.1f}x; "
+            f"A* {a_fine['time'] / a_point['time']:.1f}x; path {es_fine['length']:.2f} / {es_one['length']:.2f} cm;"
+            f' with beta_scale = "none" {es_fixed["time"] / es_one["time"]:.1f}x ({es_fixed["time"]:.3f} s,'
             f" {es_fixed['length']:.2f} cm)",
         )
     )
