@@ -880,7 +880,7 @@ def decision_counts(
     drop = np.zeros(n + 2, np.int64)
     cells = np.zeros(2, np.int64)
     dirs = np.zeros(1, np.int8)
-    for k in range(draws):
+    for _ in range(draws):
         for c in tabu:
             seen[c >> 6] |= np.int64(1) << (c & 63)
         dirs[0] = -1

@@ -56,4 +56,3 @@ def test_prefetch_of_an_array_it_was_not_written_for_is_refused_when_typed():
     _, on_a_cube = _kernels()
     with pytest.raises(numba.core.errors.TypingError):
         on_a_cube(np.zeros((2, 2, 2)))
-
