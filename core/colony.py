@@ -126,6 +126,13 @@ def heuristic_rows(nbr, delta, eta_cell, eta_dir):
 
 
 @njit(cache=True, inline="always")
+def _tabu(word, c):
+    """Whether cell c's bit is set in `word`, the word c >> 6 of an ant's tabu bits (`_walk`).
+    Scalars only, as `_next`: an array argument would be reference-counted at every call."""
+    return ((word >> (c & 63)) & 1) != 0
+
+
+@njit(cache=True, inline="always")
 def _clamp(t, tau_min, tau_max):
     if t < tau_min:
         return tau_min
@@ -246,7 +253,7 @@ def _walk(
                 m ^= low
                 e = _BIT_INDEX[((low * _DEBRUIJN) & 0xFFFFFFFF) >> 27]
                 j = cur + delta[e]
-                if ((seen[j >> 6] >> (j & 63)) & 1) == 0:
+                if not _tabu(seen[j >> 6], j):
                     t = tau[row, e]
                     if t == 0.0:
                         t = base
@@ -299,7 +306,7 @@ def _walk(
                                 if acc > r:
                                     break
                 jc = cur + delta[c]
-                if ((seen[jc >> 6] >> (jc & 63)) & 1) == 0:
+                if not _tabu(seen[jc >> 6], jc):
                     d = c
                     break
         if d < 0:
@@ -309,7 +316,7 @@ def _walk(
             tot = 0.0
             for q in range(N_MOVES):
                 j = nbr[cur, q]
-                if j < 0 or ((seen[j >> 6] >> (j & 63)) & 1) != 0:
+                if j < 0 or _tabu(seen[j >> 6], j):
                     continue
                 h = hrow[j, 0] * eta_dir[q]
                 if heuristic_only:
@@ -399,7 +406,7 @@ def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, seen, out_cells, out
         for d in range(N_MOVES):
             if (vm >> d) & 1:
                 j = cur + delta[d]
-                if ((seen[j >> 6] >> (j & 63)) & 1) == 0:
+                if not _tabu(seen[j >> 6], j):
                     continue
                 p = stamp[j]
                 if p > best and p < n_cells and cells[p] == j:
@@ -723,9 +730,8 @@ def run_iterations(
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
     The ants of an iteration are walked by `stamp.shape[0]` chunks in parallel (`prange`),
-    chunk t with its own buffers (row t of stamp, seen, drop, walk_cells, walk_dirs, sm_cells; seen
-    all clear), each taking
-    the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
+    chunk t with its own buffers (row t of stamp, seen, drop, walk_cells, walk_dirs, sm_cells;
+    seen all clear), each taking the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
     short takes more, so neither thread waits long for the other at the iteration's end. Every
     ant draws from its own stream and writes only its own rows, so the run is the same bit for
     bit whatever the number of chunks and threads. After the walks,

@@ -284,6 +284,18 @@ def _fresh(dispatcher):
 _FETCH_ADD = []
 
 
+def _row_pointer(context, builder, signature, args):
+    """The codegen of this module's intrinsics, (array, index): a pointer to array[index], or to
+    the first item of the row array[index] of an array of more dimensions."""
+    from numba.core import cgutils, types
+
+    aryty, idxty = signature.args
+    ary = context.make_array(aryty)(context, builder, args[0])
+    i = context.cast(builder, args[1], idxty, types.intp)
+    at = [i] + [context.get_constant(types.intp, 0)] * (aryty.ndim - 1)
+    return cgutils.get_item_pointer(context, builder, aryty, ary, at)
+
+
 def _fetch_add():
     """`fetch_add(counter, i)`: adds 1 to counter[i] (a 1-D int64 array) atomically and returns
     the value before, for the compiled kernels (numba has no atomic operations of its own on the
@@ -291,7 +303,7 @@ def _fetch_add():
     work items from one counter with it, each item once, every thread's in increasing order."""
     if not _FETCH_ADD:
         _numba()
-        from numba.core import cgutils, types
+        from numba.core import types
         from numba.extending import intrinsic
 
         @intrinsic
@@ -306,10 +318,7 @@ def _fetch_add():
                 return None
 
             def codegen(context, builder, signature, args):
-                aryty, idxty = signature.args
-                ary = context.make_array(aryty)(context, builder, args[0])
-                i = context.cast(builder, args[1], idxty, types.intp)
-                ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i])
+                ptr = _row_pointer(context, builder, signature, args)
                 one = context.get_constant(types.int64, 1)
                 return builder.atomic_rmw("add", ptr, one, "seq_cst")
 
@@ -323,8 +332,8 @@ _PREFETCH = []
 
 
 def _prefetch():
-    """`prefetch(array, i)`: asks the CPU to bring the cache line of array[i] (a 1-D array) in,
-    without waiting for it (LLVM's llvm.prefetch, a read kept in every level). No result, no
+    """`prefetch(array, i)`: asks the CPU to bring the cache line of array[i] (a 1-D array), or of
+    the row array[i]'s first item (a 2-D one), in without waiting for it (LLVM's llvm.prefetch, a read kept in every level). No result, no
     effect on what the kernel computes: where a load would miss, issuing it early lets it
     overlap with the loads before it."""
     if not _PREFETCH:
@@ -344,11 +353,7 @@ def _prefetch():
                 return None
 
             def codegen(context, builder, signature, args):
-                aryty, idxty = signature.args
-                ary = context.make_array(aryty)(context, builder, args[0])
-                i = context.cast(builder, args[1], idxty, types.intp)
-                at = [i] + [context.get_constant(types.intp, 0)] * (aryty.ndim - 1)
-                ptr = cgutils.get_item_pointer(context, builder, aryty, ary, at)
+                ptr = _row_pointer(context, builder, signature, args)
                 i8p = ir.IntType(8).as_pointer()
                 i32 = ir.IntType(32)
                 fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
