@@ -255,12 +255,18 @@ def planner_times(s, algorithm: str, seeds, arm: bool, reps: int = REPS) -> dict
         res.append(r)
         cpu.append(best_cpu)
         wall.append(best_wall)
+    return _summary(res, cpu, wall)
+
+
+def _summary(res, cpu, wall) -> dict:
+    """A planner row's figures from each seed's last result and least CPU and wall times."""
     ok = [r for r in res if r.success]
     return {
         "time": med(wall),
         "cpu": med(cpu),
         "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
         "ok": f"{len(ok)}/{len(res)}",
+        "walls": wall,
     }
 
 
@@ -290,19 +296,8 @@ def paired_times(pair, algorithm: str, seeds, arm: bool, reps: int = REPS) -> tu
             runs[i]["res"].append(last[i])
             runs[i]["cpu"].append(best[i][0])
             runs[i]["wall"].append(best[i][1])
-    out = []
-    for run in runs:
-        ok = [r for r in run["res"] if r.success]
-        out.append(
-            {
-                "time": med(run["wall"]),
-                "cpu": med(run["cpu"]),
-                "length": med([r.path_length * 100 for r in ok]) if ok else float("nan"),
-                "ok": f"{len(ok)}/{len(run['res'])}",
-                "walls": run["wall"],
-            }
-        )
-    return out[0], out[1]
+    a, b = (_summary(run["res"], run["cpu"], run["wall"]) for run in runs)
+    return a, b
 
 
 def grid_times(s, runs: int, arm: bool = False) -> dict:
