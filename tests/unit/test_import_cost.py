@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -163,3 +164,37 @@ def test_the_arm_stage_loads_matplotlib_only_when_a_plot_is_made():
     assert d["before"] == ["matplotlib.pyplot"], d["before"]
     # Then the real thing, the same module toppra holds.
     assert d["same"] and d["fig"] == "Figure" and d["version"]
+
+
+THREADS = """
+import os, sys
+if sys.argv[1] == "product":
+    import esaco_tui  # what `esaco` and `esaco-tui` import first
+import numpy, scipy.linalg  # both OpenBLAS copies: numpy's and scipy's
+print(len(os.listdir("/proc/self/task")))
+"""
+
+
+def test_the_products_processes_start_no_blas_workers():
+    """A process of the product has one thread after numpy and scipy load (OpenBLAS's workers
+    would spin on the cores the planner and the arm stage's import share); a bare one shows what
+    they would be, and a value the user sets still wins."""
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+
+    def threads(mode, **extra):
+        p = subprocess.run(
+            [sys.executable, "-c", THREADS, mode],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            env=dict(env, **extra),
+            timeout=600,
+        )
+        assert p.returncode == 0, p.stderr
+        return int(p.stdout.split()[-1])
+
+    bare = threads("bare")
+    if bare == 1:
+        pytest.skip("OpenBLAS starts no worker on this machine (one core)")
+    assert threads("product") == 1
+    assert threads("product", OPENBLAS_NUM_THREADS="2") > 1
