@@ -388,14 +388,14 @@ def clear_seen(seen, cells, n_cells, drop):
 
 
 @njit(cache=True)
-def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, seen, out_cells, out_dirs):
+def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, seen, out_dirs):
     """ESACO's in-search smoothing, first half: from each cell of the walk, jump to the farthest
     later cell of the walk that is one valid move away (this removes loops and detours).
 
     The walk's own stamps tell where a cell is on it, for the cells whose `seen` bit is set
     (`_walk`); a cell the ant stepped back from keeps a stale position, so a position counts
-    only where the walk has that cell. Only the few neighbours on the walk read their stamp."""
-    out_cells[0] = cells[0]
+    only where the walk has that cell. Only the few neighbours on the walk read their stamp.
+    Writes the loop-free walk's moves to `out_dirs` and returns its number of cells."""
     m = 1
     i = 0
     while i < n_cells - 1:
@@ -413,29 +413,46 @@ def _remove_loops(hrow, delta, cells, dirs, n_cells, stamp, seen, out_cells, out
                     best = p
                     best_d = d
         out_dirs[m - 1] = best_d
-        out_cells[m] = cells[best]
         m += 1
         i = best
     return m
 
 
 @njit(cache=True)
-def sight_length(coords, cells, m, boxes, tol):
+def sight_length(axes, steps, start_ijk, dirs, m, boxes, tol):
     """ESACO's in-search smoothing, second half: the length of the walk once needless fold points
     are dropped (greedy line of sight between grid vertices, exact against the inflated boxes).
+
+    The walk is its m cells from the lattice indices `start_ijk` by the moves `dirs[:m - 1]`
+    (`steps[d]`: move d's step on each axis), and a cell's coordinates are the lattice's axes
+    (`axes[a, i]`, the grid's coordinates in the colony's unit, bit for bit: the grid builds them
+    axis by axis). The cells are read in walk order, so a running index follows them; three
+    small tables stay in the core's cache where the grid's (N, 3) coordinates (25 MB at
+    0.25 cm) were read a cell at a time.
 
     The sight test is `geometry_jit.segment_free(coords[a], coords[b], boxes, tol)`, the same slab
     arithmetic written out on scalars here: array views per segment and per box, and calls with
     array arguments, cost more than the test."""
     a = 0
     total = 0.0
+    # Cell a's indices, and cell j's (j runs ahead of a).
+    ia0 = start_ijk[0]
+    ia1 = start_ijk[1]
+    ia2 = start_ijk[2]
     while a < m - 1:
-        ca = cells[a]
+        pa0 = axes[0, ia0]
+        pa1 = axes[1, ia1]
+        pa2 = axes[2, ia2]
         j = a + 1
+        d = dirs[a]
+        ij0 = ia0 + steps[d, 0]
+        ij1 = ia1 + steps[d, 1]
+        ij2 = ia2 + steps[d, 2]
         while j + 1 < m:
-            cb = cells[j + 1]
-            if j + 2 < m:
-                prefetch(coords, cells[j + 2])
+            d = dirs[j]
+            ib0 = ij0 + steps[d, 0]
+            ib1 = ij1 + steps[d, 1]
+            ib2 = ij2 + steps[d, 2]
             free = True
             for b in range(boxes.shape[0]):
                 t0 = 0.0
@@ -444,8 +461,15 @@ def sight_length(coords, cells, m, boxes, tol):
                 for ax in range(3):
                     lo = boxes[b, ax] - tol
                     hi = boxes[b, 3 + ax] + tol
-                    pa = coords[ca, ax]
-                    dd = coords[cb, ax] - pa
+                    if ax == 0:
+                        pa = pa0
+                        dd = axes[0, ib0] - pa
+                    elif ax == 1:
+                        pa = pa1
+                        dd = axes[1, ib1] - pa
+                    else:
+                        pa = pa2
+                        dd = axes[2, ib2] - pa
                     if abs(dd) < 1e-300:
                         if pa < lo or pa > hi:
                             hit = False
@@ -468,11 +492,17 @@ def sight_length(coords, cells, m, boxes, tol):
             if not free:
                 break
             j += 1
-        dx = coords[cells[j], 0] - coords[ca, 0]
-        dy = coords[cells[j], 1] - coords[ca, 1]
-        dz = coords[cells[j], 2] - coords[ca, 2]
+            ij0 = ib0
+            ij1 = ib1
+            ij2 = ib2
+        dx = axes[0, ij0] - pa0
+        dy = axes[1, ij1] - pa1
+        dz = axes[2, ij2] - pa2
         total += np.sqrt(dx * dx + dy * dy + dz * dz)
         a = j
+        ia0 = ij0
+        ia1 = ij1
+        ia2 = ij2
     return total
 
 
@@ -520,7 +550,9 @@ def walk_ants(
     hrow,
     delta,
     eta_dir,
-    coords,
+    axes,
+    steps,
+    start_ijk,
     boxes,
     tol,
     tau,
@@ -542,7 +574,6 @@ def walk_ants(
     drop,
     walk_cells,
     walk_dirs,
-    sm_cells,
     ant_dirs,
     ant_moves,
     ant_len,
@@ -556,7 +587,7 @@ def walk_ants(
     its thread's tabu bits clear when it is done (`clear_seen`), so ants can walk on several
     threads (this function releases the GIL) and the result is the same bit for bit whatever
     the number of threads and whichever thread walks which ant. The buffers (stamp, seen, drop,
-    walk_cells, walk_dirs, sm_cells) belong to the calling thread; ant_dirs, ant_moves and
+    walk_cells, walk_dirs) belong to the calling thread; ant_dirs, ant_moves and
     ant_len are written only at the rows of the ants taken.
     """
     rng = np.empty(1, np.uint64)
@@ -597,9 +628,9 @@ def walk_ants(
             continue
         if smooth:
             m = _remove_loops(
-                hrow, delta, walk_cells, walk_dirs, L, stamp, seen, sm_cells, ant_dirs[k]
+                hrow, delta, walk_cells, walk_dirs, L, stamp, seen, ant_dirs[k]
             )
-            ant_len[k] = sight_length(coords, sm_cells, m, boxes, tol)
+            ant_len[k] = sight_length(axes, steps, start_ijk, ant_dirs[k], m, boxes, tol)
             ant_moves[k] = m - 1
         else:
             length = 0.0
@@ -689,7 +720,9 @@ def run_iterations(
     hrow,
     delta,
     eta_dir,
-    coords,
+    axes,
+    steps,
+    start_ijk,
     boxes,
     tol,
     tau,
@@ -710,7 +743,6 @@ def run_iterations(
     drop,
     walk_cells,
     walk_dirs,
-    sm_cells,
     ant_dirs,
     ant_moves,
     ant_len,
@@ -730,7 +762,7 @@ def run_iterations(
     calls (tau, state, best_dirs), so any split into blocks gives the same run.
 
     The ants of an iteration are walked by `stamp.shape[0]` chunks in parallel (`prange`),
-    chunk t with its own buffers (row t of stamp, seen, drop, walk_cells, walk_dirs, sm_cells;
+    chunk t with its own buffers (row t of stamp, seen, drop, walk_cells, walk_dirs;
     seen all clear), each taking the next ant from a shared counter until none is left (`walk_ants`): a chunk whose walks were
     short takes more, so neither thread waits long for the other at the iteration's end. Every
     ant draws from its own stream and writes only its own rows, so the run is the same bit for
@@ -758,7 +790,9 @@ def run_iterations(
                 hrow,
                 delta,
                 eta_dir,
-                coords,
+                axes,
+                steps,
+                start_ijk,
                 boxes,
                 tol,
                 tau,
@@ -780,7 +814,6 @@ def run_iterations(
                 drop[t],
                 walk_cells[t],
                 walk_dirs[t],
-                sm_cells[t],
                 ant_dirs,
                 ant_moves,
                 ant_len,

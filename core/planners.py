@@ -347,18 +347,21 @@ def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> 
     return table
 
 
-def grid_coords_in(grid: Grid, unit: float) -> np.ndarray:
-    """The grid's cell coordinates in `unit` (grid.coords / unit), computed once per grid and
-    unit and kept with the grid (read-only): on a fine grid it is a 25 MB array per run."""
-    with _HEURISTIC_LOCK:
-        kept = grid.__dict__.setdefault("_coords_in", {})
-        if unit in kept:
-            return kept[unit]
-    out = grid.coords / unit
-    out.setflags(write=False)
-    with _HEURISTIC_LOCK:
-        kept[unit] = out
-    return out
+def lattice_tables(grid: Grid, start_cell: int, unit: float) -> tuple:
+    """(axes, steps, start_ijk): the grid's lattice as the colony follows a walk on it
+    (`colony.sight_length`). axes[a, i] is the grid's coordinate i along axis a in `unit`
+    (grid.coords / unit, bit for bit: the grid builds its coordinates axis by axis), steps[d]
+    move d's step on each axis, start_ijk the start cell's indices."""
+    from core.grid import DIRECTIONS
+
+    nx, ny, nz = grid.shape
+    axes = np.zeros((3, max(nx, ny, nz)))
+    for a, ax in enumerate(grid.axes):
+        axes[a, : ax.shape[0]] = ax / unit
+    start_ijk = np.array(
+        [start_cell // (ny * nz), (start_cell // nz) % ny, start_cell % nz], np.int64
+    )
+    return axes, np.ascontiguousarray(DIRECTIONS, np.int64), start_ijk
 
 
 class AntColonyPlanner:
@@ -414,13 +417,12 @@ class AntColonyPlanner:
         chunks = max(1, min(self.threads, cfg.ants))
         # Per-chunk buffers: the tabu bits (a bit a cell; zeros, and each ant clears its own), the
         # cells' positions on the walk (read only where the bit is set), the cells stepped back
-        # from, the walk and its loop-free copy (scratch: written before read).
+        # from, the walk (scratch: written before read; its loop-free moves go to ant_dirs).
         seen = np.zeros((chunks, n // 64 + 1), np.int64)
         stamp = scratch((chunks, n), np.int64)
         drop = scratch((chunks, n + 2), np.int64)
         walk_cells = scratch((chunks, n + 1), np.int64)
         walk_dirs = scratch((chunks, n + 1), np.int8)
-        sm_cells = scratch((chunks, n + 1), np.int64)
         # Each ant's moves (row k read only up to ant_moves[k]; the rest is never read).
         ant_dirs = scratch((cfg.ants, n + 1), np.int8)
         ant_moves = np.zeros(cfg.ants, np.int64)
@@ -438,7 +440,7 @@ class AntColonyPlanner:
         # Lengths inside the colony are in centimetres, the paper's unit, so Q and theta keep the
         # meaning of its section 4.1 whatever the file's units; they are converted back below.
         unit = 0.01
-        coords_u = grid_coords_in(grid, unit)
+        lattice_u = lattice_tables(grid, problem.start_cell, unit)
         boxes_u = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64) / unit
         step_u = grid.step_length / unit
         conv_u = np.full(cfg.iterations, math.inf)
@@ -464,7 +466,7 @@ class AntColonyPlanner:
                     grid.neighbors,
                     step_u,
                     *heur,
-                    coords_u,
+                    *lattice_u,
                     boxes_u,
                     tol_u,
                     tau,
@@ -485,7 +487,6 @@ class AntColonyPlanner:
                     drop,
                     walk_cells,
                     walk_dirs,
-                    sm_cells,
                     ant_dirs,
                     ant_moves,
                     ant_len,

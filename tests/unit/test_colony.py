@@ -266,9 +266,10 @@ def test_the_packed_pheromone_rows_read_as_a_full_table_updated_by_eq_12_and_15(
 
 
 def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_point):
-    """`sight_length` (its own scalar slab test) against the greedy line of sight written with
-    `geometry_jit.segment_free`, on random walks among the paper's boxes and random boxes that
-    touch, graze and miss the walks."""
+    """`sight_length` (its own scalar slab test, cells followed on the lattice by their moves)
+    against the greedy line of sight written with `geometry_jit.segment_free` on the grid's
+    coordinates, on random walks among the paper's boxes and random boxes that touch, graze and
+    miss the walks."""
     from core.geometry_jit import segment_free
 
     s, problem = paper_point
@@ -295,7 +296,13 @@ def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_poin
                 j += 1
             want += float(np.linalg.norm(coords[cells[j]] - coords[cells[a]]))
             a = j
-        got = colony.sight_length(coords, cells, len(cells), boxes, tol)
+        # The walk as sight_length follows it: the lattice's axes, the moves from the start.
+        dirs = np.array(
+            [np.flatnonzero(grid.neighbors[c] == n)[0] for c, n in zip(cells[:-1], cells[1:])],
+            dtype=np.int8,
+        )
+        axes, steps, start_ijk = planners.lattice_tables(grid, problem.start_cell, 0.01)
+        got = colony.sight_length(axes, steps, start_ijk, dirs, len(cells), boxes, tol)
         assert got == pytest.approx(want, rel=1e-12, abs=1e-12), trial
 
 
