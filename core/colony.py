@@ -627,9 +627,7 @@ def walk_ants(
             ant_len[k] = np.inf
             continue
         if smooth:
-            m = _remove_loops(
-                hrow, delta, walk_cells, walk_dirs, L, stamp, seen, ant_dirs[k]
-            )
+            m = _remove_loops(hrow, delta, walk_cells, walk_dirs, L, stamp, seen, ant_dirs[k])
             ant_len[k] = sight_length(axes, steps, start_ijk, ant_dirs[k], m, boxes, tol)
             ant_moves[k] = m - 1
         else:
