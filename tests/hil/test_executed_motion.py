@@ -13,6 +13,7 @@ runs on the angles its STATUS reports, timed by the host.
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -209,4 +210,10 @@ def test_esaco_hil_stream_verifies_its_test_motion_and_the_sim_runs_it_as_verifi
     assert lines[0].startswith("test motion verified against the arm on its floor"), lines[0]
     assert "streamed 60 segments (1.20 s of motion)" in out  # the 20 ms frames of 1.2 s
     assert any(x.startswith("executed: ") and x.endswith("collision-free") for x in lines), out
-    assert "path 1.200 s executed, 1.200 s verified" in out
+    # The executed duration is estimated from the 20 ms pin-edge samples (`part_duration`) and
+    # is promised within one sample period of the verified 1.200 s (it read 1.199 s once).
+    m = re.search(
+        r"^path (\d+\.\d+) s executed, 1\.200 s verified \(resolution 20 ms\)$", out, re.M
+    )
+    assert m, out
+    assert abs(float(m.group(1)) - 1.2) <= 0.020 + 1e-9, out
