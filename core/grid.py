@@ -109,6 +109,20 @@ class Grid:
         cache[cell] = seen
         return seen
 
+    def lattice(self, start_cell: int, unit: float = 1.0) -> tuple:
+        """(axes, steps, start_ijk): the lattice as the compiled kernels follow a walk on it by
+        its moves (`colony.sight_length`, `taut.ant_signatures`). axes[a, i] is coordinate i
+        along axis a in `unit` (coords / unit, bit for bit: coords are built axis by axis),
+        steps[d] move d's step on each axis, start_ijk the start cell's indices."""
+        nx, ny, nz = self.shape
+        axes = np.zeros((3, max(nx, ny, nz)))
+        for a, ax in enumerate(self.axes):
+            axes[a, : ax.shape[0]] = ax / unit
+        start_ijk = np.array(
+            [start_cell // (ny * nz), (start_cell // nz) % ny, start_cell % nz], np.int64
+        )
+        return axes, np.ascontiguousarray(DIRECTIONS, np.int64), start_ijk
+
     def index_of(self, ijk) -> int:
         i, j, k = ijk
         _, ny, nz = self.shape

@@ -347,23 +347,6 @@ def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> 
     return table
 
 
-def lattice_tables(grid: Grid, start_cell: int, unit: float) -> tuple:
-    """(axes, steps, start_ijk): the grid's lattice as the colony follows a walk on it
-    (`colony.sight_length`). axes[a, i] is the grid's coordinate i along axis a in `unit`
-    (grid.coords / unit, bit for bit: the grid builds its coordinates axis by axis), steps[d]
-    move d's step on each axis, start_ijk the start cell's indices."""
-    from core.grid import DIRECTIONS
-
-    nx, ny, nz = grid.shape
-    axes = np.zeros((3, max(nx, ny, nz)))
-    for a, ax in enumerate(grid.axes):
-        axes[a, : ax.shape[0]] = ax / unit
-    start_ijk = np.array(
-        [start_cell // (ny * nz), (start_cell // nz) % ny, start_cell % nz], np.int64
-    )
-    return axes, np.ascontiguousarray(DIRECTIONS, np.int64), start_ijk
-
-
 class AntColonyPlanner:
     """ACO (Eqs. 11-13), EACO (Eqs. 14-16) and ESACO (EACO + smoothing, Eqs. 17-19)."""
 
@@ -440,7 +423,7 @@ class AntColonyPlanner:
         # Lengths inside the colony are in centimetres, the paper's unit, so Q and theta keep the
         # meaning of its section 4.1 whatever the file's units; they are converted back below.
         unit = 0.01
-        lattice_u = lattice_tables(grid, problem.start_cell, unit)
+        lattice_u = grid.lattice(problem.start_cell, unit)
         boxes_u = np.ascontiguousarray(problem.checker.boxes, dtype=np.float64) / unit
         step_u = grid.step_length / unit
         conv_u = np.full(cfg.iterations, math.inf)

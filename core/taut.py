@@ -712,14 +712,7 @@ class Corridors:
     update, which does not change them)."""
 
     def __init__(self, grid, start: int, boxes: np.ndarray):
-        from core.grid import DIRECTIONS
-
-        nx, ny, nz = grid.shape
-        axes = np.zeros((3, max(nx, ny, nz)))
-        for a, ax in enumerate(grid.axes):
-            axes[a, : ax.shape[0]] = ax
-        start_ijk = np.array([start // (ny * nz), (start // nz) % ny, start % nz], np.int64)
-        steps = np.ascontiguousarray(DIRECTIONS, np.int64)
+        axes, steps, start_ijk = grid.lattice(start)
         self.args = (steps, axes, start_ijk, np.ascontiguousarray(boxes, np.float64))
         self.paths: dict[int, tuple[float, bytes]] = {}
 

@@ -301,7 +301,7 @@ def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_poin
             [np.flatnonzero(grid.neighbors[c] == n)[0] for c, n in zip(cells[:-1], cells[1:])],
             dtype=np.int8,
         )
-        axes, steps, start_ijk = planners.lattice_tables(grid, problem.start_cell, 0.01)
+        axes, steps, start_ijk = grid.lattice(problem.start_cell, 0.01)
         got = colony.sight_length(axes, steps, start_ijk, dirs, len(cells), boxes, tol)
         assert got == pytest.approx(want, rel=1e-12, abs=1e-12), trial
 
