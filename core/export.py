@@ -10,7 +10,7 @@
 
 The input is a trajectory `(t (N,) s, q (N, n) rad, joint_names)` (`Joints`, or any object with
 those three attributes, such as the pipeline's `ArmTrajectory`), or one run of `esaco plan
---json` (DESIGN section 5: `joint_trajectory` with `t_s` and `q_deg`), read by `from_run`.
+--json` (docs/architecture.md: `joint_trajectory` with `t_s` and `q_deg`), read by `from_run`.
 Every problem is an `ExportError` whose message is one line.
 """
 

@@ -1,4 +1,4 @@
-"""The declared interfaces between the planning stages (DESIGN section 2; STYLE: the OMPL habit).
+"""The declared interfaces between the planning stages (docs/architecture.md; OMPL's shape).
 
 scenario -> `Problem` (grid + an injected `ValidityChecker`) -> a `Planner`'s `PlanResult` ->
 final path -> `ArmTrajectory` (t in s, q in rad) -> `Motion` (what the board runs).
@@ -116,7 +116,7 @@ class ArmTrajectory:
         return np.degrees(self.q)
 
     def to_json(self) -> dict:
-        """DESIGN section 5's `joint_trajectory`: `t_s` and `q_deg` (six angles per sample)."""
+        """The CLI's `joint_trajectory` (docs/cli.md): `t_s` and `q_deg` (six angles per sample)."""
         return {
             "t_s": [round(float(v), 9) for v in self.t],
             "q_deg": [[round(math.degrees(float(a)), 6) for a in row] for row in self.q],
@@ -193,7 +193,7 @@ class Motion:
         return tuple(out)
 
     def to_json(self) -> dict:
-        """Keys beside DESIGN section 5's (seconds, centimetres)."""
+        """Keys beside the CLI's plan keys (seconds, centimetres; docs/architecture.md)."""
         return {
             "motion_duration_s": round(self.duration, 6),
             "approach_s": round(self.approach_duration, 6),

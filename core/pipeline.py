@@ -7,7 +7,7 @@
 
 Every face calls `run`: `esaco plan`, `esaco bench` (core.experiments.runner), `esaco hil stream
 --plan`, the terminal app; `core.planners.plan` is `run(...).result`. SI units inside; the
-faces convert to cm and degrees for display. DESIGN section 2 draws the flow.
+faces convert to cm and degrees for display. docs/architecture.md draws the flow.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class PipelineResult:
         return bool(self.result.success)
 
     def to_json(self) -> dict:
-        """DESIGN section 5's keys, plus the motion's (motion_duration_s, ...) when there is one
+        """docs/cli.md's keys, plus the motion's (motion_duration_s, ...) when there is one
         and `motion` (null, or the reason) when there is none."""
         d = self.result.to_json()
         if self.motion is not None:

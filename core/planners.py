@@ -1,4 +1,4 @@
-"""One planner interface, planners selected by name (STYLE: the OMPL habit).
+"""One planner interface, planners selected by name (as in OMPL: a new planner is one class).
 
 A `Problem` is a scenario with its grid and the collision checker the planners must use (injected,
 not reached for). Every planner's `solve(problem, seed, progress, cancel)` returns a `PlanResult`;
@@ -73,7 +73,7 @@ def _close(a: np.ndarray, b: np.ndarray) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """The outcome of one planning run (SI units; `to_json` gives DESIGN section 5's keys)."""
+    """The outcome of one planning run (SI units; `to_json` gives docs/cli.md's keys)."""
 
     algorithm: str
     seed: int
@@ -113,7 +113,7 @@ class PlanResult:
             "convergence_cm": conv,
         }
         d.update(self.extra)
-        if "arm_collision_free" in self.extra:  # the arm stage ran: DESIGN section 5's key
+        if "arm_collision_free" in self.extra:  # the arm stage ran: docs/cli.md
             d["joint_trajectory"] = None if self.trajectory is None else self.trajectory.to_json()
         return d
 
@@ -324,7 +324,7 @@ def heuristic_table(grid: Grid, goal_cell: int, heuristic: str, beta: float) -> 
         if key in tables:
             return tables[key]
     if heuristic == "goal":
-        # eta_ij = 1 / d_jE: distance from the candidate cell to the goal (DESIGN 6.2).
+        # eta_ij = 1 / d_jE: distance from the candidate cell to the goal (docs/algorithm.md).
         d = np.linalg.norm(grid.coords - grid.coords[goal_cell], axis=1)
         eta_cell = 1.0 / np.maximum(d, 1e-3 * grid.resolution)
         eta_dir = np.ones(colony.N_MOVES)
@@ -691,7 +691,7 @@ def make_problem(scenario: Scenario, warm: bool = False, arm: bool = True) -> Pr
     before its clock starts (`warm_up`); `warm=True` loads them here already.
 
     With `arm` (and unless the scenario says `[arm] preset = "none"`), cells the arm cannot take
-    are not free (DESIGN 6.1, `allowed_k`; core.arm.mask). Raises `NoPathError` when the start
+    are not free (`allowed_k`: docs/algorithm.md). Raises `NoPathError` when the start
     or goal cannot be joined to the grid.
     """
     if warm:

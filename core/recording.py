@@ -582,7 +582,7 @@ def arm_link_points(scenario, q_deg) -> np.ndarray | None:
         return None
     q = np.radians(np.asarray(q_deg, dtype=np.float64))
     pos_base = kinematics.frames(arm, q)[..., :3, 3]  # (N, 8, 3), metres, base frame
-    # DESIGN section 3: the workspace frame is axis-aligned with the base, its origin at
+    # docs/architecture.md: the workspace frame is axis-aligned with the base, its origin at
     # origin_in_base; so a point p in the base frame is p - origin in the scenario frame.
     return (pos_base - np.asarray(origin_in_base(scenario))) * CM_PER_M
 

@@ -1,4 +1,4 @@
-"""Scenario files (DESIGN section 4): load, validate, save atomically.
+"""Scenario files (docs/scenario-format.md): load, validate, save atomically.
 
 A scenario describes the cell: the workspace, the box obstacles, the gripper's start and goal, the
 planner's parameters, and optionally the arm and the part being carried. Files declare their
@@ -29,7 +29,7 @@ FORMAT = "esaco-scenario/1"
 UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
 # File units per metre: loading divides by these (a correctly rounded division).
 PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
-# The planner names (DESIGN 4): those of the registry (core.registry), OMPL's peers among them.
+# The planner names: those of the registry (core.registry), OMPL's peers among them.
 ALGORITHMS = planner_names()
 HEURISTICS = ("goal", "paper")
 DEAD_ENDS = ("backtrack", "die")

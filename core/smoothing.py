@@ -1,4 +1,4 @@
-"""ESACO's final smoothing (DESIGN 6.5; docs/algorithm.md, "Smoothing", Eqs. 17-19).
+"""ESACO's final smoothing (docs/algorithm.md, "ESACO", Eqs. 17-19).
 
 1. `prune`: line-of-sight shortcuts between the path's vertices (fold points removed).
 2. `tighten`: shortcuts between points *inside* segments, iterated: each interior vertex slides

@@ -6,7 +6,7 @@ widget per tab, each owning its state and workers) beside the cell views, routes
 joins the tabs: the run chosen in the runs tab is drawn in the views and is what the board tab
 sends. Every blocking call runs in a thread worker that reports through messages
 (esaco_tui/messages.py); a worker that raises is handled in one place, `_worker_failed`
-(STYLE: the toolong and harlequin habits).
+(as toolong and harlequin do).
 """
 
 from __future__ import annotations

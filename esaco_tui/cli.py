@@ -1,4 +1,4 @@
-"""The `esaco` command line (DESIGN section 5).
+"""The `esaco` command line (docs/cli.md; its contracts in docs/architecture.md).
 
 Each subcommand lives in its own module with `add_parser(subparsers)` and `run(args) -> int`, so a
 new one is one new module. Exit status: 0 success, 1 no path / check failed, 2 bad input.

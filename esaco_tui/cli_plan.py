@@ -1,4 +1,4 @@
-"""`esaco plan SCENARIO`: plan one or more runs and print a table or JSON (DESIGN section 5).
+"""`esaco plan SCENARIO`: plan one or more runs and print a table or JSON (docs/cli.md).
 
 Exit status: 0 every run found a path; 1 a run found no path (with the reason); 2 bad input.
 """

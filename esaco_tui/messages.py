@@ -1,7 +1,7 @@
 """What the app's thread workers report, and what one tab tells the app.
 
 Workers never write an attribute of the app or a widget: they post one of these (post_message is
-safe from any thread), and a handler on the main thread changes the state (STYLE: harlequin's
+safe from any thread), and a handler on the main thread changes the state (as harlequin's
 `messages.py`). A worker that raises is handled in one place, `EsacoApp._worker_failed`.
 """
 

@@ -1,4 +1,4 @@
-"""The arm (DESIGN section 2: path -> arm -> trajectory): preset, kinematics, whole-arm collision
+"""The arm (path -> arm -> trajectory): preset, kinematics, whole-arm collision
 (python-fcl), timing (toppra), energy (pinocchio), grasp check (pymunk), and the pipeline that
 turns a planned gripper path into a checked, timed joint trajectory. See docs/arm.md.
 

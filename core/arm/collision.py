@@ -260,7 +260,7 @@ def obstacles_in_base(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
-# The default placement of the workspace origin in the base frame (DESIGN section 3): in front of
+# The default placement of the workspace origin in the base frame: in front of
 # the arm on the floor it stands on, centred on the base's x axis for the paper's 30 cm-wide
 # scenes. Chosen so that every free cell of the three paper scenes is reachable with the gripper
 # pointing down (tests/arm/test_placement.py); docs/arm.md shows the search.

@@ -1,4 +1,4 @@
-"""The cells the planner may use once it knows the arm (DESIGN 6.1, `allowed_k`; Eqs. 7-8).
+"""The cells the planner may use once it knows the arm (`allowed_k`; Eqs. 7-8; docs/algorithm.md).
 
 A grid cell is allowed when the gripper can take it: inside the working radius R_max (distance
 of the TCP from the base origin), an IK solution within the joint ranges exists (the branch

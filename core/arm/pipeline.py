@@ -1,4 +1,4 @@
-"""The arm stage of every plan (DESIGN section 2: path -> arm -> trajectory).
+"""The arm stage of every plan (path -> arm -> trajectory; docs/architecture.md).
 
 `follow(scenario, path)` turns a gripper path (workspace frame, metres) into a checked, timed joint
 trajectory: working radius (Eqs. 7-8) -> IK along the path, one branch -> timing (toppra) ->

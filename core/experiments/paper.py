@@ -1,4 +1,4 @@
-"""The paper's published numbers (shared/reference/esaco-paper.txt), to print beside ours.
+"""The paper's published numbers (docs/algorithm.md cites the paper), to print beside ours.
 
 Table 8 comes out of the text extraction scrambled; the reading below puts, for each row, the
 smaller number of each pair under "optimisation performance" (Em, a fraction) and the larger

@@ -1,4 +1,4 @@
-"""Plain data behind the terminal app: no Textual here (STYLE: frogmouth's `data/`).
+"""Plain data behind the terminal app: no Textual here (as frogmouth's `data/`).
 
 `document` edits a scenario as a TOML-ready dict and checks it with `core.scenario.parse`;
 `projection` turns a scenario and a path into character cells; `results` summarises runs like

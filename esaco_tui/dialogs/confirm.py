@@ -12,7 +12,7 @@ from textual.widgets import Button, Footer, Label
 
 class ConfirmDialog(ModalScreen[str]):
     BINDINGS = [
-        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (STOP from every screen)
         Binding("escape", "dismiss('cancel')", "Cancel"),
     ]
 

@@ -14,7 +14,7 @@ from textual.widgets import Button, Footer, Input, Label, Static
 
 class PathDialog(ModalScreen[str | None]):
     BINDINGS = [
-        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (STOP from every screen)
         Binding("escape", "dismiss(None)", "Cancel"),
     ]
 

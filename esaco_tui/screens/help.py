@@ -31,7 +31,7 @@ KEYS = (
 
 class HelpScreen(ModalScreen[None]):
     BINDINGS = [
-        Binding("f9", "app.stop_board", "STOP"),  # in every footer (DESIGN: STOP from every screen)
+        Binding("f9", "app.stop_board", "STOP"),  # in every footer (STOP from every screen)
         Binding("escape,f1,q", "dismiss", "Close"),
     ]
 

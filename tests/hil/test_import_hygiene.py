@@ -1,4 +1,4 @@
-"""hil/ is the host side of the board: it never imports the terminal UI (DESIGN section 2)."""
+"""hil/ is the host side of the board: it never imports the terminal UI (docs/architecture.md)."""
 
 from __future__ import annotations
 

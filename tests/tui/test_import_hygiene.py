@@ -1,4 +1,4 @@
-"""The domain stays out of the interface (DESIGN section 2, STYLE: harlequin's hygiene test):
+"""The domain stays out of the interface (docs/architecture.md; as harlequin's test):
 core/ and hil/ import nothing from Textual, the `esaco` CLI does not load Textual, and the app's
 plain-data layer (esaco_tui/data) is free of it too. Each import runs in a fresh interpreter."""
 
