@@ -4,7 +4,7 @@ whole screen.
 Textual's DataTable sets its scrollable size (`virtual_size`) when a row is added, and that
 reactive asks for a layout: in Textual a layout is of the whole screen (48-62 ms on the runs
 tab, with the repaint after it). A 10-run batch made about ten of them for Table 4 alone.
-Measured (docs/benchmarks.md, "The round's fourth part"): over 30 runs this table takes the
+Measured (`git show 2f642e7:docs/benchmarks.md`, its fourth part): over 30 runs this table takes the
 screen's layouts from 45-51 to 16-17, but the app's CPU over the batch about the same, as the
 repaints a new row still needs are most of that cost.
 
