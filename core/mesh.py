@@ -21,8 +21,12 @@ Mesh coordinates are in the scenario's `units`, times `scale`.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import math
+import os
+import stat
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -61,30 +65,144 @@ class MeshObstacle:
         return b[0].copy(), b[1].copy()
 
 
-def load_mesh(path: str | Path):
-    """Read a mesh file with trimesh; MeshError (one line) when it is unreadable, empty or not
-    closed."""
+# Bounds on a mesh file, checked before trimesh reads it (docs/limits.md). A binary STL of
+# MAX_MESH_TRIANGLES is 25 MB; trimesh and fcl's BVH take about 1 kB a triangle at their peak.
+MAX_MESH_BYTES = 32 * 1024**2  # one mesh file (an obstacle's or a link's)
+MAX_MESH_TRIANGLES = 500_000  # one mesh file
+MAX_SCENE_TRIANGLES = 1_000_000  # every mesh of a scenario: its obstacles' and its arm's links'
+MIN_MESH_SIZE_M = 1e-6  # a placed mesh is at least this large on its largest axis
+
+_SPECIAL = (
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_problem(p: Path, what: str, limit: int) -> str | None:
+    """Why `p` cannot be read as a regular file of at most `limit` bytes (one phrase, without
+    the file's name), or None: no such file, a symbolic link loop, a directory, a FIFO or a
+    device (which would block or never end), too large."""
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        return "no such file" if not os.path.islink(p) else "a symbolic link to no file"
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            return "is a symbolic link loop"
+        return f"cannot be read: {e.strerror}"
+    if stat.S_ISDIR(st.st_mode):
+        return f"is a directory, not {what}"
+    for test, kind in _SPECIAL:
+        if test(st.st_mode):
+            return f"is {kind}, not a regular file"
+    if not stat.S_ISREG(st.st_mode):
+        return "is not a regular file"
+    if st.st_size > limit:
+        return f"is {st.st_size:,} bytes, larger than {limit:,}, the most {what} may be"
+    return None
+
+
+def _stl_triangles(p: Path) -> int | None:
+    """The triangle count a binary STL's header declares (None for ASCII STL or other files)."""
+    if p.suffix.lower() != ".stl":
+        return None
+    with open(p, "rb") as f:
+        head = f.read(84)
+    if len(head) < 84:
+        return None
+    n = int.from_bytes(head[80:84], "little")
+    return n if 84 + 50 * n == os.path.getsize(p) else None
+
+
+def read_mesh(path: str | Path, solid: bool = True):
+    """A mesh file read with trimesh after its bounds are checked (regular file, at most
+    MAX_MESH_BYTES and MAX_MESH_TRIANGLES), with finite vertices (checked before trimesh's own
+    processing, which would quietly drop the faces of a NaN vertex) and a surface of non-zero
+    area. `solid`: its inside must be defined (an obstacle): watertight, consistently wound,
+    enclosing a volume (trimesh's `is_volume`), one shell or shells whose bounds do not
+    overlap (a nested or intersecting shell leaves the inside ambiguous). MeshError (one line
+    naming the file) otherwise."""
     import trimesh
 
     p = Path(path)
-    if p.suffix.lower() not in EXTENSIONS:
+    if p.suffix.lower() not in EXTENSIONS + (() if solid else (".dae",)):
         raise MeshError(f"{p}: not a mesh file (expected {', '.join(EXTENSIONS)})")
-    if not p.is_file():
-        raise MeshError(f"{p}: no such file")
+    why = file_problem(p, "a mesh file", MAX_MESH_BYTES)
+    if why is not None:
+        raise MeshError(f"{p}: {why}")
+    n = _stl_triangles(p)
+    if n is not None and n > MAX_MESH_TRIANGLES:
+        raise MeshError(f"{p}: {n:,} triangles; at most {MAX_MESH_TRIANGLES:,} are supported")
     try:
-        m = trimesh.load(p, force="mesh")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = trimesh.load(p, force="mesh", process=False)
     except Exception as e:  # trimesh raises many kinds for a malformed file
-        raise MeshError(f"{p}: cannot be read as a mesh ({type(e).__name__}: {e})") from None
-    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0 or len(m.vertices) < 4:
+        msg = " ".join(str(e).split())[:200]
+        raise MeshError(f"{p}: cannot be read as a mesh ({type(e).__name__}: {msg})") from None
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0 or len(m.vertices) < 3:
         raise MeshError(f"{p}: the mesh is empty (no triangles)")
-    if not m.is_watertight:
+    if len(m.faces) > MAX_MESH_TRIANGLES:
         raise MeshError(
-            f"{p}: the mesh is not closed (watertight): its inside is not defined, so it cannot "
-            "be an obstacle"
+            f"{p}: {len(m.faces):,} triangles; at most {MAX_MESH_TRIANGLES:,} are supported"
         )
-    if not np.all(np.isfinite(m.vertices)):
+    v = np.asarray(m.vertices, dtype=np.float64)
+    if not np.all(np.isfinite(v)):
         raise MeshError(f"{p}: the mesh has a vertex that is not finite")
+    if np.max(np.abs(v)) > 1e12:
+        raise MeshError(f"{p}: the mesh has a vertex beyond 1e12 (in its own units)")
+    f = np.asarray(m.faces)
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError(f"{p}: a triangle names a vertex the mesh does not have")
+    m.process()
+    if not m.area > 0:
+        raise MeshError(f"{p}: the mesh is degenerate (its triangles have no area)")
+    if solid:
+        if not m.is_watertight:
+            raise MeshError(
+                f"{p}: the mesh is not closed (watertight): its inside is not defined, so it "
+                "cannot be an obstacle"
+            )
+        if not m.is_volume:
+            raise MeshError(
+                f"{p}: the mesh does not enclose a volume (its triangles are not wound "
+                "consistently): its inside is not defined, so it cannot be an obstacle"
+            )
+        if m.body_count > 1 and _shells_overlap(m):
+            raise MeshError(
+                f"{p}: the mesh has shells whose bounds overlap (nested or intersecting "
+                "shells): its inside cannot be told, so it cannot be an obstacle"
+            )
     return m
+
+
+def _shells_overlap(m) -> bool:
+    """Whether two of a mesh's shells (connected parts) have overlapping bounds."""
+    parts = m.split(only_watertight=False)
+    b = [p.bounds for p in parts]
+    for i in range(len(b)):
+        for j in range(i):
+            if np.all(b[i][0] <= b[j][1]) and np.all(b[j][0] <= b[i][1]):
+                return True
+    return False
+
+
+def load_mesh(path: str | Path):
+    """An obstacle's mesh file (`read_mesh` with `solid`), kept in memory by path, modification
+    time and size (twenty obstacles on one file read it once). Not to be modified."""
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except OSError:
+        return read_mesh(p, solid=True)  # the one-line message of what is wrong
+    return _load_mesh_at(p, st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=16)
+def _load_mesh_at(p: Path, _mtime_ns: int, _size: int):
+    return read_mesh(p, solid=True)
 
 
 def digest(path: str | Path) -> str:
@@ -105,7 +223,12 @@ def _placed(path: Path, _digest: str, position, rpy, scale):
 
 
 def _bvh(vertices: np.ndarray, faces: np.ndarray):
+    """An fcl.BVHModel (ValueError for vertices that are not finite: fcl would answer finite,
+    wrong distances for them)."""
     import fcl
+
+    if not np.all(np.isfinite(vertices)):
+        raise ValueError("a mesh vertex is not finite")
 
     b = fcl.BVHModel()
     b.beginModel(len(vertices), len(faces))
@@ -333,11 +456,27 @@ def obstacle_from_table(table: dict, name: str, source, per_m: float) -> MeshObs
     p = Path(file)
     if not p.is_absolute() and source is not None:
         p = Path(source).parent / p
-    load_mesh(p)
+    m = load_mesh(p)
     sc = table.get("scale", 1.0)
     scale = (sc, sc, sc) if isinstance(sc, (int, float)) else tuple(sc)
     pos = table["position"]
     rpy = table.get("rpy_deg", (0.0, 0.0, 0.0))
+    # The placed mesh within the coordinate bound (whatever its turn: the ball around the
+    # position of its farthest scaled vertex) and not vanishingly small.
+    from core.scenario import MAX_COORD_M
+
+    far = float(np.max(np.linalg.norm(np.asarray(m.vertices) * np.asarray(scale), axis=1)))
+    reach = far / per_m + float(np.max(np.abs(np.asarray(pos, float)))) / per_m
+    if not math.isfinite(reach) or reach > MAX_COORD_M:
+        raise MeshError(
+            f"{p}: scaled by {_g(scale)} it reaches {reach:.3g} m from the origin, beyond the "
+            f"±{MAX_COORD_M:g} m coordinate bound"
+        )
+    size = float(np.max(m.extents * np.abs(np.asarray(scale)))) / per_m
+    if not size >= MIN_MESH_SIZE_M:
+        raise MeshError(
+            f"{p}: scaled by {_g(scale)} it is {size:.3g} m across, below {MIN_MESH_SIZE_M:g} m"
+        )
     return MeshObstacle(
         name=name,
         file=file,
@@ -347,6 +486,17 @@ def obstacle_from_table(table: dict, name: str, source, per_m: float) -> MeshObs
         scale=tuple(float(s) / per_m for s in scale),  # type: ignore[arg-type]
         digest=digest(p),
     )
+
+
+def _g(scale) -> str:
+    return (
+        f"{scale[0]:g}" if len(set(scale)) == 1 else "[" + ", ".join(f"{v:g}" for v in scale) + "]"
+    )
+
+
+def triangles(meshes) -> int:
+    """The triangles of a scenario's mesh obstacles (for MAX_SCENE_TRIANGLES)."""
+    return sum(len(load_mesh(mo.path).faces) for mo in meshes)
 
 
 def inside_or_within(mo: MeshObstacle, point, clearance: float) -> str | None:

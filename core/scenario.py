@@ -462,10 +462,22 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         obs = []
     seen: dict[str, int] = {}
     meshes: list = []
+    scene_triangles = 0
     for i, o in enumerate(obs):
         prefix = f"obstacles[{i}]"
         if "mesh" in o:
             mo = _mesh_obstacle(c, o, i, source, per_m)
+            if mo is not None:
+                from core.mesh import MAX_SCENE_TRIANGLES, load_mesh
+
+                scene_triangles += len(load_mesh(mo.path).faces)
+                if scene_triangles > MAX_SCENE_TRIANGLES:
+                    c.add(
+                        f"{prefix} ({mo.name}).mesh",
+                        f"brings the scenario's meshes to {scene_triangles:,} triangles; at "
+                        f"most {MAX_SCENE_TRIANGLES:,} are supported",
+                    )
+                    break
             if mo is not None and mo.name in seen:
                 c.add(
                     f"{prefix} ({mo.name}).name",

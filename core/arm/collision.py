@@ -13,6 +13,7 @@ Not modelled: self-collision of the arm, the floor, the part held in the jaws (d
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -196,8 +197,20 @@ class ArmCollision:
                 continue  # clearance 0
             dd = fcl.DistanceData()
             body.distance(obstacles, dd, fcl.defaultDistanceCallback)
-            dist[k] = dd.result.min_distance
+            d = dd.result.min_distance
+            if not 0.0 <= d < math.inf:  # fail closed: a negative or non-finite distance hits
+                if first is None:
+                    first, first_hit = k, self._hit_of_distance(dd.result)
+                if stop:
+                    return dist[:k], first, first_hit
+                continue
+            dist[k] = d
         return dist, first, first_hit
+
+    def _hit_of_distance(self, r) -> Hit:
+        a = self._body_names.get(id(r.o1)) or self._body_names.get(id(r.o2), "?")
+        b = self._obstacle_names.get(id(r.o2)) or self._obstacle_names.get(id(r.o1), "?")
+        return Hit(a, b)
 
     def hit(self) -> Hit | None:
         """The first contact in the current placement, or None."""
@@ -242,11 +255,13 @@ class ArmCollision:
         return self.hit()
 
     def clearance(self, q) -> float:
-        """Clearance at q; 0 when some envelope touches or enters an obstacle."""
+        """Clearance at q; 0 when some envelope touches or enters an obstacle (or fcl gives a
+        negative or non-finite distance: fail closed)."""
         self.place(kinematics.frames(self.arm, q))
         if self.hit() is not None:
             return 0.0
-        return self.distance()[0]
+        d = self.distance()[0]
+        return d if 0.0 <= d < math.inf else 0.0
 
 
 def obstacles_in_base(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:

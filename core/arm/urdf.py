@@ -27,10 +27,12 @@ arms need nothing downloaded at run time.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -48,6 +50,8 @@ _POS_WEIGHT = 10.0  # position rows weigh this much more than orientation rows (
 IK_ITERATIONS = 100
 IK_RESTARTS = 24  # seeds tried for a first pose that the given seed does not reach
 _LIMIT_TOL = 1e-9
+MIN_JOINT_SPEED = 1e-3  # rad/s (m/s): a chain joint's velocity limit times speed_scale, least
+MIN_JOINTS, MAX_JOINTS = 5, 7  # a chain's joints: the IK needs 5 for position and tool axis
 
 
 class UrdfArmError(ValueError):
@@ -74,13 +78,22 @@ def erd_share() -> Path | None:
 
 def resolve(uri: str, relative_to: str | os.PathLike | None, package_dirs=()) -> Path:
     """A URDF (or mesh) location as a file: `package://PKG/rest` through the package folders
-    (each holding PKG/), else a path relative to the file that names it."""
+    (each holding PKG/), else a path relative to the file that names it. ValueError for a
+    package URI whose path leaves its package (`package://PKG/../../etc/passwd`)."""
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
-        for d in [*package_dirs, erd_share()]:
-            if d is not None and (Path(d) / rest).is_file():
-                return Path(d) / rest
         pkg = rest.split("/", 1)[0]
+        norm = os.path.normpath(rest)
+        if (
+            not pkg
+            or os.path.isabs(rest)
+            or norm.split(os.sep, 1)[0] != pkg
+            or ".." in norm.split(os.sep)
+        ):
+            raise ValueError(f"{uri}: the path leaves its package {pkg!r}: refused")
+        for d in [*package_dirs, erd_share()]:
+            if d is not None and os.path.lexists(Path(d) / rest):
+                return Path(d) / rest
         hint = " (pip install example-robot-data)" if pkg == ERD else ""
         raise FileNotFoundError(f"{uri}: package {pkg!r} not found{hint}")
     p = Path(uri)
@@ -129,6 +142,24 @@ KEYS = {
     "gripper", "package_dirs",
 }  # fmt: skip
 GRIPPER_KEYS = {"length", "finger_length", "finger_radius", "body_size", "mass_kg"}
+# (least, most) of each gripper number (m, kg; body_size's two take length's): finite, and
+# sized like a gripper, so that no capsule or box of fcl's is degenerate or astronomic.
+GRIPPER_BOUNDS = {
+    "length": (1e-4, 2.0),
+    "finger_length": (1e-4, 2.0),
+    "finger_radius": (1e-5, 0.5),
+    "mass_kg": (1e-3, 100.0),
+}
+# (least, most) of the [arm] limits that size the timing's work: a trajectory is sampled every
+# core.arm.timing.DT, so its samples grow as 1/speed and 1/sqrt(acceleration) (docs/limits.md).
+LIMIT_BOUNDS = {
+    "speed_scale": (1e-2, 10.0),
+    "max_tcp_speed_m_s": (1e-3, 10.0),
+    "max_tcp_accel_m_s2": (1e-2, 1000.0),
+    "max_energy_j": (1e-3, 1e9),
+    "max_load_kg": (1e-3, 1e4),
+}
+ACCEL_BOUNDS_DEG_S2 = (1.0, 1e6)  # each of max_accel_deg_s2
 
 
 def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None) -> UrdfSpec:
@@ -150,25 +181,27 @@ def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None)
             return None
         return v
 
-    def nums(k: str, n: int | None) -> list[float] | None:
+    def nums(k: str, n: int | None, bound: float) -> list[float] | None:
         v = t.get(k)
         if v is None:
             return None
         if (
             not isinstance(v, list)
             or (n is not None and len(v) != n)
+            or (n is None and not 1 <= len(v) <= MAX_JOINTS)
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
-            or not all(math.isfinite(x) for x in v)
+            or not all(math.isfinite(x) and abs(x) <= bound for x in v)
         ):
-            what = f"{n} numbers" if n else "a list of numbers"
-            problems.append((key(k), f"must be {what}, got {v!r}"))
+            what = f"{n} numbers" if n else f"1 to {MAX_JOINTS} numbers"
+            problems.append((key(k), f"must be {what} within ±{bound:g}, got {_short(v)}"))
             return None
         return [float(x) for x in v]
 
     def pos(k: str, default: float) -> float:
         v = t.get(k, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or v == math.inf:
-            problems.append((key(k), f"must be a positive number, got {v!r}"))
+        lo, hi = LIMIT_BOUNDS[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+            problems.append((key(k), f"must be a number from {lo:g} to {hi:g}, got {v!r}"))
             return default
         return float(v)
 
@@ -187,17 +220,22 @@ def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None)
     if uri is not None:
         try:
             urdf = resolve(uri, source, pdirs)
-        except FileNotFoundError as e:
+        except (FileNotFoundError, ValueError) as e:
             problems.append((key("urdf"), str(e)))
         else:
-            if not urdf.is_file():
-                problems.append((key("urdf"), f"{urdf}: no such file"))
-    xyz = nums("tcp_xyz", 3) or [0.0, 0.0, 0.0]
-    rpy = nums("tcp_rpy_deg", 3) or [0.0, 0.0, 0.0]
-    home = nums("home_deg", None)
-    acc = nums("max_accel_deg_s2", None)
-    if acc is not None and not all(a > 0 for a in acc):
-        problems.append((key("max_accel_deg_s2"), "must all be > 0"))
+            from core.arm.urdf_xml import MAX_URDF_BYTES
+            from core.mesh import file_problem
+
+            why = file_problem(urdf, "a URDF file", MAX_URDF_BYTES)
+            if why is not None:
+                problems.append((key("urdf"), f"{urdf}: {why}"))
+    xyz = nums("tcp_xyz", 3, 10.0) or [0.0, 0.0, 0.0]
+    rpy = nums("tcp_rpy_deg", 3, 3600.0) or [0.0, 0.0, 0.0]
+    home = nums("home_deg", None, 3600.0)
+    acc = nums("max_accel_deg_s2", None, math.inf)
+    a_lo, a_hi = ACCEL_BOUNDS_DEG_S2
+    if acc is not None and not all(a_lo <= a <= a_hi for a in acc):
+        problems.append((key("max_accel_deg_s2"), f"must all be from {a_lo:g} to {a_hi:g}"))
     gripper = None
     g = t.get("gripper")
     if g is not None:
@@ -212,28 +250,50 @@ def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None)
                             f"unknown key; known: {', '.join(sorted(GRIPPER_KEYS))}",
                         )
                     )
-            sub = {k: g.get(k) for k in ("length", "finger_length", "finger_radius", "mass_kg")}
             vals = {}
-            for k, v in sub.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                    problems.append((key(f"gripper.{k}"), f"must be a positive number, got {v!r}"))
+            n_good = len(problems)
+            for k, (lo, hi) in GRIPPER_BOUNDS.items():
+                v = g.get(k)
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                    unit = "kg" if k == "mass_kg" else "m"
+                    problems.append(
+                        (
+                            key(f"gripper.{k}"),
+                            f"must be a number from {lo:g} to {hi:g} {unit}, got {v!r}",
+                        )
+                    )
                     v = 1.0
                 vals[k] = float(v)
             bs = g.get("body_size")
+            lo, hi = GRIPPER_BOUNDS["length"]
             if (
                 not isinstance(bs, list)
                 or len(bs) != 2
                 or not all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in bs
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and lo <= x <= hi
+                    for x in bs
                 )
             ):
                 problems.append(
-                    (key("gripper.body_size"), f"must be two positive numbers, got {bs!r}")
+                    (
+                        key("gripper.body_size"),
+                        f"must be two numbers from {lo:g} to {hi:g} m, got {bs!r}",
+                    )
                 )
                 bs = [0.01, 0.01]
-            if vals["finger_length"] >= vals["length"]:
+            if len(problems) > n_good:
+                pass  # a number out of its bounds: the relations between them are not asked
+            elif vals["finger_length"] >= vals["length"]:
                 problems.append(
                     (key("gripper.finger_length"), "must be shorter than gripper.length")
+                )
+            elif not vals["finger_radius"] < vals["finger_length"] / 2:
+                problems.append(
+                    (
+                        key("gripper.finger_radius"),
+                        f"{vals['finger_radius']:g} must be below half of gripper.finger_length "
+                        f"({vals['finger_length'] / 2:g}): the finger rod is a capsule of that length",
+                    )
                 )
             gripper = GripperGeometry(
                 vals["length"], vals["finger_length"], vals["finger_radius"],
@@ -263,6 +323,11 @@ def parse_table(t: dict, source: str, prefix: str = "", name: str | None = None)
         table=json.dumps({k: v for k, v in t.items() if k in KEYS}, sort_keys=True),
         **spec_kwargs,
     )
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 80 else r[:77] + "..."
 
 
 def spec_to_table(spec: UrdfSpec) -> dict:
@@ -324,6 +389,40 @@ def _unique_names(xml: str) -> str | None:
     return ET.tostring(root, encoding="unicode")
 
 
+class _Captured:
+    text = ""
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """The process's file descriptor 2 redirected to a temporary file while the block runs
+    (urdfdom and coal write their messages there from C++, past Python's sys.stderr); the text
+    is in the yielded object's `text` afterwards."""
+    import tempfile
+
+    out = _Captured()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.text = tmp.read(65536).decode("utf-8", "replace")
+
+
+def _one_line(msg: str) -> str:
+    """A C++ library's message on one line, without its source location."""
+    import re
+
+    msg = " ".join(msg.split())
+    msg = re.sub(r"\s*at line \d+ in \S+", "", msg)
+    return msg[:300]
+
+
 def _se3(xyz, rpy):
     import pinocchio as pin
 
@@ -341,19 +440,24 @@ class UrdfArm:
         self.source = spec.source
         self.digest = digest
         src = str(spec.urdf)
-        dirs = [str(d) for d in spec.package_dirs] + [str(erd_share() or "")]
+        from core.arm import urdf_xml
+
+        checked, bad = urdf_xml.read(Path(src), spec.package_dirs, resolve)
+        if checked is None:
+            raise UrdfArmError(src, bad)
+        dirs = [str(d) for d in spec.package_dirs] + [str(erd_share() or ""), str(Path(src).parent)]
+        xml = _unique_names(checked.xml) or checked.xml
         try:
-            xml = _unique_names(Path(src).read_text(encoding="utf-8"))
-            if xml is None:
-                full = pin.buildModelFromUrdf(src)
-                geom = pin.buildGeomFromUrdf(full, src, pin.COLLISION, package_dirs=dirs)
-            else:
+            with _captured_stderr() as err:
                 full = pin.buildModelFromXML(xml)
-                geom = pin.buildGeomFromUrdfString(
-                    full, xml, pin.COLLISION, package_dirs=[*dirs, str(Path(src).parent)]
-                )
+                geom = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=dirs)
         except Exception as e:  # pinocchio raises plain RuntimeError/ValueError with a message
-            raise UrdfArmError(src, [("(urdf)", f"cannot be loaded: {e}")]) from None
+            raise UrdfArmError(
+                src, [("(urdf)", f"cannot be loaded: {_one_line(str(e))}")]
+            ) from None
+        said = [ln for ln in err.text.splitlines() if "error" in ln.lower()]
+        if said:  # urdfdom reports an element it dropped on stderr only: fail closed
+            raise UrdfArmError(src, [("(urdf)", f"urdfdom: {_one_line(said[0])}")])
         problems = []
         for what, link in (("base_link", spec.base_link), ("tip_link", spec.tip_link)):
             if not full.existFrame(link, pin.BODY):
@@ -379,6 +483,21 @@ class UrdfArm:
             )
         if not chain:
             raise UrdfArmError(spec.source or src, [("tip_link", "no joint between base and tip")])
+        names = {full.names[jid] for jid in chain}
+        for jname, leader in checked.mimic.items():
+            if jname in names or f"{jname}_joint" in names:
+                raise UrdfArmError(
+                    spec.source or src,
+                    [(jname, f"mimics joint {leader!r}: a mimic joint on the chain is not "
+                      "supported (the arm's joints must move independently)")],
+                )  # fmt: skip
+        if not MIN_JOINTS <= len(chain) <= MAX_JOINTS:
+            raise UrdfArmError(
+                spec.source or src,
+                [("tip_link", f"the chain {spec.base_link} -> {spec.tip_link} has {len(chain)} "
+                  f"joints; {MIN_JOINTS} to {MAX_JOINTS} are supported (position and tool axis "
+                  "need 5)")],
+            )  # fmt: skip
         for jid in chain:
             if full.joints[jid].nq != 1 or full.joints[jid].nv != 1:
                 raise UrdfArmError(
@@ -407,10 +526,13 @@ class UrdfArm:
         vel = np.array(self.model.velocityLimit, dtype=np.float64) * spec.speed_scale
         if not (np.all(np.isfinite(self.lower)) and np.all(self.upper > self.lower)):
             raise UrdfArmError(spec.source or src, [("(urdf)", "every joint needs limits")])
-        if not np.all(vel > 0):
+        slow = [self.joint_names[i] for i in np.nonzero(~(vel >= MIN_JOINT_SPEED))[0]]
+        if slow:
             raise UrdfArmError(
-                spec.source or src, [("(urdf)", "every joint needs a velocity limit > 0")]
-            )
+                spec.source or src,
+                [("(urdf)", f"joint {slow[0]}: its velocity limit (times speed_scale) is below "
+                  f"{MIN_JOINT_SPEED:g} rad/s; every joint needs one")],
+            )  # fmt: skip
         self.max_speed = vel
         if spec.max_accel is not None:
             if len(spec.max_accel) != self.n:
@@ -705,9 +827,9 @@ class UrdfArm:
         fl = self._base_inv * self.data.oMf[self.tip_frame] * self.flange
         g = self.gripper
         body = fl * _se3((0, 0, (g.length - g.finger_length) / 2), (0, 0, 0))
-        fing = fl * _se3(
-            (0, 0, g.length - g.finger_radius - (g.finger_length - g.finger_radius) / 2), (0, 0, 0)
-        )
+        # The finger capsule (total length finger_length, its round end's tip at the TCP): its
+        # centre half the finger length back from the TCP.
+        fing = fl * _se3((0, 0, g.length - g.finger_length / 2), (0, 0, 0))
         return [body.homogeneous, fing.homogeneous]
 
 
@@ -804,6 +926,17 @@ class Hit:
     obstacle: str
 
 
+class DistanceFailure(RuntimeError):
+    """fcl answered a negative or non-finite distance: counted as a hit (fail closed)."""
+
+    def __init__(self, hit: Hit, value: float):
+        self.hit, self.value = hit, value
+        super().__init__(
+            f"the collision library gave the distance {value!r} between the arm's {hit.body} "
+            f"and obstacle {hit.obstacle}"
+        )
+
+
 @dataclass(eq=False)
 class UrdfCollision:
     """The arm's collision elements against the scene's obstacles (base frame), python-fcl.
@@ -881,6 +1014,7 @@ class UrdfCollision:
         self._stand_in_bodies.registerObjects(self._body_stand_ins)
         self._stand_in_bodies.setup()
         self._poses: list[np.ndarray] = []
+        self._unplaced: str | None = None
 
     def _add_stand_in(self, geom, bounds) -> None:
         sg, centre = _stand_in(geom, bounds)
@@ -895,6 +1029,11 @@ class UrdfCollision:
             obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
         self.body_manager.update()
         self._poses = poses
+        # fail closed: a pose that is not finite (a NaN configuration) is a hit, whatever fcl
+        # would answer for it
+        self._unplaced = next(
+            (n for n, T in zip(self.body_names, poses) if not np.all(np.isfinite(T))), None
+        )
 
     @property
     def has_obstacles(self) -> bool:
@@ -911,12 +1050,15 @@ class UrdfCollision:
         self._stand_in_bodies.update()
         dd = fcl.DistanceData()
         self._stand_in_bodies.distance(self._stand_in_obstacles, dd, fcl.defaultDistanceCallback)
-        return max(0.0, float(dd.result.min_distance) - LOWER_BOUND_SLACK)
+        d = float(dd.result.min_distance) - LOWER_BOUND_SLACK
+        return d if 0.0 < d < math.inf else 0.0  # NaN or inf: no bound (the exact query decides)
 
     def hit(self) -> Hit | None:
         fcl = self._fcl
         if not self._obstacle_objs:
             return None
+        if self._unplaced is not None:
+            return Hit(self._unplaced, "(a pose that is not finite)")
         cd = fcl.CollisionData(
             request=fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
         )
@@ -929,12 +1071,21 @@ class UrdfCollision:
         return Hit(a, b)
 
     def distance(self) -> float:
+        """The least distance between the placed arm and the obstacles (inf without obstacles).
+        Fails closed: a negative (penetration that `hit` missed) or non-finite answer from fcl
+        raises `DistanceFailure`, which the arm stage counts as a hit."""
         fcl = self._fcl
         if not self._obstacle_objs:
             return math.inf
         dd = fcl.DistanceData()
         self.body_manager.distance(self.obstacle_manager, dd, fcl.defaultDistanceCallback)
-        return float(dd.result.min_distance)
+        d = float(dd.result.min_distance)
+        if not (0.0 <= d < math.inf):
+            r = dd.result
+            a = self._body_names.get(id(r.o1)) or self._body_names.get(id(r.o2), "?")
+            b = self._obstacle_names.get(id(r.o2)) or self._obstacle_names.get(id(r.o1), "?")
+            raise DistanceFailure(Hit(a, b), d)
+        return d
 
     def check(self, q) -> Hit | None:
         self.place(q)
@@ -994,7 +1145,15 @@ def _stand_in(geom, bounds):
 
 
 def bvh(vertices: np.ndarray, faces: np.ndarray):
+    """An fcl.BVHModel of a triangle mesh; ValueError for vertices that are not finite (fcl
+    builds a BVH of them and answers finite, wrong distances) or triangles naming no vertex."""
     import fcl
+
+    vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    if not np.all(np.isfinite(vertices)):
+        raise ValueError("a mesh vertex is not finite")
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise ValueError("a mesh triangle names a vertex the mesh does not have")
 
     m = fcl.BVHModel()
     m.beginModel(len(vertices), len(faces))

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from core.arm import kinematics
-from core.arm.urdf import UrdfArm, UrdfCollision, box_obstacles
+from core.arm.urdf import DistanceFailure, UrdfArm, UrdfCollision, box_obstacles
 
 MAX_REFINE = 12
 # check_path measures a path's samples exactly only where their lower bounds leave it open when an
@@ -95,15 +95,23 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
         return done(False, f"the path cannot be timed: {e}")
 
     col = UrdfCollision(arm, obstacles_in_base(scenario))
-    hit, clearance = check_path(col, arm, spline, grid)
-    # The executed samples themselves, checked too (the timed trajectory is what runs).
-    for qk in tm.q:
-        h = col.check(qk)
-        if h is not None:
-            hit = (h.body, h.obstacle, None)
-            break
+    failed = None
+    try:
+        hit, clearance = check_path(col, arm, spline, grid)
+        # The executed samples themselves, checked too (the timed trajectory is what runs).
+        for qk in tm.q:
+            h = col.check(qk)
+            if h is not None:
+                hit = (h.body, h.obstacle, None)
+                break
+    except DistanceFailure as e:  # fail closed: a distance fcl cannot give is a hit
+        hit, clearance, failed = (e.hit.body, e.hit.obstacle, None), 0.0, e
+    if hit is None and not (0.0 <= clearance):
+        hit, failed = ("?", "?", None), "the least clearance is not a number"
     res.min_clearance = clearance if hit is None else 0.0
     res.collision_free = hit is None
+    if failed is not None:
+        return done(False, f"{failed}: counted as a hit, not a success")
     if hit is not None:
         return done(False, f"the arm's {hit[0]} hits obstacle {hit[1]}: not a success")
     payload = scenario.part.mass_kg if scenario.part is not None else 0.0

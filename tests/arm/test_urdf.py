@@ -389,9 +389,13 @@ def test_a_mesh_written_again_is_read_again_and_two_elements_on_one_file_get_the
     (tmp_path / "two.urdf").write_text(
         '<robot name="two"><link name="base_link"/>'
         + link.format(n="a", mesh=tmp_path / "link.stl") + link.format(n="b", mesh=tmp_path / "link.stl") + '<link name="tip"/>'
+        + '<link name="c"/><link name="d"/><link name="e"/>'
         + joint.format(n="j1", p="base_link", c="a", z=0.1)
         + joint.format(n="j2", p="a", c="b", z=0.3)
-        + '<joint name="j3" type="fixed"><parent link="b"/><child link="tip"/>'
+        + joint.format(n="j3", p="b", c="c", z=0.3)  # five joints: the least a chain may have
+        + joint.format(n="j4", p="c", c="d", z=0.0)
+        + joint.format(n="j5", p="d", c="e", z=0.0)
+        + '<joint name="j6" type="fixed"><parent link="e"/><child link="tip"/>'
         '<origin xyz="0 0 0.3"/></joint></robot>'
     )  # fmt: skip
     spec = urdf.parse_table(
