@@ -617,6 +617,8 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
 
     if workspace is not None:
         c.issues += bound_issues(workspace, planner, uses_arm(arm))
+        if not c.issues and uses_arm(arm):
+            c.issues += motion_issues(workspace, arm, source)
     if c.issues:
         raise ScenarioError(source, c.issues)
     if poses["start"] and poses["goal"] and poses["start"].position == poses["goal"].position:
@@ -746,6 +748,42 @@ def bound_issues(
             )
         )
     return out
+
+
+def motion_issues(workspace: Workspace, arm: ArmConfig | None, source) -> list[ScenarioIssue]:
+    """The arm's speed and acceleration limits against the memory budget, before any work: the
+    slowest simple motion they allow (core.arm.timing.motion_estimate: the TCP across the
+    workspace's diagonal, or a joint through its range), sampled every core.arm.timing.DT,
+    must fit the budget the grid is held to (core.arm.timing.max_samples)."""
+    from core.arm import timing
+
+    if arm is not None and arm.urdf is not None:
+        from core.arm.urdf import load
+
+        model, key = load(arm.urdf), "arm"
+    else:
+        from core.arm.preset import load_preset
+
+        name = arm.preset if arm is not None else "paper-6dof"
+        model, key = load_preset(name, relative_to=source), "arm.preset"
+    diagonal = math.dist(workspace.min, workspace.max)
+    T, what = timing.motion_estimate(model, diagonal)
+    n = T / timing.DT
+    if n > timing.max_samples():
+        need = n * timing.BYTES_PER_SAMPLE
+        tcp = what.startswith("max_")
+        k = f"{key}.{what}" if tcp and key == "arm" else key
+        across = "the TCP across the workspace" if tcp else f"{what} through its range"
+        return [
+            ScenarioIssue(
+                k,
+                f"the limits make a motion of {across} take about {T:.3g} s, "
+                + (f"{n:,.0f} samples" if n < 1e15 else f"{n:.3g} samples")
+                + f" at {timing.DT * 1000:g} ms, about {_gib(need)}, over the "
+                f"{_gib(memory_budget())} budget (faster limits, or ESACO_MEMORY_BUDGET)",
+            )
+        ]
+    return []
 
 
 def _touched(p: Vec3, boxes: list[Box], clearance: float) -> int | None:

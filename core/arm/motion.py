@@ -53,7 +53,13 @@ def line_move(arm, q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarr
         tp = v / a
         tc = 1.0 / v - tp
         T = 2 * tp + tc
-    t = np.linspace(0.0, T, max(int(math.ceil(T / 0.005)), 2) + 1)
+    from core.arm.timing import TimingError, check_duration
+
+    try:
+        n = check_duration(T, "a joint-space move")
+    except TimingError as e:
+        raise MotionRefused(str(e)) from None
+    t = np.linspace(0.0, T, max(n, 2) + 1)
     u = np.where(
         t < tp,
         0.5 * a * t**2,

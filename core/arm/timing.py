@@ -18,6 +18,7 @@ k divides speeds by k and accelerations by k^2), so the samples always respect e
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,8 +30,60 @@ GRID_POINTS = 1000
 DT = 0.005  # s, the sampling of the output trajectory
 
 
+# Peak bytes a plan takes per trajectory sample (every DT): the timed arrays, the whole-arm
+# check's grid, the board motion with its approach and return, the JSON `joint_trajectory` and a
+# recording, all Python floats at their peak; an upper estimate (docs/limits.md). With the
+# memory budget of core.scenario (2 GiB) a motion may have 524,288 samples, 43 minutes.
+BYTES_PER_SAMPLE = 4096
+
+
 class TimingError(RuntimeError):
     pass
+
+
+def max_samples() -> int:
+    """The most samples a timed motion may have: the memory budget over BYTES_PER_SAMPLE."""
+    from core.scenario import memory_budget
+
+    return max(memory_budget() // BYTES_PER_SAMPLE, 1)
+
+
+def check_duration(T: float, what: str = "the timed path") -> int:
+    """The samples (every DT) of a motion of T seconds; TimingError, before anything is
+    allocated, when T is not finite or they exceed `max_samples()`."""
+    if not (T >= 0 and math.isfinite(T)):
+        raise TimingError(f"{what} has no finite duration ({T!r} s)")
+    n = int(math.ceil(T / DT))
+    if n > max_samples():
+        raise TimingError(
+            f"{what} takes {T:.4g} s, {n:,} samples at {DT * 1000:g} ms; at most "
+            f"{max_samples():,} fit the memory budget (raise the arm's speed or acceleration "
+            "limits, or ESACO_MEMORY_BUDGET)"
+        )
+    return n
+
+
+def motion_estimate(arm, diagonal: float) -> tuple[float, str]:
+    """(seconds, what limits it) of the slowest simple motion the arm's limits allow: the TCP
+    across `diagonal` metres at its speed and acceleration limits, or one joint through its whole
+    range at its own (a trapezoid: distance / speed + speed / acceleration). Checked at load
+    (core.scenario) against the same memory budget as the grid, before any work starts."""
+    out = (
+        diagonal / arm.max_tcp_speed + arm.max_tcp_speed / arm.max_tcp_accel,
+        "max_tcp_speed_m_s",
+    )
+    lo = getattr(arm, "lower", None)
+    if lo is None:
+        lo = np.array([lk.lo for lk in arm.links])
+        hi = np.array([lk.hi for lk in arm.links])
+    else:
+        hi = arm.upper
+    v, a = np.asarray(arm.max_speed, float), np.asarray(arm.max_accel, float)
+    joint = (hi - lo) / v + v / a
+    k = int(np.argmax(joint))
+    if joint[k] > out[0]:
+        out = (float(joint[k]), f"joint {k + 1}")
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +132,7 @@ def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
     if traj is None:
         raise TimingError("toppra found no feasible timing of the path")
     T = float(traj.duration)
-    n = max(int(np.ceil(T / DT)), 4)
+    n = max(check_duration(T), 4)
     t = np.linspace(0.0, T, n + 1)
     qs = np.asarray(traj(t))[:, : q.shape[1]]
     tcp = kinematics.fk(arm, qs)[:, :3, 3]

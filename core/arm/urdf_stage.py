@@ -118,7 +118,7 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
     tau = arm.torques(tm.q, tm.qd, tm.qdd, payload)
     res.energy = energy(tm.t, tau, tm.qd)
     res.details["peak_torque_nm"] = [round(float(v), 3) for v in np.max(np.abs(tau), axis=0)]
-    if res.energy > arm.max_energy:
+    if not res.energy <= arm.max_energy:  # NaN fails too: E_max is never bypassed
         return done(
             False, f"energy {res.energy:.1f} J exceeds E_max = {arm.max_energy:g} J (Eq. 5)"
         )
