@@ -16,10 +16,15 @@ Every problem is an `ExportError` whose message is one line.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import json
+import math
 import os
+import re
+import stat
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,21 +78,98 @@ def _check(j: Joints, source: str) -> Joints:
         raise ExportError(f"{source}: {len(j.joint_names)} joint names for {j.q.shape[1]} joints")
     if not (np.all(np.isfinite(j.t)) and np.all(np.isfinite(j.q))):
         raise ExportError(f"{source}: the joint trajectory has a value that is not finite")
-    if np.any(np.diff(j.t) <= 0):
-        raise ExportError(f"{source}: the trajectory's times must increase strictly")
+    if np.any(np.diff(j.t) < MIN_STEP_S):
+        raise ExportError(
+            f"{source}: the trajectory's times must increase by at least {MIN_STEP_S:g} s a sample"
+        )
+    if j.tcp is not None and (np.shape(j.tcp) != (len(j.t), 3) or not np.all(np.isfinite(j.tcp))):
+        raise ExportError(f"{source}: tcp_m must be one finite [x, y, z] per sample")
     return j
+
+
+# Bounds on a run file, checked before and while it is read (docs/limits.md).
+MAX_RUN_BYTES = 64 * 1024**2  # `esaco plan --json` writes about 200 bytes a sample
+MAX_RUN_NESTING = 32  # arrays and objects nested in each other (a plan's run nests 4 deep)
+MAX_SAMPLES = 1_000_000  # samples of one joint trajectory
+MAX_JOINTS = 12
+MAX_ANGLE_DEG = 3600.0  # |q_deg|
+MAX_TIME_S = 1e6  # t_s, from 0
+MIN_STEP_S = 1e-5  # t_s increases by at least this (a RAPID move's \T is written to 1 us)
+MAX_COORD_M = 1000.0  # |tcp_m|, as for a scenario's coordinates
+MAX_RUNS = 100_000  # runs in one file
+_RUN_KINDS = (
+    (stat.S_ISDIR, "is a directory, not a run file"),
+    (stat.S_ISFIFO, "is a FIFO, not a regular file"),
+    (stat.S_ISCHR, "is a character device, not a regular file"),
+    (stat.S_ISBLK, "is a block device, not a regular file"),
+    (stat.S_ISSOCK, "is a socket, not a regular file"),
+)
+
+
+def _read_bounded(p: Path) -> bytes:
+    """The bytes of a regular file of at most MAX_RUN_BYTES (opened without blocking: a FIFO
+    without a writer would wait forever; a device such as /dev/zero never ends)."""
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise ExportError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ExportError(f"{p}: is a directory, not a run file") from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise ExportError(f"{p}: is a symbolic link loop") from None
+        raise ExportError(f"{p}: cannot be read: {e.strerror}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        for test, why in _RUN_KINDS:
+            if test(mode):
+                raise ExportError(f"{p}: {why}")
+        if not stat.S_ISREG(mode):
+            raise ExportError(f"{p}: is not a regular file")
+        chunks, size = [], 0
+        while size <= MAX_RUN_BYTES:
+            b = os.read(fd, min(1 << 20, MAX_RUN_BYTES + 1 - size))
+            if not b:
+                break
+            chunks.append(b)
+            size += len(b)
+        if size > MAX_RUN_BYTES:
+            raise ExportError(
+                f"{p}: is larger than {MAX_RUN_BYTES:,} bytes, the most a run file may be"
+            )
+        return b"".join(chunks)
+    except OSError as e:
+        raise ExportError(f"{p}: cannot be read: {e.strerror}") from None
+    finally:
+        os.close(fd)
+
+
+_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def _depth(raw: bytes) -> int:
+    """The deepest nesting of arrays and objects in JSON text (strings skipped), counted with
+    numpy: json.loads recurses once a level (a RecursionError past about a thousand)."""
+    b = np.frombuffer(_STRING.sub(b'""', raw), dtype=np.uint8)
+    step = np.zeros(256, np.int64)
+    step[[ord("["), ord("{")]] = 1
+    step[[ord("]"), ord("}")]] = -1
+    d = np.cumsum(step[b])
+    return int(d.max(initial=0))
 
 
 def read_runs(path: str | os.PathLike) -> list[dict]:
     """The runs in a file written by `esaco plan --json` (one object a line), or a JSON object
-    or array of objects."""
+    or array of objects: a regular file of at most MAX_RUN_BYTES, nested at most
+    MAX_RUN_NESTING deep. `from_run` checks each run's keys."""
     p = Path(path)
+    raw = _read_bounded(p)
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ExportError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ExportError(f"{p}: cannot be read: {e}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ExportError(f"{p}: is not UTF-8 text (byte {e.start})") from None
+    if _depth(raw) > MAX_RUN_NESTING:
+        raise ExportError(f"{p}: arrays and objects nested deeper than {MAX_RUN_NESTING} levels")
     try:
         data = json.loads(text)
         runs = data if isinstance(data, list) else [data]
@@ -100,16 +182,130 @@ def read_runs(path: str | os.PathLike) -> list[dict]:
                 runs.append(json.loads(line))
             except json.JSONDecodeError as e:
                 raise ExportError(f"{p}: line {n}: not JSON ({e.msg})") from None
+            except (ValueError, RecursionError) as e:  # an integer of over 4300 digits
+                raise ExportError(f"{p}: line {n}: not JSON ({e})") from None
+    except (ValueError, RecursionError) as e:
+        raise ExportError(f"{p}: not JSON ({e})") from None
+    if len(runs) > MAX_RUNS:
+        raise ExportError(f"{p}: {len(runs):,} runs; at most {MAX_RUNS:,} are supported")
     if not runs or not all(isinstance(r, dict) for r in runs):
         raise ExportError(f"{p}: holds no plan (expected the output of `esaco plan --json`)")
     return runs
 
 
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _numbers(v, n: int | None, bound: float) -> str | None:
+    """Why `v` is not a list of `n` finite numbers within ±bound, or None."""
+    if not isinstance(v, list):
+        return f"must be a list of numbers, got {type(v).__name__}"
+    if n is not None and len(v) != n:
+        return f"must have {n} numbers, got {len(v)}"
+    for x in v:
+        if not _is_num(x):
+            return f"must hold numbers only, got {_short(x)}"
+        if not (math.isfinite(x) and abs(x) <= bound):
+            return f"must hold finite numbers within ±{bound:g}, got {_short(x)}"
+    return None
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
+
+
+def check_run(run: dict) -> list[tuple[str, str]]:
+    """(key, problem) for every key of a run that is of the wrong type, not finite, out of
+    order or of a length that does not agree with the samples; [] for a run `from_run` can
+    export. Only the keys the export reads are asked about."""
+    out: list[tuple[str, str]] = []
+    if not isinstance(run.get("success"), bool):
+        out.append(("success", f"must be true or false, got {_short(run.get('success'))}"))
+    for k in ("seed",):
+        if (
+            k in run
+            and run[k] is not None
+            and not (isinstance(run[k], int) and not isinstance(run[k], bool))
+        ):
+            out.append((k, f"must be an integer, got {_short(run[k])}"))
+    for k in ("message", "arm", "scenario", "algorithm"):
+        if run.get(k) is not None and not isinstance(run[k], str):
+            out.append((k, f"must be a string, got {_short(run[k])}"))
+    for k in ("path_length_cm", "duration_s"):
+        v = run.get(k)
+        if v is not None and not (_is_num(v) and math.isfinite(v)):
+            out.append((k, f"must be a finite number, got {_short(v)}"))
+    if out or run.get("success") is not True:
+        return out
+    jt = run.get("joint_trajectory")
+    if jt is None:
+        return out
+    if not isinstance(jt, dict):
+        return [("joint_trajectory", f"must be an object, got {type(jt).__name__}")]
+    t, q = jt.get("t_s"), jt.get("q_deg")
+    why = _numbers(t, None, MAX_TIME_S) if t is not None else "missing"
+    if why is None and not 2 <= len(t) <= MAX_SAMPLES:
+        why = f"must have 2 to {MAX_SAMPLES:,} samples, got {len(t):,}"
+    if why is None:
+        dt = np.diff(np.asarray(t, float))
+        if t[0] < 0 or np.any(dt < MIN_STEP_S):
+            k = int(np.argmax(dt < MIN_STEP_S)) + 1 if np.any(dt < MIN_STEP_S) else 0
+            why = (
+                f"must start at 0 or later and increase by at least {MIN_STEP_S:g} s a sample "
+                f"(not at sample {k})"
+            )
+    if why is not None:
+        out.append(("joint_trajectory.t_s", why))
+    n_samples = len(t) if isinstance(t, list) else None
+    n_joints = None
+    if not isinstance(q, list):
+        out.append(("joint_trajectory.q_deg", "missing" if q is None else "must be a list of rows"))
+    elif n_samples is not None and len(q) != n_samples:
+        out.append(("joint_trajectory.q_deg", f"has {len(q):,} rows for {n_samples:,} times"))
+    elif not q or not isinstance(q[0], list) or not 1 <= len(q[0]) <= MAX_JOINTS:
+        out.append(("joint_trajectory.q_deg", f"rows must be lists of 1 to {MAX_JOINTS} angles"))
+    else:
+        n_joints = len(q[0])
+        for i, row in enumerate(q):
+            why = _numbers(row, n_joints, MAX_ANGLE_DEG)
+            if why is not None:
+                out.append((f"joint_trajectory.q_deg[{i}]", why))
+                break
+    tcp = jt.get("tcp_m")
+    if tcp is not None:
+        if not isinstance(tcp, list) or (n_samples is not None and len(tcp) != n_samples):
+            n = len(tcp) if isinstance(tcp, list) else type(tcp).__name__
+            out.append(("joint_trajectory.tcp_m", f"must be one [x, y, z] per sample, got {n}"))
+        else:
+            for i, row in enumerate(tcp):
+                why = _numbers(row, 3, MAX_COORD_M)
+                if why is not None:
+                    out.append((f"joint_trajectory.tcp_m[{i}]", why))
+                    break
+    for where, names in (("joint_trajectory.joint_names", jt.get("joint_names")),
+                         ("joint_names", run.get("joint_names"))):  # fmt: skip
+        if names is None:
+            continue
+        if not isinstance(names, list) or not all(
+            isinstance(x, str) and 0 < len(x) <= 64 for x in names
+        ):
+            out.append((where, "must be a list of names (strings of 1 to 64 characters)"))
+        elif n_joints is not None and len(names) != n_joints:
+            out.append((where, f"has {len(names)} names for {n_joints} joints"))
+    return out
+
+
 def from_run(run: dict, source: str = "<run>") -> Joints:
-    """The joint trajectory of one `esaco plan --json` run; a clear error where it has none."""
+    """The joint trajectory of one `esaco plan --json` run; a clear error where it has none
+    (one line per problem)."""
     where = f"{source}: seed {run.get('seed', '?')}"
     if "success" not in run:
         raise ExportError(f"{where}: not a plan (no `success` key)")
+    problems = check_run(run)
+    if problems:
+        raise ExportError("\n".join(f"{where}: {k}: {m}" for k, m in problems[:50]))
     if not run["success"]:
         raise ExportError(
             f"{where}: the plan failed ({run.get('message', 'no path')}); nothing to export"
@@ -120,13 +316,8 @@ def from_run(run: dict, source: str = "<run>") -> Joints:
             f"{where}: the plan has a gripper path only (no arm, no joint_trajectory); "
             "plan with an arm to export joint motion"
         )
-    try:
-        t = np.asarray(jt["t_s"], dtype=np.float64)
-        q = np.radians(np.asarray(jt["q_deg"], dtype=np.float64))
-    except (KeyError, TypeError, ValueError) as e:
-        raise ExportError(f"{where}: joint_trajectory needs t_s and q_deg ({e})") from None
-    if q.ndim != 2:
-        raise ExportError(f"{where}: joint_trajectory.q_deg must be one row of angles per sample")
+    t = np.asarray(jt["t_s"], dtype=np.float64)
+    q = np.radians(np.asarray(jt["q_deg"], dtype=np.float64))
     names = jt.get("joint_names") or run.get("joint_names")  # a URDF arm's plan names its joints
     names = tuple(names or (f"joint{i + 1}" for i in range(q.shape[1])))
     tcp = jt.get("tcp_m")
@@ -196,24 +387,56 @@ def irb120_axes_deg(q_rad: np.ndarray) -> np.ndarray:
 
 
 def keep_samples(t: np.ndarray, q: np.ndarray, tol: float) -> np.ndarray:
-    """Indices of the samples kept as targets: the first, the last, and as few between as keep
-    every sample within `tol` (each joint) of the straight joint-space line between the kept
-    samples around it, as the controller moves between targets.
+    """Indices of the samples kept as targets: the first, the last, and between them few enough
+    that every sample stays within `tol` (each joint) of the straight joint-space line between
+    the kept samples around it, as the controller moves between targets.
 
-    A greedy forward pass, written here because it is a few lines: extend the current move while
-    the samples it skips stay within tol of its chord."""
+    Greedy, forward: from the last kept sample i, the move is stretched to the farthest j found
+    by galloping (j = i + 1, 2, 4, 8, ... while the chord i -> j keeps every skipped sample
+    within tol), then by bisection between the last good and the first bad j. Each chord tested
+    costs its length, a move of L samples takes O(log L) tests, so the whole pass is
+    O(n log n) (it was O(n^2): 7 s for 20,000 samples). The deviation is checked, never
+    assumed: every chord kept has had all of its skipped samples measured; a chord is not
+    monotone in j in general, so the bisection may stop short of the longest chord, which only
+    keeps a target more. Written here: it is a few lines, and no library thins to a per-joint
+    bound on a timed path."""
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    n = len(t)
+
+    def fits(i: int, j: int) -> bool:
+        if j <= i + 1:
+            return True
+        s = (t[i + 1 : j] - t[i]) / (t[j] - t[i])
+        chord = q[i] + s[:, None] * (q[j] - q[i])
+        return bool(np.max(np.abs(chord - q[i + 1 : j])) <= tol)
+
     keep = [0]
-    i, n = 0, len(t)
+    i = 0
     while i < n - 1:
-        best = i + 1
-        for j in range(i + 2, n):
-            s = (t[i + 1 : j] - t[i]) / (t[j] - t[i])
-            chord = q[i] + s[:, None] * (q[j] - q[i])
-            if np.max(np.abs(chord - q[i + 1 : j])) > tol:
+        good, step = i + 1, 1
+        bad = None
+        while True:
+            j = min(i + 2 * step, n - 1)
+            if j <= good:
                 break
-            best = j
-        keep.append(best)
-        i = best
+            if fits(i, j):
+                good = j
+                if j == n - 1:
+                    break
+                step *= 2
+            else:
+                bad = j
+                break
+        if bad is not None:
+            while bad - good > 1:
+                mid = (good + bad) // 2
+                if fits(i, mid):
+                    good = mid
+                else:
+                    bad = mid
+        keep.append(good)
+        i = good
     return np.array(keep)
 
 
@@ -256,6 +479,11 @@ def to_rapid(
                 f"IRB 120's range [{lo}, {hi}] deg"
             )
     keep = keep_samples(j.t, np.degrees(j.q), tol_deg)
+    # No move of zero written time (\T:=0): the times are written to 1 us and _check asks
+    # MIN_STEP_S = 10 us between samples, so every kept move lasts at least that.
+    t_written = np.round(j.t - j.t[0], 6)
+    if np.any(np.diff(t_written[keep]) <= 0):
+        raise ExportError("a move between two targets would last no time as written (1 us)")
     tcp = None
     if j.tcp is not None:
         tcp = np.asarray(j.tcp, float) * 1000.0
@@ -277,6 +505,9 @@ def to_rapid(
         "    ! Each MoveAbsJ lasts the time \\T of that move in the timed trajectory; its speeddata",
         "    ! is the TCP speed of the move (mm/s). The TCP positions (mm, base frame) of the",
         "    ! paper's arm model follow each target as comments.",
+        f"    ! Targets thinned from {len(j.t)} samples to {len(keep)}: every sample lies within "
+        f"{_rapid_num(tol_deg)} deg",
+        "    ! (each axis) of the straight joint-space line between the targets around it.",
     ]
     for c in comment.splitlines():
         lines.append(f"    ! {c}")
@@ -294,11 +525,13 @@ def to_rapid(
     speeds = []
     # Each move's time is the difference of the rounded times of its ends, so the times summed
     # along main() give back every target's time to the written precision.
-    t_written = np.round(j.t - j.t[0], 6)
     for a, b in zip(keep[:-1], keep[1:]):
         dt = float(t_written[b] - t_written[a])
         dist = float(np.sum(np.linalg.norm(np.diff(tcp[a : b + 1], axis=0), axis=1)))
-        speeds.append((dt, max(dist / float(j.t[b] - j.t[a]), 1.0)))
+        v = max(dist / float(j.t[b] - j.t[a]), 1.0)
+        if not (math.isfinite(v) and dt > 0):
+            raise ExportError(f"the move to target {len(speeds) + 1} has no finite speed")
+        speeds.append((dt, v))
     for n, (_, v) in enumerate(speeds, 1):
         lines.append(f"    CONST speeddata sp{n} := [{_rapid_num(v, 3)}, 500, 5000, 1000];")
     lines += [
@@ -337,21 +570,48 @@ def render(traj, suffix: str, **rapid) -> str:
 
 
 def write(traj, path: str | os.PathLike, **rapid) -> Path:
-    """Write the export chosen by the file's suffix, atomically (temporary file + rename)."""
+    """Write the export chosen by the file's suffix, atomically: a temporary file in the same
+    folder, flushed to disk, then renamed over the target; the temporary file is removed on
+    every failure (a full disk, a file size limit, an interrupt). A target that exists and is
+    not a regular file (a directory, a symbolic link, a FIFO, a device) is refused, not
+    replaced."""
     p = Path(path)
     text = render(traj, p.suffix, **rapid)
     if not p.parent.is_dir():
         raise ExportError(f"{p}: the folder {p.parent} does not exist")
     try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        st = None
+    except OSError as e:
+        raise ExportError(f"{p}: cannot be written: {e.strerror}") from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        kind = (
+            "a symbolic link" if stat.S_ISLNK(st.st_mode)
+            else "a directory" if stat.S_ISDIR(st.st_mode)
+            else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+            else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+            else "not a regular file"
+        )  # fmt: skip
+        raise ExportError(f"{p}: is {kind}; an export replaces only a regular file")
+    tmp = None
+    try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
             f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; an export is an ordinary file
         os.replace(tmp, p)
+        tmp = None
     except OSError as e:
         raise ExportError(f"{p}: cannot be written: {e.strerror or e}") from None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
     return p
 
 

@@ -44,8 +44,16 @@ def run(args: argparse.Namespace) -> int:
             f"{chosen.get('seed', '?')}, path {chosen.get('path_length_cm', '?')} cm, "
             f"duration {chosen.get('duration_s', '?')} s"
         )
-        out = export.write(traj, args.to, module=export.rapid_module_name(args.to), comment=comment)
-    except export.ExportError as e:
-        raise CliError(f"esaco export: {e}") from None
+        try:
+            out = export.write(
+                traj, args.to, module=export.rapid_module_name(args.to), comment=comment
+            )
+        except export.ExportError as e:  # about the target: named, where the message does not
+            lines = str(e).splitlines()
+            raise export.ExportError(
+                "\n".join(ln if ln.startswith(str(args.to)) else f"{args.to}: {ln}" for ln in lines)
+            ) from None
+    except export.ExportError as e:  # one `esaco: FILE: ...` line per problem
+        raise CliError("\n".join(f"esaco: {ln}" for ln in str(e).splitlines())) from None
     print(f"esaco export: wrote {out} ({len(traj.t)} samples, {traj.q.shape[1]} joints)")
     return 0
