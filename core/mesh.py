@@ -465,14 +465,15 @@ def obstacle_from_table(table: dict, name: str, source, per_m: float) -> MeshObs
     # position of its farthest scaled vertex) and not vanishingly small.
     from core.scenario import MAX_COORD_M
 
-    far = float(np.max(np.linalg.norm(np.asarray(m.vertices) * np.asarray(scale), axis=1)))
-    reach = far / per_m + float(np.max(np.abs(np.asarray(pos, float)))) / per_m
+    # (in Python floats: an astronomic scale gives inf, not numpy's overflow warning)
+    far = float(np.max(np.abs(m.vertices))) * max(abs(float(x)) for x in scale) * math.sqrt(3)
+    reach = far / per_m + max(abs(float(x)) for x in pos) * math.sqrt(3) / per_m
     if not math.isfinite(reach) or reach > MAX_COORD_M:
         raise MeshError(
             f"{p}: scaled by {_g(scale)} it reaches {reach:.3g} m from the origin, beyond the "
             f"±{MAX_COORD_M:g} m coordinate bound"
         )
-    size = float(np.max(m.extents * np.abs(np.asarray(scale)))) / per_m
+    size = max(float(e) * abs(float(x)) for e, x in zip(m.extents, scale)) / per_m
     if not size >= MIN_MESH_SIZE_M:
         raise MeshError(
             f"{p}: scaled by {_g(scale)} it is {size:.3g} m across, below {MIN_MESH_SIZE_M:g} m"

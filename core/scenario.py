@@ -50,6 +50,7 @@ MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations
 MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
 MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
+MAX_PART_MASS_KG = 1e4  # the part's mass (the paper arm carries 3 kg; the energy stays finite)
 MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
 MAX_EXPONENT = 10.0  # alpha and beta (tau^alpha, eta^beta stay finite)
 MAX_Q = 1e6
@@ -611,7 +612,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     prt = c.table(data, "part", {"size", "mass_kg"})
     if prt is not None:
         size = c.number(prt, "size", "part", lo=0.0, lo_open=True, hi=MAX_COORD_M * per_m)
-        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True)
+        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True, hi=MAX_PART_MASS_KG)
         if size is not None and mass is not None:
             part = Part(size / per_m, mass)
 

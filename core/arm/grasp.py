@@ -13,6 +13,7 @@ pymunk runs in millimetres so that Chipmunk's default contact slop (0.1 units) i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from core.arm.preset import ArmPreset
@@ -82,6 +83,8 @@ def simulate_slip(
 def check_size_and_mass(arm: ArmPreset, size: float, mass: float) -> GraspResult | None:
     """Eqs. 3, 4 and 6: the failure, or None when the part fits the jaws and the load."""
     g = arm.gripper
+    if not (math.isfinite(size) and math.isfinite(mass)):  # fail closed
+        return GraspResult(False, f"the part's size {size!r} m or mass {mass!r} kg is not finite")
     if size > g.jaw_max:
         return GraspResult(
             False,
@@ -105,8 +108,10 @@ def check_grasp(arm: ArmPreset, size: float, mass: float, peak_accel: float) -> 
     if bad is not None:
         return bad
     g = arm.gripper
+    if not math.isfinite(peak_accel):
+        return GraspResult(False, f"the peak gripper acceleration {peak_accel!r} is not finite")
     slip = simulate_slip(size, mass, g.grip_force, g.friction, peak_accel)
-    if slip > SLIP_TOL:
+    if not slip <= SLIP_TOL:  # NaN (a simulation gone wrong) is a slip: fail closed
         need = mass * (G + peak_accel)
         hold = 2 * g.friction * g.grip_force
         return GraspResult(

@@ -487,7 +487,7 @@ class UrdfArm:
         for jname, leader in checked.mimic.items():
             if jname in names or f"{jname}_joint" in names:
                 raise UrdfArmError(
-                    spec.source or src,
+                    src,
                     [(jname, f"mimics joint {leader!r}: a mimic joint on the chain is not "
                       "supported (the arm's joints must move independently)")],
                 )  # fmt: skip
@@ -529,7 +529,7 @@ class UrdfArm:
         slow = [self.joint_names[i] for i in np.nonzero(~(vel >= MIN_JOINT_SPEED))[0]]
         if slow:
             raise UrdfArmError(
-                spec.source or src,
+                src,
                 [("(urdf)", f"joint {slow[0]}: its velocity limit (times speed_scale) is below "
                   f"{MIN_JOINT_SPEED:g} rad/s; every joint needs one")],
             )  # fmt: skip
