@@ -268,6 +268,15 @@ def parse(data: dict, source: str = "<arm>") -> ArmPreset:
         )
         if gripper.finger_length >= gripper.length:
             problems.append(("gripper.finger_length", "must be shorter than gripper.length"))
+        if not gripper.finger_radius < gripper.finger_length:  # the rod's capsule has fl - r
+            problems.append(("gripper.finger_radius", "must be below gripper.finger_length"))
+        for k in ("length", "finger_length", "finger_radius", "jaw_max"):  # finite, gripper-sized
+            if not getattr(gripper, k) <= 2.0:
+                problems.append((f"gripper.{k}", "must be at most 2 m"))
+        if not max(bs) * L <= 2.0:
+            problems.append(("gripper.body_size", "must be at most 2 m on each side"))
+        if not gripper.mass <= 100.0:
+            problems.append(("gripper.mass_kg", "must be at most 100 kg"))
         if gripper.jaw_min >= gripper.jaw_max:
             problems.append(("gripper.jaw_min", "must be below gripper.jaw_max"))
     home = data.get("home_deg", [0, 0, 0, 0, 0, 0])

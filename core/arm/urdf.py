@@ -351,11 +351,43 @@ def load_file(path: str | os.PathLike) -> UrdfArm:
 
 
 def load(spec: UrdfSpec) -> UrdfArm:
-    return _load(spec, _digest(spec.urdf))
+    return _load(spec, _digest(spec))
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+def _digest(spec: UrdfSpec) -> str:
+    """A digest of the URDF's bytes and of the size and modification time of every file it
+    names (its meshes): the arm kept in memory, and the cache keys made from it, change when
+    a link's mesh is written again. A URDF too large or unreadable is digested by its stat
+    alone (UrdfArm's checks then say what is wrong)."""
+    import re
+
+    from core.arm.urdf_xml import MAX_URDF_BYTES
+    from core.mesh import file_problem
+
+    p = Path(spec.urdf)
+    h = hashlib.sha256()
+    if file_problem(p, "a URDF file", MAX_URDF_BYTES) is not None:
+        h.update(repr(_stat(p)).encode())
+        return h.hexdigest()[:16]
+    raw = p.read_bytes()
+    h.update(raw)
+    for uri in sorted(set(re.findall(rb'filename\s*=\s*"([^"]{1,4096})"', raw))):
+        try:
+            f = resolve(
+                uri.decode("utf-8", "replace").removeprefix("file://"), p, spec.package_dirs
+            )
+        except (FileNotFoundError, ValueError):
+            f = None
+        h.update(uri + repr(_stat(f)).encode())
+    return h.hexdigest()[:16]
+
+
+def _stat(p: Path | None) -> tuple | None:
+    try:
+        st = os.stat(p) if p is not None else None
+    except OSError:
+        return None
+    return None if st is None else (st.st_mtime_ns, st.st_size, st.st_ino)
 
 
 @lru_cache(maxsize=8)
@@ -396,8 +428,10 @@ class _Captured:
 @contextlib.contextmanager
 def _captured_stderr():
     """The process's file descriptor 2 redirected to a temporary file while the block runs
-    (urdfdom and coal write their messages there from C++, past Python's sys.stderr); the text
-    is in the yielded object's `text` afterwards."""
+    (urdfdom, through console_bridge, and coal write their warnings and errors there from C++,
+    past Python's sys.stderr); the text is in the yielded object's `text` afterwards. Only fd 2:
+    console_bridge writes to stdout only below its default level, and the terminal app draws on
+    fd 1 from another thread."""
     import tempfile
 
     out = _Captured()

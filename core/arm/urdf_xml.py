@@ -186,6 +186,13 @@ def read(path: Path, package_dirs, resolve) -> tuple[Checked | None, list[tuple[
                 except MeshError as e:
                     problems.append((ws, f"filename: {e}"))
                     continue
+                far = float(abs(mesh.vertices).max()) * max(abs(x) for x in (sc or [1.0]))
+                if not far <= MAX_SIZE_M:
+                    problems.append(
+                        (ws, f"filename: {p}: scaled, it reaches {far:.3g} m from its origin, "
+                         f"beyond {MAX_SIZE_M:g} m")
+                    )  # fmt: skip
+                    continue
                 out.triangles += len(mesh.faces)
                 sh.set("filename", str(p.resolve()))
             else:

@@ -337,3 +337,34 @@ def test_a_four_joint_chain_is_refused_at_check(tmp_path):
     assert p.returncode == 2
     (line,) = one_line_errors(p, scene)
     assert "4 joints; 5 to 7 are supported" in line
+
+
+@pytest.mark.parametrize("kind", ["xxe", "billion laughs"])
+def test_a_urdf_declaring_entities_is_refused_and_leaks_nothing(tmp_path, kind):
+    if kind == "xxe":
+        head = '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
+        body = '<robot name="&x;">'
+    else:
+        lol = "".join(f'<!ENTITY l{i} "{("&l" + str(i - 1) + ";") * 10}">' for i in range(1, 10))
+        head = f'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY l0 "lol">{lol}]>'
+        body = '<robot name="&l9;">'
+    text = PAPER_URDF.read_text().replace('<?xml version="1.0"?>', head, 1)
+    text = text.replace('<robot name="paper-6dof">', body, 1)
+    scene = overhead(tmp_path, text)
+    p = esaco("check", scene, timeout=60)
+    assert p.returncode == 2
+    (line,) = one_line_errors(p, scene)
+    assert "declares a DTD or entities" in line and "root:" not in p.stderr + p.stdout
+
+
+def test_a_link_mesh_written_again_gives_the_arm_a_new_digest(tmp_path):
+    """The arm kept in memory and the cache keys made from it depend on the link meshes too."""
+    from core import scenario as sc
+
+    scene = link_mesh_arm(tmp_path, ascii_box_stl())
+    first = urdf.load(sc.load(scene).arm.urdf)
+    (tmp_path / "link2.stl").write_text(ascii_box_stl((0.1, 0.1, 0.3)))
+    st = os.stat(tmp_path / "link2.stl")
+    os.utime(tmp_path / "link2.stl", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    again = urdf.load(sc.load(scene).arm.urdf)
+    assert again is not first and again.cache_inputs() != first.cache_inputs()

@@ -1,19 +1,20 @@
 """One number corrupted anywhere in a shipped scene's arm (hypothesis, issue 33): in the URDF of
-the paper arm, in a UR5 link's collision mesh, or in the UR5 scene's gripper table, a number is
-replaced by NaN, an infinity, its negative, 1e300, 1e-300 or a typo that does not parse. The real
-`esaco check` runs in a process of its own under a memory limit and a timeout.
+the paper arm (over the paper's three-box scene), in a UR5 link's collision mesh, or in the UR5
+scene's gripper table, a number is replaced by NaN, an infinity, its negative, 1e300, 1e-300 or
+a typo that does not parse. The real `esaco plan --json` runs in a process of its own under a
+memory limit and a timeout.
 
-Where the corrupted value cannot be valid there (a size, a mass, a speed limit, any NaN, infinity,
-1e300 or typo) the answer is exit 2 with one `esaco: FILE: ...` line per problem naming the file,
-and no C++ library's output. Where it can (a negative or tiny origin, joint limit or vertex
-coordinate is a different arm, not a broken one) exit 0 is allowed, and then the arm the planner
-builds from the file must be whole: as many collision elements as the intact arm, and the total
-mass the file's own masses add up to (read here with ElementTree): nothing was dropped or zeroed
-on the way to a verdict. `check` and `plan` share one validation (tests/property/
-test_hostile_input.py proves it for scenario keys), so a file `check` refuses, `plan` refuses."""
+Where the corrupted value cannot be valid there (a size, a mass, a speed limit, any NaN,
+infinity, 1e300 or typo) the answer is exit 2 with one `esaco: FILE: ...` line per problem
+naming the file, no run on stdout and no C++ library's output. Where it can (a negative or tiny
+origin, joint limit or vertex coordinate is a different arm, not a broken one) a plan (exit 0 or
+1) is allowed, and then the arm the planner builds from the file must be whole: as many
+collision elements as the intact arm, and the total mass the file's own masses add up to (read
+here with ElementTree): nothing was dropped or zeroed on the way to a verdict."""
 
 from __future__ import annotations
 
+import json
 import re
 import resource
 import shutil
@@ -66,6 +67,16 @@ def numbers(text: str, attr_filter) -> list[tuple[int, int, str]]:
 
 
 PAPER_TEXT = PAPER.read_text()
+# The paper's three-box scene with the paper arm from its URDF (the intact arm plans it).
+PAPER_SCENE = (
+    re.sub(
+        r"(?ms)^\[arm\].*?(?=^\[|\Z)",
+        "",
+        (ROOT / "scenarios" / "paper-3-obstacles.toml").read_text(),
+    )
+    + '\n[arm]\nurdf = "arm.urdf"\nbase_link = "base_link"\ntip_link = "tcp"\n'
+)
+
 PAPER_NUMBERS = numbers(PAPER_TEXT, lambda a: True)
 GRIPPER_KEYS = ["length", "finger_length", "finger_radius", "body_size", "mass_kg"]
 
@@ -93,12 +104,10 @@ def corrupted_scenes(draw):
     if where == "urdf":
         start, end, attr = draw(st.sampled_from(PAPER_NUMBERS))
         text = PAPER_TEXT[:start] + corrupt(PAPER_TEXT[start:end], kind) + PAPER_TEXT[end:]
-        scene_text = (ROOT / "tests" / "arm" / "test_hostile_arm.py").read_text()
-        over = re.search(r'OVERHEAD = """(.*?)"""', scene_text, re.S).group(1)
 
         def write(tmp: Path) -> Path:
             (tmp / "arm.urdf").write_text(text)
-            (tmp / "scene.toml").write_text(over)
+            (tmp / "scene.toml").write_text(PAPER_SCENE)
             return tmp / "scene.toml"
 
         return f"urdf {attr}", kind, valid_kind and attr not in POSITIVE, write
@@ -174,18 +183,32 @@ def test_one_corrupted_number_in_an_arm_is_exit_2_or_a_whole_arm(
     tmp = tmp_path_factory.mktemp("case")
     scene = write(tmp)
     p = subprocess.run(
-        [sys.executable, "-m", "esaco_tui.cli", "check", str(scene)],
+        [
+            sys.executable,
+            "-m",
+            "esaco_tui.cli",
+            "plan",
+            str(scene),
+            "--json",
+            "--ants",
+            "5",
+            "--iterations",
+            "5",
+        ],  # fmt: skip
         capture_output=True,
         text=True,
         timeout=120,
         cwd=ROOT,
         preexec_fn=_limited,
     )
-    assert p.returncode in (0, 2), (where, kind, p.returncode, p.stderr[-2000:])
-    if p.returncode == 0:
-        assert may_be_valid, (where, kind, "a corrupted value was accepted")
+    assert p.returncode in (0, 1, 2), (where, kind, p.returncode, p.stderr[-2000:])
+    if p.returncode in (0, 1):  # a plan was made: from an arm whose file holds a valid value
+        assert may_be_valid, (where, kind, "a corrupted value was planned with", p.stdout[:300])
+        run = json.loads(p.stdout.splitlines()[0])
+        assert "arm_collision_free" in run
         whole(scene, intact_arms["ur5" if where.startswith("mesh") else "paper"])
         return
+    assert p.stdout == ""  # exit 2: no run, so no verdict
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert lines and all(ln.startswith(f"esaco: {scene}: ") for ln in lines), p.stderr
     assert "Traceback" not in p.stderr
