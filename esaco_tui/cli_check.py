@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         lo, hi = mo.bounds
         print(
             f"    {mo.name:<10} mesh {mo.file}, bounds {fmt_point(lo, k)} .. {fmt_point(hi, k)} {u}"
+            "; closed around a volume (whether a shell crosses itself is not tested)"
         )
     p = s.planner
     print(

@@ -151,7 +151,10 @@ def check_path(col: UrdfCollision, arm: UrdfArm, spline, grid):
         return check_path_exact(col, arm, spline, grid)
     col.place(qs[0])
     t0 = time.perf_counter()
-    col.distance()
+    try:
+        col.distance()
+    except DistanceFailure:
+        pass  # only timed here: the loop below meets this sample's hit and names it
     t1 = time.perf_counter()
     col.lower_bound()
     t2 = time.perf_counter()

@@ -344,10 +344,17 @@ def test_the_lower_bound_of_a_urdf_arms_clearance_is_never_above_the_exact_one(u
     lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
     q = lo + np.asarray(u) * (hi - lo)
     col.place(q)
-    bound, exact = col.lower_bound(), col.distance()
+    bound = col.lower_bound()
     if col.hit() is not None:
         assert bound == 0.0
+        try:  # fcl answers 0 or -1 where they touch: -1 is never taken as a clearance
+            d = col.distance()
+        except urdf.DistanceFailure as e:
+            assert e.value < 0
+        else:
+            assert d <= 1e-6
     else:
+        exact = col.distance()
         assert 0.0 <= bound <= exact, (bound, exact)
 
 
