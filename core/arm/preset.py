@@ -125,8 +125,13 @@ def resolve(preset: str, relative_to: str | os.PathLike | None = None) -> Path:
         p = Path(preset)
         if not p.is_absolute() and relative_to is not None:
             p = Path(relative_to).parent / p
-        if not p.is_file():
-            raise ArmPresetError(str(p), [("(file)", "no such arm file")])
+        from core.mesh import file_problem
+
+        why = file_problem(p, "an arm file", 1 << 20)  # a FIFO would block, /dev/zero not end
+        if why is not None:
+            raise ArmPresetError(
+                str(p), [("(file)", "no such arm file" if why == "no such file" else why)]
+            )
         return p
     p = PRESET_DIR / f"{preset}.toml"
     if not p.is_file():

@@ -337,7 +337,12 @@ def spec_to_table(spec: UrdfSpec) -> dict:
 
 def load_file(path: str | os.PathLike) -> UrdfArm:
     """An arm file (`format = "esaco-urdf-arm/1"`)."""
+    from core.mesh import file_problem
+
     p = Path(path)
+    why = file_problem(p, "an arm file", 1 << 20)  # a FIFO would block, /dev/zero not end
+    if why is not None:
+        raise UrdfArmError(str(p), [("(file)", why)])
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as e:
@@ -397,6 +402,10 @@ def _load(spec: UrdfSpec, digest: str) -> UrdfArm:
 
 def is_urdf_file(path: Path) -> bool:
     """Whether an arm .toml file is a URDF arm (`esaco-urdf-arm/1`) rather than a D-H preset."""
+    from core.mesh import file_problem
+
+    if file_problem(Path(path), "an arm file", 1 << 20) is not None:
+        return False
     try:
         return tomllib.loads(Path(path).read_text(encoding="utf-8")).get("format") == FORMAT
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
