@@ -85,6 +85,11 @@ def load_profile(path: str | Path = DEFAULT_PROFILE) -> ActuatorProfile:
 
 @lru_cache(maxsize=8)
 def _load(path: str, _mtime: int) -> ActuatorProfile:
+    from core.mesh import file_problem
+
+    why = file_problem(Path(path), "an actuator profile", 1 << 20)
+    if why is not None:  # a FIFO would block, a device never end
+        raise ProfileError(f"{path}: {why}")
     try:
         with open(path, newline="", encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
@@ -112,6 +117,10 @@ def _load(path: str, _mtime: int) -> ActuatorProfile:
             )
         except ValueError as e:
             raise ProfileError(f"{path}: line {n}: {e}") from None
+        c = chans[-1]
+        nums = (c.lo, c.hi, c.max_speed, c.centre_us, c.us_per_rad, c.min_us, c.max_us)
+        if not all(math.isfinite(v) and abs(v) <= 1e6 for v in nums):  # NaN passes no range
+            raise ProfileError(f"{path}: line {n}: every number must be finite (within ±1e6)")
     chans.sort(key=lambda c: c.index)
     if [c.index for c in chans] != list(range(7)):
         raise ProfileError(f"{path}: index: must be 0..6 (q1..q6 and the gripper), one row each")
@@ -133,7 +142,7 @@ def mismatches(arm, profile: ActuatorProfile) -> list[str]:
         where = f"{profile.source}: {c.joint}"
         if c.joint != f"q{i + 1}":
             out.append(f"{where}: row {i} must be joint q{i + 1}")
-        if c.lo < lk.lo - 1e-9 or c.hi > lk.hi + 1e-9:
+        if not (c.lo >= lk.lo - 1e-9 and c.hi <= lk.hi + 1e-9):  # fail closed on NaN
             out.append(
                 f"{where}: range [{math.degrees(c.lo):g}, {math.degrees(c.hi):g}] deg is wider "
                 f"than the arm's [{math.degrees(lk.lo):g}, {math.degrees(lk.hi):g}] ({arm.source})"
@@ -145,7 +154,7 @@ def mismatches(arm, profile: ActuatorProfile) -> list[str]:
                     f"{where}: {math.degrees(end):g} deg needs {us:.1f} us, outside the pulse "
                     f"clamp [{c.min_us:g}, {c.max_us:g}]"
                 )
-        if c.max_speed <= ROUNDING_SPEED:
+        if not c.max_speed > ROUNDING_SPEED:
             out.append(f"{where}: max_speed_deg_s must exceed {math.degrees(ROUNDING_SPEED):g}")
     return out
 

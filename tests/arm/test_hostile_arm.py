@@ -368,3 +368,20 @@ def test_a_link_mesh_written_again_gives_the_arm_a_new_digest(tmp_path):
     os.utime(tmp_path / "link2.stl", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
     again = urdf.load(sc.load(scene).arm.urdf)
     assert again is not first and again.cache_inputs() != first.cache_inputs()
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "1e300"])
+def test_an_actuator_profile_with_a_number_that_is_not_finite_is_refused(tmp_path, bad):
+    """A NaN range passed every comparison of the board's range check (NaN < x is false)."""
+    from core.arm import actuators
+
+    rows = Path(actuators.DEFAULT_PROFILE).read_text().splitlines()
+    head = rows[0].split(",")
+    col = head.index("min_deg")
+    cells = rows[1].split(",")
+    cells[col] = bad
+    rows[1] = ",".join(cells)
+    f = tmp_path / "servos.csv"
+    f.write_text("\n".join(rows) + "\n")
+    with pytest.raises(actuators.ProfileError, match="line 2: every number must be finite"):
+        actuators.load_profile(f)
