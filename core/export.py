@@ -151,10 +151,9 @@ def _depth(raw: bytes) -> int:
     """The deepest nesting of arrays and objects in JSON text (strings skipped), counted with
     numpy: json.loads recurses once a level (a RecursionError past about a thousand)."""
     b = np.frombuffer(_STRING.sub(b'""', raw), dtype=np.uint8)
-    step = np.zeros(256, np.int64)
-    step[[ord("["), ord("{")]] = 1
-    step[[ord("]"), ord("}")]] = -1
-    d = np.cumsum(step[b])
+    opens = (b == ord("[")) | (b == ord("{"))
+    at = np.flatnonzero(opens | (b == ord("]")) | (b == ord("}")))  # the brackets only
+    d = np.cumsum(np.where(opens[at], 1, -1).astype(np.int32))
     return int(d.max(initial=0))
 
 
