@@ -463,6 +463,8 @@ def _one_line(msg: str) -> str:
 
     msg = " ".join(msg.split())
     msg = re.sub(r"\s*at line \d+ in \S+", "", msg)
+    if len(msg) > 160 and ". " in msg[:160]:  # its first sentence (urdfdom's run on)
+        msg = msg[: msg.rindex(". ", 0, 160) + 1]
     return msg[:300]
 
 
@@ -490,14 +492,15 @@ class UrdfArm:
             raise UrdfArmError(src, bad)
         dirs = [str(d) for d in spec.package_dirs] + [str(erd_share() or ""), str(Path(src).parent)]
         xml = _unique_names(checked.xml) or checked.xml
+        err = _Captured()
         try:
             with _captured_stderr() as err:
                 full = pin.buildModelFromXML(xml)
                 geom = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=dirs)
         except Exception as e:  # pinocchio raises plain RuntimeError/ValueError with a message
-            raise UrdfArmError(
-                src, [("(urdf)", f"cannot be loaded: {_one_line(str(e))}")]
-            ) from None
+            said = [ln for ln in err.text.splitlines() if "error" in ln.lower()]
+            why = f"urdfdom: {said[0]}" if said else str(e)  # urdfdom's says what, pinocchio's not
+            raise UrdfArmError(src, [("(urdf)", f"cannot be loaded: {_one_line(why)}")]) from None
         said = [ln for ln in err.text.splitlines() if "error" in ln.lower()]
         if said:  # urdfdom reports an element it dropped on stderr only: fail closed
             raise UrdfArmError(src, [("(urdf)", f"urdfdom: {_one_line(said[0])}")])
