@@ -385,3 +385,22 @@ def test_an_actuator_profile_with_a_number_that_is_not_finite_is_refused(tmp_pat
     f.write_text("\n".join(rows) + "\n")
     with pytest.raises(actuators.ProfileError, match="line 2: every number must be finite"):
         actuators.load_profile(f)
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ('<parent link="link1"/>', '<parent link="nolink"/>', "parent link [nolink]"),
+        ('type="revolute"', 'type="spinning"', "no known type [spinning]"),
+        ("<collision>", '<visual><geometry><cylinder radius="0,1" length="1"/></geometry>'
+         "</visual><collision>", "radius [0,1] is not a valid float"),
+    ],
+)  # fmt: skip
+def test_what_urdfdom_says_on_stderr_is_one_esaco_line(tmp_path, old, new, words):
+    """urdfdom writes from C++ to fd 2, a visual element's typo included (it drops the element
+    and goes on): captured, refused, and said in one line."""
+    scene = overhead(tmp_path, PAPER_URDF.read_text().replace(old, new, 1))
+    p = esaco("check", scene)
+    assert p.returncode == 2
+    (line,) = one_line_errors(p, scene)
+    assert words in line and "urdfdom" in line
