@@ -32,8 +32,10 @@ DT = 0.005  # s, the sampling of the output trajectory
 
 # Peak bytes a plan takes per trajectory sample (every DT): the timed arrays, the whole-arm
 # check's grid, the board motion with its approach and return, the JSON `joint_trajectory` and a
-# recording, all Python floats at their peak; an upper estimate (docs/limits.md). With the
-# memory budget of core.scenario (2 GiB) a motion may have 524,288 samples, 43 minutes.
+# recording, all Python floats at their peak; an upper estimate (docs/limits.md), several times
+# the slope measured as the peak resident memory of `esaco plan --json` of one scene at two TCP
+# speed limits (the same path, its samples in proportion). With the memory budget of
+# core.scenario (2 GiB) a motion may have 524,288 samples, 43 minutes.
 BYTES_PER_SAMPLE = 4096
 
 
