@@ -63,7 +63,7 @@ def hostile_runs(draw):
             st.sampled_from(
                 [("success", ["yes", 1, None]), ("seed", ["1", 1.5, []]),
                  ("joint_trajectory", [5, "abc", [1]]), ("arm", [5, []]),
-                 ("duration_s", [float("nan"), "1", float("inf")])]
+                 ("duration_s", [float("nan"), "1", float("inf")]), ("joint_names", [5, "abc", [1] * 6])]
             )
         )  # fmt: skip
         run[key] = draw(st.sampled_from(vals))
