@@ -50,6 +50,7 @@ MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations
 MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
 MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
+MAX_PART_MASS_KG = 1e4  # the part's mass (the paper arm carries 3 kg; the energy stays finite)
 MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
 MAX_EXPONENT = 10.0  # alpha and beta (tau^alpha, eta^beta stay finite)
 MAX_Q = 1e6
@@ -462,10 +463,22 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         obs = []
     seen: dict[str, int] = {}
     meshes: list = []
+    scene_triangles = 0
     for i, o in enumerate(obs):
         prefix = f"obstacles[{i}]"
         if "mesh" in o:
             mo = _mesh_obstacle(c, o, i, source, per_m)
+            if mo is not None:
+                from core.mesh import MAX_SCENE_TRIANGLES, load_mesh
+
+                scene_triangles += len(load_mesh(mo.path).faces)
+                if scene_triangles > MAX_SCENE_TRIANGLES:
+                    c.add(
+                        f"{prefix} ({mo.name}).mesh",
+                        f"brings the scenario's meshes to {scene_triangles:,} triangles; at "
+                        f"most {MAX_SCENE_TRIANGLES:,} are supported",
+                    )
+                    break
             if mo is not None and mo.name in seen:
                 c.add(
                     f"{prefix} ({mo.name}).name",
@@ -599,12 +612,14 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     prt = c.table(data, "part", {"size", "mass_kg"})
     if prt is not None:
         size = c.number(prt, "size", "part", lo=0.0, lo_open=True, hi=MAX_COORD_M * per_m)
-        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True)
+        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True, hi=MAX_PART_MASS_KG)
         if size is not None and mass is not None:
             part = Part(size / per_m, mass)
 
     if workspace is not None:
         c.issues += bound_issues(workspace, planner, uses_arm(arm))
+        if not c.issues and uses_arm(arm):
+            c.issues += motion_issues(workspace, arm, source)
     if c.issues:
         raise ScenarioError(source, c.issues)
     if poses["start"] and poses["goal"] and poses["start"].position == poses["goal"].position:
@@ -734,6 +749,42 @@ def bound_issues(
             )
         )
     return out
+
+
+def motion_issues(workspace: Workspace, arm: ArmConfig | None, source) -> list[ScenarioIssue]:
+    """The arm's speed and acceleration limits against the memory budget, before any work: the
+    slowest simple motion they allow (core.arm.timing.motion_estimate: the TCP across the
+    workspace's diagonal, or a joint through its range), sampled every core.arm.timing.DT,
+    must fit the budget the grid is held to (core.arm.timing.max_samples)."""
+    from core.arm import timing
+
+    if arm is not None and arm.urdf is not None:
+        from core.arm.urdf import load
+
+        model, key = load(arm.urdf), "arm"
+    else:
+        from core.arm.preset import load_preset
+
+        name = arm.preset if arm is not None else "paper-6dof"
+        model, key = load_preset(name, relative_to=source), "arm.preset"
+    diagonal = math.dist(workspace.min, workspace.max)
+    T, what = timing.motion_estimate(model, diagonal)
+    n = T / timing.DT
+    if n > timing.max_samples():
+        need = n * timing.BYTES_PER_SAMPLE
+        tcp = what.startswith("max_")
+        k = f"{key}.{what}" if tcp and key == "arm" else key
+        across = "the TCP across the workspace" if tcp else f"{what} through its range"
+        return [
+            ScenarioIssue(
+                k,
+                f"the limits make a motion of {across} take about {T:.3g} s, "
+                + (f"{n:,.0f} samples" if n < 1e15 else f"{n:.3g} samples")
+                + f" at {timing.DT * 1000:g} ms, about {_gib(need)}, over the "
+                f"{_gib(memory_budget())} budget (faster limits, or ESACO_MEMORY_BUDGET)",
+            )
+        ]
+    return []
 
 
 def _touched(p: Vec3, boxes: list[Box], clearance: float) -> int | None:

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from core.arm import kinematics
-from core.arm.urdf import UrdfArm, UrdfCollision, box_obstacles
+from core.arm.urdf import DistanceFailure, UrdfArm, UrdfCollision, box_obstacles
 
 MAX_REFINE = 12
 # check_path measures a path's samples exactly only where their lower bounds leave it open when an
@@ -95,22 +95,30 @@ def follow(scenario, path: np.ndarray, arm: UrdfArm):
         return done(False, f"the path cannot be timed: {e}")
 
     col = UrdfCollision(arm, obstacles_in_base(scenario))
-    hit, clearance = check_path(col, arm, spline, grid)
-    # The executed samples themselves, checked too (the timed trajectory is what runs).
-    for qk in tm.q:
-        h = col.check(qk)
-        if h is not None:
-            hit = (h.body, h.obstacle, None)
-            break
+    failed = None
+    try:
+        hit, clearance = check_path(col, arm, spline, grid)
+        # The executed samples themselves, checked too (the timed trajectory is what runs).
+        for qk in tm.q:
+            h = col.check(qk)
+            if h is not None:
+                hit = (h.body, h.obstacle, None)
+                break
+    except DistanceFailure as e:  # fail closed: a distance fcl cannot give is a hit
+        hit, clearance, failed = (e.hit.body, e.hit.obstacle, None), 0.0, e
+    if hit is None and not (0.0 <= clearance):
+        hit, failed = ("?", "?", None), "the least clearance is not a number"
     res.min_clearance = clearance if hit is None else 0.0
     res.collision_free = hit is None
+    if failed is not None:
+        return done(False, f"{failed}: counted as a hit, not a success")
     if hit is not None:
         return done(False, f"the arm's {hit[0]} hits obstacle {hit[1]}: not a success")
     payload = scenario.part.mass_kg if scenario.part is not None else 0.0
     tau = arm.torques(tm.q, tm.qd, tm.qdd, payload)
     res.energy = energy(tm.t, tau, tm.qd)
     res.details["peak_torque_nm"] = [round(float(v), 3) for v in np.max(np.abs(tau), axis=0)]
-    if res.energy > arm.max_energy:
+    if not res.energy <= arm.max_energy:  # NaN fails too: E_max is never bypassed
         return done(
             False, f"energy {res.energy:.1f} J exceeds E_max = {arm.max_energy:g} J (Eq. 5)"
         )
@@ -143,7 +151,10 @@ def check_path(col: UrdfCollision, arm: UrdfArm, spline, grid):
         return check_path_exact(col, arm, spline, grid)
     col.place(qs[0])
     t0 = time.perf_counter()
-    col.distance()
+    try:
+        col.distance()
+    except DistanceFailure:
+        pass  # only timed here: the loop below meets this sample's hit and names it
     t1 = time.perf_counter()
     col.lower_bound()
     t2 = time.perf_counter()

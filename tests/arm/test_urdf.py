@@ -344,10 +344,17 @@ def test_the_lower_bound_of_a_urdf_arms_clearance_is_never_above_the_exact_one(u
     lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
     q = lo + np.asarray(u) * (hi - lo)
     col.place(q)
-    bound, exact = col.lower_bound(), col.distance()
+    bound = col.lower_bound()
     if col.hit() is not None:
         assert bound == 0.0
+        try:  # fcl answers 0 or -1 where they touch: -1 is never taken as a clearance
+            d = col.distance()
+        except urdf.DistanceFailure as e:
+            assert e.value < 0
+        else:
+            assert d <= 1e-6
     else:
+        exact = col.distance()
         assert 0.0 <= bound <= exact, (bound, exact)
 
 
@@ -389,9 +396,13 @@ def test_a_mesh_written_again_is_read_again_and_two_elements_on_one_file_get_the
     (tmp_path / "two.urdf").write_text(
         '<robot name="two"><link name="base_link"/>'
         + link.format(n="a", mesh=tmp_path / "link.stl") + link.format(n="b", mesh=tmp_path / "link.stl") + '<link name="tip"/>'
+        + '<link name="c"/><link name="d"/><link name="e"/>'
         + joint.format(n="j1", p="base_link", c="a", z=0.1)
         + joint.format(n="j2", p="a", c="b", z=0.3)
-        + '<joint name="j3" type="fixed"><parent link="b"/><child link="tip"/>'
+        + joint.format(n="j3", p="b", c="c", z=0.3)  # five joints: the least a chain may have
+        + joint.format(n="j4", p="c", c="d", z=0.0)
+        + joint.format(n="j5", p="d", c="e", z=0.0)
+        + '<joint name="j6" type="fixed"><parent link="e"/><child link="tip"/>'
         '<origin xyz="0 0 0.3"/></joint></robot>'
     )  # fmt: skip
     spec = urdf.parse_table(
