@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import os
-import reprlib
 import stat
 import tempfile
 import tomllib
@@ -24,37 +23,46 @@ from typing import Any
 import tomli_w
 
 from core.registry import planner_names
+from core.schema import (  # noqa: F401 (the declaration; its names are this module's too)
+    BAD,
+    BETA_SCALES,
+    DEAD_ENDS,
+    FINALS,
+    FORMAT,
+    HEURISTICS,
+    MAX_ANGLE_DEG,
+    MAX_ANTS,
+    MAX_BUDGET_S,
+    MAX_COORD_M,
+    MAX_EXPONENT,
+    MAX_ITERATIONS,
+    MAX_OBSTACLES,
+    MAX_PART_MASS_KG,
+    MAX_Q,
+    MAX_SEED,
+    MAX_THETA,
+    MIN_RESOLUTION_M,
+    PER_METRE,
+    UNITS,
+    Checker,
+    ScenarioIssue,
+    check_table,
+    keys_of,
+    names_of,
+)
 
-FORMAT = "esaco-scenario/1"
-UNITS = {"cm": 0.01, "mm": 0.001, "m": 1.0}
-# File units per metre: loading divides by these (a correctly rounded division).
-PER_METRE = {"cm": 100.0, "mm": 1000.0, "m": 1.0}
 # The planner names: those of the registry (core.registry), OMPL's peers among them.
 ALGORITHMS = planner_names()
-HEURISTICS = ("goal", "paper")
-DEAD_ENDS = ("backtrack", "die")
-FINALS = ("taut", "paper")  # ESACO's final path (docs/algorithm.md, "The final path")
-# How beta follows the grid spacing (core.planners.effective_beta, docs/algorithm.md "Beta and
-# the grid spacing"): "grid" strengthens the goal heuristic below the paper's 1 cm spacing so an
-# ant prefers a goal-ward neighbour as much as on the paper's grid; "none" keeps beta as written.
-BETA_SCALES = ("grid", "none")
+# The planners whose deposit is Eq. 15's, which theta must keep positive.
+EQ15_PLANNERS = ("eaco", "esaco", "esaco-fast")
 
-# Resource bounds, checked before any work starts (docs/limits.md gives each with its message).
+# Resource bounds of more than one key, or of the file, checked before any work starts
+# (docs/limits.md gives each with its message; the bounds of single keys are in core.schema).
 MAX_FILE_BYTES = 1 << 20  # a scenario file is read up to this many bytes (1 MiB)
 MAX_NESTING = 32  # arrays and tables nested in each other, and the parts of a dotted key
 MAX_REPORTED = 50  # problems printed, one line each; then one line saying how many more
-MAX_OBSTACLES = 1000
 MAX_CELLS = 20_000_000  # grid lattice points
-MAX_ANTS = 10_000
-MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations
-MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
-MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
-MAX_PART_MASS_KG = 1e4  # the part's mass (the paper arm carries 3 kg; the energy stays finite)
-MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
-MAX_EXPONENT = 10.0  # alpha and beta (tau^alpha, eta^beta stay finite)
-MAX_Q = 1e6
-MAX_THETA = 1e3
 # The memory a plan may need, estimated from the grid and the colony (`estimate_memory`); the
 # environment variable ESACO_MEMORY_BUDGET (bytes) replaces it on a bigger machine.
 MEMORY_BUDGET = 2 * 1024**3
@@ -130,6 +138,8 @@ class PlannerConfig:
     final: str = "taut"
     # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
     clearance_weight: float = 0.0
+    # Anytime: seconds the colony may search (0: its iterations, as the paper).
+    budget_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -173,12 +183,6 @@ class Scenario:
         return replace(self, planner=replace(self.planner, **changes))
 
 
-@dataclass(frozen=True)
-class ScenarioIssue:
-    key: str
-    message: str
-
-
 class ScenarioError(ValueError):
     """One or more problems in a scenario; each formats as `FILE: KEY: MESSAGE`."""
 
@@ -195,180 +199,6 @@ class ScenarioError(ValueError):
         return out
 
 
-# --------------------------------------------------------------------------------------------
-# Validation helpers. Each returns the converted value or None after recording an issue.
-
-
-class _Checker:
-    def __init__(self) -> None:
-        self.issues: list[ScenarioIssue] = []
-        self.coord_limit = MAX_COORD_M * PER_METRE["cm"]  # in file units, set once units are known
-        self.units = "cm"
-
-    def add(self, key: str, message: str) -> None:
-        self.issues.append(ScenarioIssue(key, message))
-
-    def table(self, data: dict, key: str, allowed: set[str], required: bool = False) -> dict | None:
-        if key not in data:
-            if required:
-                self.add(key, "missing table")
-            return None
-        value = data[key]
-        if not isinstance(value, dict):
-            self.add(key, f"must be a table, got {_kind(value)}")
-            return None
-        self.unknown(value, allowed, key)
-        return value
-
-    def unknown(self, data: dict, allowed: set[str], prefix: str) -> None:
-        for k in data:
-            if k not in allowed:
-                hint = f"; known keys: {', '.join(sorted(allowed))}" if allowed else ""
-                self.add(_join(prefix, k), f"unknown key{hint}")
-
-    def number(
-        self,
-        data: dict,
-        key: str,
-        prefix: str,
-        default: float | None = None,
-        lo: float | None = None,
-        hi: float | None = None,
-        lo_open: bool = False,
-        hi_open: bool = False,
-    ) -> float | None:
-        full = _join(prefix, key)
-        if key not in data:
-            if default is None:
-                self.add(full, "missing")
-            return default
-        v = data[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.add(full, f"must be a number, got {_kind(v)}")
-            return None
-        v = _as_float(v)
-        if not math.isfinite(v):
-            self.add(full, f"must be finite, got {v}")
-            return None
-        if lo is not None and (v < lo or (lo_open and v == lo)):
-            self.add(full, f"must be {'>' if lo_open else '>='} {_fmt(lo)}, got {_fmt(v)}")
-            return None
-        if hi is not None and (v > hi or (hi_open and v == hi)):
-            self.add(full, f"must be {'<' if hi_open else '<='} {_fmt(hi)}, got {_fmt(v)}")
-            return None
-        return v
-
-    def integer(
-        self,
-        data: dict,
-        key: str,
-        prefix: str,
-        default: int,
-        lo: int | None = None,
-        hi: int | None = None,
-    ) -> int | None:
-        full = _join(prefix, key)
-        if key not in data:
-            return default
-        v = data[key]
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.add(full, f"must be an integer, got {_kind(v)}")
-            return None
-        if lo is not None and v < lo:
-            self.add(full, f"must be >= {lo}, got {_short(v)}")
-            return None
-        if hi is not None and v > hi:
-            self.add(full, f"must be <= {hi:,}, got {_short(v)}")
-            return None
-        return v
-
-    def choice(
-        self, data: dict, key: str, prefix: str, default: str, options: tuple[str, ...]
-    ) -> str | None:
-        full = _join(prefix, key)
-        if key not in data:
-            return default
-        v = data[key]
-        if not isinstance(v, str):
-            self.add(full, f"must be a string, got {_kind(v)}")
-            return None
-        if v not in options:
-            self.add(full, f"must be one of {', '.join(options)}; got {v!r}")
-            return None
-        return v
-
-    def string(self, data: dict, key: str, prefix: str, default: str | None) -> str | None:
-        full = _join(prefix, key)
-        if key not in data:
-            return default
-        v = data[key]
-        if not isinstance(v, str) or not v.strip():
-            self.add(full, f"must be a non-empty string, got {_kind(v)}")
-            return None
-        return v
-
-    def vec3(self, data: dict, key: str, prefix: str, required: bool = True) -> Vec3 | None:
-        full = _join(prefix, key)
-        if key not in data:
-            if required:
-                self.add(full, "missing; expected [x, y, z]")
-            return None
-        v = data[key]
-        if (
-            not isinstance(v, list)
-            or len(v) != 3
-            or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in v)
-        ):
-            self.add(full, f"must be three numbers [x, y, z], got {_short(v)}")
-            return None
-        f = tuple(_as_float(c) for c in v)
-        if not all(math.isfinite(c) for c in f):
-            self.add(full, f"must be finite, got {_short(v)}")
-            return None
-        if any(abs(c) > self.coord_limit for c in f):
-            self.add(full, f"must lie within ±{self.coord_limit:g} {self.units}, got {_short(v)}")
-            return None
-        return f  # type: ignore[return-value]
-
-
-def _algorithm(c: _Checker, table: dict, default: str) -> str | None:
-    return c.choice(table, "algorithm", "planner", default, planner_names())
-
-
-def _as_float(v: int | float) -> float:
-    """A TOML number as a float; an integer too large for one becomes inf (rejected as such)."""
-    try:
-        return float(v)
-    except OverflowError:
-        return math.inf if v > 0 else -math.inf
-
-
-def _join(prefix: str, key: str) -> str:
-    return f"{prefix}.{key}" if prefix else key
-
-
-def _kind(v: Any) -> str:
-    names = {
-        bool: "a boolean",
-        int: "an integer",
-        float: "a number",
-        str: "a string",
-        list: "an array",
-        dict: "a table",
-    }
-    return f"{names.get(type(v), type(v).__name__)} {_short(v)}"
-
-
-_REPR = reprlib.Repr()  # keyword arguments only from Python 3.12
-_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict = 2, 4, 3
-_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 30
-
-
-def _short(v: Any) -> str:
-    s = _REPR.repr(v)  # bounded work and text, whatever the size or depth of v
-    return s if len(s) <= 40 else s[:37] + "..."
-
-
 def _fmt(v: float) -> str:
     return f"{v:g}"
 
@@ -381,79 +211,34 @@ def _inside(p: Vec3, lo: Vec3, hi: Vec3) -> bool:
     return all(lo[i] < p[i] < hi[i] for i in range(3))
 
 
+def _good(*values: Any) -> bool:
+    return all(v is not BAD and v is not None for v in values)
+
+
 # --------------------------------------------------------------------------------------------
 
 
 def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
-    """Validate a parsed TOML document and build a `Scenario` (SI units)."""
-    c = _Checker()
-    top = {
-        "format",
-        "name",
-        "units",
-        "workspace",
-        "start",
-        "goal",
-        "obstacles",
-        "planner",
-        "arm",
-        "part",
-    }
-    c.unknown(data, top, "")
+    """Validate a parsed TOML document and build a `Scenario` (SI units).
 
-    fmt = data.get("format")
-    if fmt is None:
-        c.add("format", f'missing; expected "{FORMAT}"')
-    elif fmt != FORMAT:
-        c.add("format", f'must be "{FORMAT}", got {_short(fmt)}')
-    default_name = Path(source).stem if source is not None else "scenario"
-    name = c.string(data, "name", "", default_name) or default_name
-    units = c.choice(data, "units", "", "cm", tuple(UNITS)) or "cm"
-    per_m = PER_METRE[units]
-    c.coord_limit, c.units = MAX_COORD_M * per_m, units
+    Two passes: every key against its declaration (`core.schema`: type, bounds, unknown keys),
+    then what relates keys to each other (`_relate`)."""
+    c = Checker()
+    values = _declared(c, data)
+    return _relate(c, values, source)
 
-    def si(v: Vec3 | None) -> Vec3 | None:
-        return None if v is None else (v[0] / per_m, v[1] / per_m, v[2] / per_m)
 
-    # workspace
-    workspace = None
-    n_before = len(c.issues)
-    ws = c.table(
-        data,
-        "workspace",
-        {"min", "max", "resolution", "clearance", "origin_in_base"},
-        required=True,
-    )
-    if ws is not None:
-        wmin, wmax = c.vec3(ws, "min", "workspace"), c.vec3(ws, "max", "workspace")
-        res = c.number(
-            ws, "resolution", "workspace", lo=MIN_RESOLUTION_M * per_m, hi=MAX_COORD_M * per_m
-        )
-        clear = c.number(
-            ws,
-            "clearance",
-            "workspace",
-            default=(res / 2 if res else 0.0),
-            lo=0.0,
-            hi=MAX_COORD_M * per_m,
-        )
-        origin = c.vec3(ws, "origin_in_base", "workspace", required=False)
-        if wmin and wmax:
-            bad = [a for a, lo, hi in zip("xyz", wmin, wmax) if lo >= hi]
-            if bad:
-                c.add(
-                    "workspace",
-                    f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})",
-                )
-            elif res:
-                cells = math.prod(grid_shape(si(wmin), si(wmax), res / per_m))
-                if cells < 2:
-                    c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
-        if wmin and wmax and res is not None and clear is not None and len(c.issues) == n_before:
-            workspace = Workspace(si(wmin), si(wmax), res / per_m, clear / per_m, si(origin))
-
-    # obstacles
-    boxes: list[Box] = []
+def _declared(c: Checker, data: dict) -> dict:
+    """The first pass: each table's values in file units (a key's default when absent, BAD when
+    it had a problem), or None for a table that is absent or not a table."""
+    c.unknown(data, names_of(""), "")
+    out: dict[str, Any] = check_table(c, data, "", "")
+    if out["units"] is BAD:
+        out["units"] = "cm"
+    c.units, c.per_m = out["units"], PER_METRE[out["units"]]
+    for name in ("workspace", "start", "goal", "planner", "part"):
+        t = c.table(data, name, names_of(name))
+        out[name] = None if t is None else check_table(c, t, name, name)
     obs = data.get("obstacles", [])
     if not isinstance(obs, list) or any(not isinstance(o, dict) for o in obs):
         c.add("obstacles", "must be an array of tables ([[obstacles]])")
@@ -461,85 +246,89 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     elif len(obs) > MAX_OBSTACLES:
         c.add("obstacles", f"{len(obs):,} boxes; at most {MAX_OBSTACLES:,} are supported")
         obs = []
-    seen: dict[str, int] = {}
-    meshes: list = []
-    scene_triangles = 0
+    items = []
     for i, o in enumerate(obs):
-        prefix = f"obstacles[{i}]"
-        if "mesh" in o:
-            mo = _mesh_obstacle(c, o, i, source, per_m)
-            if mo is not None:
-                from core.mesh import MAX_SCENE_TRIANGLES, load_mesh
-
-                scene_triangles += len(load_mesh(mo.path).faces)
-                if scene_triangles > MAX_SCENE_TRIANGLES:
-                    c.add(
-                        f"{prefix} ({mo.name}).mesh",
-                        f"brings the scenario's meshes to {scene_triangles:,} triangles; at "
-                        f"most {MAX_SCENE_TRIANGLES:,} are supported",
-                    )
-                    break
-            if mo is not None and mo.name in seen:
-                c.add(
-                    f"{prefix} ({mo.name}).name",
-                    f"duplicate obstacle name (also obstacles[{seen[mo.name]}])",
-                )
-            elif mo is not None:
-                seen[mo.name] = i
-                meshes.append(mo)
-            continue
-        c.unknown(o, {"name", "min", "max", "center", "size"}, prefix)
-        bname = c.string(o, "name", prefix, f"box-{i + 1}") or f"box-{i + 1}"
-        prefix = f"obstacles[{i}] ({bname})"
-        has_mm = "min" in o or "max" in o
-        has_cs = "center" in o or "size" in o
-        if has_mm and has_cs:
-            c.add(prefix, "give either min/max or center/size, not both")
-            continue
-        if has_cs:
-            center, size = c.vec3(o, "center", prefix), c.vec3(o, "size", prefix)
-            if center is None or size is None:
-                continue
-            if any(v <= 0 for v in size):
-                c.add(f"{prefix}.size", f"must be positive on every axis, got {_fmt3(size)}")
-                continue
-            bmin = tuple(cc - sz / 2 for cc, sz in zip(center, size))
-            bmax = tuple(cc + sz / 2 for cc, sz in zip(center, size))
+        variant = "mesh" if "mesh" in o else "box"
+        at = f"obstacles[{i}]"
+        c.unknown(o, names_of("obstacles", variant), at)
+        keys = keys_of("obstacles", variant)
+        name = c.value(keys[0], o, at)
+        if not isinstance(name, str):
+            name = f"{variant}-{i + 1}"
+        prefix = f"{at} ({name})"
+        vals = {k.name: c.value(k, o, prefix) for k in keys[1:]}
+        items.append({"variant": variant, "name": name, "prefix": prefix, "values": vals, "raw": o})
+    out["obstacles"] = items
+    at = c.table(data, "arm", names_of("arm"))
+    out["arm"] = None
+    if at is not None:
+        variant = "urdf" if "urdf" in at else "preset"
+        arm = check_table(c, at, "arm", "arm", variant)
+        if variant == "urdf":
+            g = c.table(at, "arm.gripper", names_of("arm.gripper"), "arm")
+            arm["gripper"] = None if g is None else check_table(c, g, "arm.gripper", "arm.gripper")
         else:
-            bmin, bmax = c.vec3(o, "min", prefix), c.vec3(o, "max", prefix)
-            if bmin is None or bmax is None:
-                continue
-            bad = [a for a, lo, hi in zip("xyz", bmin, bmax) if lo >= hi]
+            for k in keys_of("arm", "urdf"):
+                if k.variant == "urdf" and k.table == "arm" and k.name in at:
+                    c.add(k.path, "is a key of a URDF arm: give `urdf` too, or remove it")
+            if "gripper" in at:
+                c.add("arm.gripper", "is a table of a URDF arm: give `urdf` too, or remove it")
+        out["arm"] = {"variant": variant, "values": arm, "raw": at}
+    return out
+
+
+def _relate(c: Checker, v: dict, source) -> Scenario:
+    """The second pass: the relations between keys (a box's min below its max, the start and
+    goal inside the workspace and outside every obstacle, the grid's size and the memory
+    budget, the arm's files), then the `Scenario` in SI units."""
+    default_name = Path(source).stem if source is not None else "scenario"
+    name = v["name"] if isinstance(v["name"], str) else default_name
+    units = v["units"]
+    per_m = PER_METRE[units]
+
+    def si(p: Vec3 | None) -> Vec3 | None:
+        return None if p is None else (p[0] / per_m, p[1] / per_m, p[2] / per_m)
+
+    def section_ok(prefix: str) -> bool:
+        return not any(i.key == prefix or i.key.startswith(prefix + ".") for i in c.issues)
+
+    workspace = None
+    w = v["workspace"]
+    if w is not None:
+        wmin, wmax, res = w["min"], w["max"], w["resolution"]
+        if w["clearance"] is None:
+            w["clearance"] = res / 2 if _good(res) else 0.0
+        if _good(wmin, wmax):
+            bad = [a for a, lo, hi in zip("xyz", wmin, wmax) if lo >= hi]
             if bad:
                 c.add(
-                    prefix,
-                    f"min {_fmt3(bmin)} must be below max {_fmt3(bmax)} on every axis (not on {', '.join(bad)})",
+                    "workspace",
+                    f"min {_fmt3(wmin)} must be below max {_fmt3(wmax)} on every axis (not on {', '.join(bad)})",
                 )
-                continue
-        if bname in seen:
-            c.add(f"{prefix}.name", f"duplicate obstacle name (also obstacles[{seen[bname]}])")
-            continue
-        seen[bname] = i
-        boxes.append(Box(bname, si(bmin), si(bmax)))  # type: ignore[arg-type]
+            elif _good(res):
+                cells = math.prod(grid_shape(si(wmin), si(wmax), res / per_m))
+                if cells < 2:
+                    c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
+        origin = w["origin_in_base"]
+        if _good(wmin, wmax, res, w["clearance"]) and origin is not BAD and section_ok("workspace"):
+            workspace = Workspace(si(wmin), si(wmax), res / per_m, w["clearance"] / per_m, si(origin))
 
-    # start / goal
+    boxes, meshes = _obstacles(c, v["obstacles"], source, per_m, si)
+
     poses: dict[str, Pose | None] = {}
     for key in ("start", "goal"):
-        t = c.table(data, key, {"position", "orientation_rpy_deg"}, required=True)
+        t = v[key]
         poses[key] = None
-        if t is None:
+        if t is None or not _good(t["position"]):
             continue
-        p = c.vec3(t, "position", key)
-        rpy = c.vec3(t, "orientation_rpy_deg", key, required=False)
-        if p is None:
-            continue
+        p, rpy = t["position"], t["orientation_rpy_deg"]
         p_si = si(p)
         if workspace is not None:
             lo, hi = workspace.min, workspace.max
             if not all(lo[i] - 1e-12 <= p_si[i] <= hi[i] + 1e-12 for i in range(3)):
                 c.add(
                     f"{key}.position",
-                    f"{_fmt3(p)} is outside the workspace {_fmt3(ws['min'])}..{_fmt3(ws['max'])}",
+                    f"{_fmt3(p)} is outside the workspace {_fmt3(w['min'])}..{_fmt3(w['max'])}",
                 )
                 continue
             hit = _touched(p_si, boxes, workspace.clearance)
@@ -562,59 +351,38 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
                     if what is not None:
                         c.add(f"{key}.position", f"{_fmt3(p)} is {what} mesh {mo.name}")
                         break
-        rpy_rad = None if rpy is None else tuple(math.radians(a) for a in rpy)
+        rpy_rad = None if not _good(rpy) else tuple(math.radians(a) for a in rpy)
         poses[key] = Pose(p_si, rpy_rad)  # type: ignore[arg-type]
 
-    # planner
     planner = PlannerConfig()
-    pt = c.table(data, "planner", {f.name for f in fields(PlannerConfig)})
-    if pt is not None:
-        d = PlannerConfig()
-        values = dict(
-            algorithm=_algorithm(c, pt, d.algorithm),
-            ants=c.integer(pt, "ants", "planner", d.ants, lo=1, hi=MAX_ANTS),
-            iterations=c.integer(
-                pt, "iterations", "planner", d.iterations, lo=1, hi=MAX_ITERATIONS
-            ),
-            alpha=c.number(pt, "alpha", "planner", d.alpha, lo=0.0, hi=MAX_EXPONENT),
-            beta=c.number(pt, "beta", "planner", d.beta, lo=0.0, hi=MAX_EXPONENT),
-            rho=c.number(pt, "rho", "planner", d.rho, lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            q=c.number(pt, "q", "planner", d.q, lo=0.0, lo_open=True, hi=MAX_Q),
-            omega=c.number(pt, "omega", "planner", d.omega, lo=0.0, hi=1.0),
-            theta=c.number(pt, "theta", "planner", d.theta, lo=0.0, hi=MAX_THETA),
-            heuristic=c.choice(pt, "heuristic", "planner", d.heuristic, HEURISTICS),
-            seed=c.integer(pt, "seed", "planner", d.seed, lo=0, hi=MAX_SEED),
-            beta_scale=c.choice(pt, "beta_scale", "planner", d.beta_scale, BETA_SCALES),
-            dead_end=c.choice(pt, "dead_end", "planner", d.dead_end, DEAD_ENDS),
-            final=c.choice(pt, "final", "planner", d.final, FINALS),
-            clearance_weight=c.number(
-                pt, "clearance_weight", "planner", d.clearance_weight, lo=0.0
-            ),
-        )
-        if all(v is not None for v in values.values()):
-            planner = PlannerConfig(**values)  # type: ignore[arg-type]
-            deposit = (1 - planner.rho) * planner.q - planner.theta**2
-            if planner.algorithm in ("eaco", "esaco") and deposit <= 0:
-                c.add(
-                    "planner.theta",
-                    f"(1 - rho) * q - theta^2 = {deposit:g} <= 0: Eq. 15 would deposit no pheromone",
-                )
+    pv = v["planner"]
+    if pv is not None and _good(*pv.values()):
+        planner = PlannerConfig(**pv)
+        deposit = (1 - planner.rho) * planner.q - planner.theta**2
+        if planner.algorithm in EQ15_PLANNERS and deposit <= 0:
+            c.add(
+                "planner.theta",
+                f"(1 - rho) * q - theta^2 = {deposit:g} <= 0: Eq. 15 would deposit no pheromone",
+            )
 
     arm = None
-    at = c.table(data, "arm", {"preset"} | _urdf_keys())
-    if at is not None and "urdf" in at:
-        arm = _urdf_arm(c, at, source)
-    elif at is not None:
-        arm = ArmConfig(preset=c.string(at, "preset", "arm", "paper-6dof") or "paper-6dof")
-        _check_arm(c, arm.preset, source)
+    if v["arm"] is not None:
+        av, raw = v["arm"]["values"], v["arm"]["raw"]
+        if v["arm"]["variant"] == "urdf":
+            if "preset" in raw:
+                c.add("arm", "give either preset or urdf, not both")
+            elif section_ok("arm"):
+                arm = _urdf_arm(c, raw, source)
+        else:
+            preset = av["preset"] if isinstance(av["preset"], str) else "paper-6dof"
+            arm = ArmConfig(preset=preset)
+            if av["preset"] is not BAD:
+                _check_arm(c, preset, source)
 
     part = None
-    prt = c.table(data, "part", {"size", "mass_kg"})
-    if prt is not None:
-        size = c.number(prt, "size", "part", lo=0.0, lo_open=True, hi=MAX_COORD_M * per_m)
-        mass = c.number(prt, "mass_kg", "part", lo=0.0, lo_open=True, hi=MAX_PART_MASS_KG)
-        if size is not None and mass is not None:
-            part = Part(size / per_m, mass)
+    pt = v["part"]
+    if pt is not None and _good(pt["size"], pt["mass_kg"]):
+        part = Part(pt["size"] / per_m, pt["mass_kg"])
 
     if workspace is not None:
         c.issues += bound_issues(workspace, planner, uses_arm(arm))
@@ -641,42 +409,72 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
     )
 
 
-def _mesh_obstacle(c: _Checker, o: dict, i: int, source, per_m: float):
-    """`[[obstacles]] mesh = "file.stl"` with position, rpy_deg, scale (core.mesh)."""
-    from core.mesh import MeshError, obstacle_from_table
+def _obstacles(c: Checker, items: list[dict], source, per_m: float, si) -> tuple[list, list]:
+    """The boxes (min/max or center/size, min below max) and the meshes (loaded and placed:
+    core.mesh) of the [[obstacles]] tables, their names unique."""
+    boxes: list[Box] = []
+    meshes: list = []
+    seen: dict[str, int] = {}
+    scene_triangles = 0
+    for i, item in enumerate(items):
+        name, prefix, ov, raw = item["name"], item["prefix"], item["values"], item["raw"]
+        if item["variant"] == "mesh":
+            if not _good(ov["mesh"], ov["position"], ov["scale"]) or ov["rpy_deg"] is BAD:
+                continue
+            from core.mesh import MAX_SCENE_TRIANGLES, MeshError, load_mesh, obstacle_from_table
 
-    prefix = f"obstacles[{i}]"
-    c.unknown(o, {"name", "mesh", "position", "rpy_deg", "scale"}, prefix)
-    name = c.string(o, "name", prefix, f"mesh-{i + 1}") or f"mesh-{i + 1}"
-    prefix = f"obstacles[{i}] ({name})"
-    n0 = len(c.issues)
-    file = c.string(o, "mesh", prefix, None)
-    pos = c.vec3(o, "position", prefix)
-    c.vec3(o, "rpy_deg", prefix, required=False)
-    sc = o.get("scale", 1.0)
-    if isinstance(sc, list):
-        ok = len(sc) == 3 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v != 0
-            for v in sc
-        )
-    else:
-        ok = (
-            isinstance(sc, (int, float))
-            and not isinstance(sc, bool)
-            and math.isfinite(sc)
-            and sc > 0
-        )
-    if not ok:
-        c.add(
-            f"{prefix}.scale", f"must be a number > 0 or three non-zero numbers, got {_short(sc)}"
-        )
-    if file is None or pos is None or len(c.issues) > n0:
-        return None
-    try:
-        return obstacle_from_table(o, name, source, per_m)
-    except MeshError as e:
-        c.add(f"{prefix}.mesh", str(e))
-        return None
+            try:
+                mo = obstacle_from_table(raw, name, source, per_m)
+            except MeshError as e:
+                c.add(f"{prefix}.mesh", str(e))
+                continue
+            scene_triangles += len(load_mesh(mo.path).faces)
+            if scene_triangles > MAX_SCENE_TRIANGLES:
+                c.add(
+                    f"{prefix}.mesh",
+                    f"brings the scenario's meshes to {scene_triangles:,} triangles; at "
+                    f"most {MAX_SCENE_TRIANGLES:,} are supported",
+                )
+                break
+            if name in seen:
+                c.add(f"{prefix}.name", f"duplicate obstacle name (also obstacles[{seen[name]}])")
+            else:
+                seen[name] = i
+                meshes.append(mo)
+            continue
+        has_mm = "min" in raw or "max" in raw
+        has_cs = "center" in raw or "size" in raw
+        if has_mm and has_cs:
+            c.add(prefix, "give either min/max or center/size, not both")
+            continue
+        pair = ("center", "size") if has_cs else ("min", "max")
+        for k in pair:
+            if k not in raw:
+                c.add(f"{prefix}.{k}", "missing; expected [x, y, z]")
+        a, b = ov[pair[0]], ov[pair[1]]
+        if not _good(a, b):
+            continue
+        if has_cs:
+            if any(s <= 0 for s in b):
+                c.add(f"{prefix}.size", f"must be positive on every axis, got {_fmt3(b)}")
+                continue
+            bmin = tuple(cc - sz / 2 for cc, sz in zip(a, b))
+            bmax = tuple(cc + sz / 2 for cc, sz in zip(a, b))
+        else:
+            bmin, bmax = a, b
+            bad = [ax for ax, lo, hi in zip("xyz", bmin, bmax) if lo >= hi]
+            if bad:
+                c.add(
+                    prefix,
+                    f"min {_fmt3(bmin)} must be below max {_fmt3(bmax)} on every axis (not on {', '.join(bad)})",
+                )
+                continue
+        if name in seen:
+            c.add(f"{prefix}.name", f"duplicate obstacle name (also obstacles[{seen[name]}])")
+            continue
+        seen[name] = i
+        boxes.append(Box(name, si(bmin), si(bmax)))  # type: ignore[arg-type]
+    return boxes, meshes
 
 
 def grid_shape(lo: Vec3, hi: Vec3, resolution: float) -> tuple[int, int, int]:
@@ -801,7 +599,7 @@ def _touched(p: Vec3, boxes: list[Box], clearance: float) -> int | None:
     return None if hit < 0 else int(hit)
 
 
-def _check_arm(c: _Checker, preset: str, source) -> None:
+def _check_arm(c: Checker, preset: str, source) -> None:
     """`arm.preset` names a shipped preset, "none", or a valid arm file (core.arm.preset)."""
     from core.arm.preset import NONE, ArmPresetError, load_preset
 
@@ -815,13 +613,7 @@ def _check_arm(c: _Checker, preset: str, source) -> None:
             c.add(where, f"{key}: {message}")
 
 
-def _urdf_keys() -> set[str]:
-    from core.arm.urdf import KEYS
-
-    return set(KEYS)
-
-
-def _urdf_arm(c: _Checker, table: dict, source) -> ArmConfig | None:
+def _urdf_arm(c: Checker, table: dict, source) -> ArmConfig | None:
     """`[arm] urdf = "..."` with base_link, tip_link and the rest (core.arm.urdf), loaded so
     that a missing link or an unreadable URDF is reported with the scenario."""
     from core.arm.urdf import KEYS, UrdfArmError, load, parse_table
