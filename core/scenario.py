@@ -311,7 +311,9 @@ def _relate(c: Checker, v: dict, source) -> Scenario:
                     c.add("workspace.resolution", f"{_fmt(res)} is larger than the workspace")
         origin = w["origin_in_base"]
         if _good(wmin, wmax, res, w["clearance"]) and origin is not BAD and section_ok("workspace"):
-            workspace = Workspace(si(wmin), si(wmax), res / per_m, w["clearance"] / per_m, si(origin))
+            workspace = Workspace(
+                si(wmin), si(wmax), res / per_m, w["clearance"] / per_m, si(origin)
+            )
 
     boxes, meshes = _obstacles(c, v["obstacles"], source, per_m, si)
 

@@ -280,9 +280,7 @@ TABLE_OF: dict[str, Table] = {t.path: t for t in TABLES}
 def keys_of(table: str, variant: str | None = None) -> tuple[Key, ...]:
     """The keys of one table ("" for the top level), of one variant when given."""
     return tuple(
-        k
-        for k in KEYS
-        if k.table == table and (variant is None or k.variant in ("", variant))
+        k for k in KEYS if k.table == table and (variant is None or k.variant in ("", variant))
     )
 
 
@@ -360,8 +358,11 @@ class Checker:
 
     def bounds(self, k: Key) -> tuple[float | None, float | None]:
         """A key's bounds in the file's units."""
-        s = self.per_m if k.length else 1.0
-        return (None if k.lo is None else k.lo * s), (None if k.hi is None else k.hi * s)
+        if not k.length:
+            return k.lo, k.hi
+        return (None if k.lo is None else k.lo * self.per_m), (
+            None if k.hi is None else k.hi * self.per_m
+        )
 
     def coord_limit(self) -> float:
         return MAX_COORD_M * self.per_m
@@ -549,13 +550,17 @@ def type_doc(k: Key, units: str = "cm") -> str:
         b = bound()
         return f"number {b}{u}" if b else "number"
     if k.kind == "vec3":
-        return "3 numbers within ±1000 m"
+        return f"3 numbers within ±{_num_doc(MAX_COORD_M)} m"
     if k.kind == "angles":
-        return f"3 angles within ±{MAX_ANGLE_DEG:g}"
+        return f"3 angles within ±{_num_doc(MAX_ANGLE_DEG)}"
     if k.kind == "numbers":
         n0, n1 = k.count
         n = str(n0) if n0 == n1 else f"{n0} to {n1}"
-        b = f"within ±{_num_doc(k.hi)}" if k.lo == -k.hi else f"each {_num_doc(k.lo)} to {_num_doc(k.hi)}"  # type: ignore[operator]
+        b = (
+            f"within ±{_num_doc(k.hi)}"
+            if k.lo == -k.hi
+            else f"each {_num_doc(k.lo)} to {_num_doc(k.hi)}"
+        )  # type: ignore[operator]
         return f"{n} numbers {b}{u}"
     if k.kind == "strings":
         return "array of strings"
