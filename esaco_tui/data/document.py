@@ -16,35 +16,37 @@ from pathlib import Path
 from typing import Any
 
 from core import scenario as sc
+from core import schema
 
-# Fields of the editor: key path in the document, label, kind.
-#   vec3 / vec3? (optional), num / num? (optional), int, str, choice:<options>
-FIELDS: tuple[tuple[str, str, str], ...] = (
-    ("name", "name", "str"),
-    ("units", "units", "choice:" + ",".join(sc.UNITS)),
-    ("workspace.min", "workspace min", "vec3"),
-    ("workspace.max", "workspace max", "vec3"),
-    ("workspace.resolution", "resolution", "num"),
-    ("workspace.clearance", "clearance", "num?"),
-    ("workspace.origin_in_base", "origin in base", "vec3?"),
-    ("start.position", "start", "vec3"),
-    ("goal.position", "goal", "vec3"),
-    ("planner.algorithm", "algorithm", "choice:" + ",".join(sc.ALGORITHMS)),
-    ("planner.ants", "ants m", "int"),
-    ("planner.iterations", "iterations N", "int"),
-    ("planner.alpha", "alpha", "num"),
-    ("planner.beta", "beta", "num"),
-    ("planner.rho", "rho", "num"),
-    ("planner.q", "Q", "num"),
-    ("planner.omega", "omega", "num"),
-    ("planner.theta", "theta", "num"),
-    ("planner.heuristic", "heuristic", "choice:" + ",".join(sc.HEURISTICS)),
-    ("planner.seed", "seed", "int"),
-    ("planner.dead_end", "dead end", "choice:" + ",".join(sc.DEAD_ENDS)),
-    ("arm.preset", "arm preset", "str?"),
-    ("part.size", "part size", "num?"),
-    ("part.mass_kg", "part mass/kg", "num?"),
+
+# Fields of the editor, derived from the format's declaration (core.schema.KEYS): key path in
+# the document, label, kind. Kinds: vec3, num, int, str, nums (a list of numbers), strs (a list
+# of strings), scale (a number or three), choice:<options>; "?" marks an optional one (left out
+# of the file when empty, so its default applies).
+def _kind(k: schema.Key) -> str:
+    if k.kind == "choice":
+        return "choice:" + ",".join(k.options())
+    base = {"vec3": "vec3", "angles": "vec3", "number": "num", "integer": "int",
+            "string": "str", "numbers": "nums", "strings": "strs", "scale": "scale"}[k.kind]  # fmt: skip
+    table = schema.TABLE_OF.get(k.table)
+    # a key the file must give, in a table it must give (or in each [[obstacles]] table)
+    required = k.default is schema.REQUIRED and (table is None or table.required or table.array)
+    return base if required else base + "?"
+
+
+FIELDS: tuple[tuple[str, str, str], ...] = tuple(
+    (k.path, k.label, _kind(k)) for k in schema.KEYS if k.editor and k.table != "obstacles"
 )
+# The obstacle editor's fields, for a box and for a mesh: key in the [[obstacles]] table, label,
+# kind. `center`/`size` boxes are shown as `min`/`max` (`_normalise_obstacles`).
+OBSTACLE_FIELDS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    variant: tuple(
+        (k.name, k.label, _kind(k))
+        for k in schema.keys_of("obstacles", variant)
+        if k.editor and k.variant == variant
+    )
+    for variant in ("box", "mesh")
+}
 FIELD_KEYS = tuple(k for k, _, _ in FIELDS)
 KIND = {k: kind for k, _, kind in FIELDS}
 GENERAL = "general"
@@ -87,6 +89,41 @@ def parse_vec(text: str) -> Any:
     if len(vals) == 3 and all(isinstance(v, (int, float)) for v in vals):
         return vals
     return text
+
+
+def parse_list(text: str) -> Any:
+    """'1, 2, 3, 4' -> [1, 2, 3, 4] (any length); anything else stays the text."""
+    t = text.strip().strip("[]()")
+    vals = [parse_num(p) for p in re.split(r"[,\s]+", t) if p]
+    if vals and all(isinstance(v, (int, float)) for v in vals):
+        return vals
+    return text
+
+
+def parse_value(kind: str, text: str) -> Any:
+    """What is typed in a field of `kind`, as the document holds it (parse names what is
+    wrong with a value that is not of its kind: it stays the text)."""
+    if kind.startswith("vec3"):
+        return parse_vec(text)
+    if kind.startswith("nums"):
+        return parse_list(text)
+    if kind.startswith("strs"):
+        return [p.strip() for p in text.split(",") if p.strip()]
+    if kind.startswith("scale"):
+        v = parse_list(text)
+        return parse_num(text) if not isinstance(v, list) or len(v) == 1 else v
+    if kind.startswith(("num", "int")):
+        return parse_num(text)
+    return text
+
+
+def format_value(v: Any) -> str:
+    """A document value as shown in its field."""
+    if v is None:
+        return ""
+    if isinstance(v, list):
+        return fmt_vec(v)
+    return fmt_num(v)
 
 
 def issue_target(key: str) -> tuple[str, int | None]:
@@ -241,15 +278,7 @@ class ScenarioDocument:
 
     def text(self, key: str) -> str:
         """A field's value as shown in its input."""
-        v = self._get(key)
-        kind = KIND[key]
-        if v is None:
-            return ""
-        if kind.startswith("vec3"):
-            return fmt_vec(v)
-        if kind.startswith("num") or kind == "int":
-            return fmt_num(v)
-        return str(v)
+        return format_value(self._get(key))
 
     def set_text(self, key: str, text: str) -> None:
         """Put what was typed into the document (the check runs on the next `check()`)."""
@@ -266,15 +295,21 @@ class ScenarioDocument:
         leaf = parts[-1]
         if optional and not text.strip():
             table.pop(leaf, None)
-            if len(parts) > 1 and not table and parts[0] in ("part", "arm"):
-                self.doc.pop(parts[0], None)
-        elif kind.startswith("vec3"):
-            table[leaf] = parse_vec(text)
-        elif kind.startswith("num") or kind == "int":
-            table[leaf] = parse_num(text)
+            self._drop_empty_tables(parts[:-1])
         else:
-            table[leaf] = text
+            table[leaf] = parse_value(kind, text)
         self._check = None
+
+    def _drop_empty_tables(self, parts: list[str]) -> None:
+        """An optional table left empty goes (an empty [part] would be a part with no size)."""
+        for depth in range(len(parts), 0, -1):
+            path = parts[:depth]
+            parent = self.doc
+            for part in path[:-1]:
+                parent = parent[part]
+            t = schema.TABLE_OF.get(".".join(path))
+            if parent.get(path[-1]) == {} and t is not None and not t.required:
+                del parent[path[-1]]
 
     # -- obstacles ------------------------------------------------------------------------------
 
@@ -288,6 +323,25 @@ class ScenarioDocument:
     def obstacle_texts(self, i: int) -> tuple[str, str, str]:
         o = self.obstacles[i]
         return str(o.get("name", "")), fmt_vec(o.get("min")), fmt_vec(o.get("max"))
+
+    def obstacle_variant(self, i: int) -> str:
+        """ "mesh" for a mesh obstacle, else "box" (the fields of OBSTACLE_FIELDS it has)."""
+        o = self.obstacles[i]
+        return "mesh" if isinstance(o, dict) and "mesh" in o else "box"
+
+    def obstacle_text(self, i: int, key: str) -> str:
+        o = self.obstacles[i]
+        return format_value(o.get(key)) if isinstance(o, dict) else ""
+
+    def set_obstacle_text(self, i: int, key: str, text: str) -> None:
+        """One field of an obstacle as typed; an optional one left empty is left out."""
+        o = self.obstacles[i]
+        kind = dict((k, kd) for k, _, kd in OBSTACLE_FIELDS[self.obstacle_variant(i)])[key]
+        if kind.endswith("?") and not text.strip():
+            o.pop(key, None)
+        else:
+            o[key] = parse_value(kind, text)
+        self._check = None
 
     def set_obstacle(self, i: int, name: str, lo: str, hi: str) -> None:
         o = self.obstacles[i]

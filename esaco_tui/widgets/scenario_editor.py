@@ -14,18 +14,41 @@ from textual.coordinate import Coordinate
 from textual.message import Message
 from textual.widgets import Button, DataTable, Input, Label, Select, Static
 
-from esaco_tui.data.document import FIELDS, KIND, Check, ScenarioDocument
+from esaco_tui.data.document import FIELDS, KIND, OBSTACLE_FIELDS, Check, ScenarioDocument
 
 SECTIONS = {
     "name": "Cell",
     "start.position": "Start and goal",
     "planner.algorithm": "Planner (defaults: the paper's section 4.1)",
-    "arm.preset": "Arm and part (optional)",
+    "arm.preset": "Arm (optional): a preset",
+    "arm.urdf": "... or a URDF arm (instead of a preset)",
+    "arm.gripper.length": "The project's gripper on the URDF's flange (optional)",
+    "part.size": "Part being carried (optional)",
 }
+PLACEHOLDERS = {"vec3": "x, y, z", "nums": "a, b, ...", "strs": "folder, folder, ...",
+                "scale": "s, or sx, sy, sz"}  # fmt: skip
 
 
 def fid(key: str) -> str:
     return "f-" + key.replace(".", "-").replace("_", "-")
+
+
+def obid(variant: str, key: str) -> str:
+    """The input of an obstacle field: ob-name, ob-min, ob-max for a box; ob-mesh-name,
+    ob-mesh, ob-position, ob-rpy-deg, ob-scale for a mesh."""
+    if variant == "mesh" and key == "name":
+        return "ob-mesh-name"
+    return "ob-" + key.replace("_", "-")
+
+
+OB_INPUTS = {obid(v, k): (v, k) for v, fs in OBSTACLE_FIELDS.items() for k, _, _ in fs}
+
+
+def placeholder(kind: str) -> str:
+    text = PLACEHOLDERS.get(kind.rstrip("?"), "")
+    if kind.endswith("?"):
+        text = (text + " (optional)").strip()
+    return text
 
 
 class ObstacleTable(DataTable):
@@ -64,6 +87,8 @@ class ScenarioEditor(VerticalScroll):
     def compose(self) -> ComposeResult:
         yield Static("", id="general-issues", classes="issues")
         for key, label, kind in FIELDS:
+            if key == "planner.algorithm":
+                yield from self._compose_obstacles()
             if key in SECTIONS:
                 yield Label(SECTIONS[key], classes="section")
             with Horizontal(classes="field"):
@@ -81,28 +106,21 @@ class ScenarioEditor(VerticalScroll):
                         id=fid(key),
                     )
                 else:
-                    placeholder = "x, y, z" if kind.startswith("vec3") else ""
-                    if kind.endswith("?"):
-                        placeholder = (placeholder + " (optional)").strip()
-                    yield Input(placeholder=placeholder, compact=True, id=fid(key))
+                    yield Input(placeholder=placeholder(kind), compact=True, id=fid(key))
             yield Static("", id=fid(key) + "-error", classes="error")
-            if key == "goal.position":
-                yield from self._compose_obstacles()
 
     def _compose_obstacles(self) -> ComposeResult:
-        yield Label("Obstacles (boxes; a add, d duplicate, x delete)", classes="section")
+        yield Label("Obstacles (boxes and meshes; a add a box, d duplicate, x delete)",
+                    classes="section")  # fmt: skip
         table = ObstacleTable(id="obstacles", cursor_type="row", zebra_stripes=True)
         table.add_columns("name", "min", "max", "size")
         yield table
-        with Horizontal(classes="field"):
-            yield Label("box name", classes="field-label")
-            yield Input(compact=True, id="ob-name")
-        with Horizontal(classes="field"):
-            yield Label("box min", classes="field-label")
-            yield Input(placeholder="x, y, z", compact=True, id="ob-min")
-        with Horizontal(classes="field"):
-            yield Label("box max", classes="field-label")
-            yield Input(placeholder="x, y, z", compact=True, id="ob-max")
+        for variant, fields in OBSTACLE_FIELDS.items():  # the selected obstacle's are shown
+            for key, label, kind in fields:
+                wid = obid(variant, key)
+                with Horizontal(classes=f"field ob-field ob-{variant}", id=wid + "-row"):
+                    yield Label(label, classes="field-label")
+                    yield Input(placeholder=placeholder(kind), compact=True, id=wid)
         yield Static("", id="ob-error", classes="error")
         with Horizontal(id="ob-buttons"):
             yield Button("Add", id="ob-add", compact=True)
@@ -136,8 +154,13 @@ class ScenarioEditor(VerticalScroll):
         self.show_check(document.check())
 
     def _obstacle_cells(self, i: int) -> tuple[str, str, str, str]:
-        name, lo, hi = self.document.obstacle_texts(i)
-        o = self.document.obstacles[i]
+        doc = self.document
+        if doc.obstacle_variant(i) == "mesh":
+            return (doc.obstacle_text(i, "name"), "mesh " + doc.obstacle_text(i, "mesh"),
+                    "at " + doc.obstacle_text(i, "position"),
+                    "scale " + (doc.obstacle_text(i, "scale") or "1"))  # fmt: skip
+        name, lo, hi = doc.obstacle_texts(i)
+        o = doc.obstacles[i]
         try:
             size = " x ".join(f"{b - a:g}" for a, b in zip(o["min"], o["max"]))
         except (KeyError, TypeError):
@@ -156,13 +179,23 @@ class ScenarioEditor(VerticalScroll):
             table.move_cursor(row=self.obstacle_index)
         self._fill_obstacle_inputs()
 
+    def _obstacle_variant(self) -> str:
+        doc = self.document
+        return doc.obstacle_variant(self.obstacle_index) if doc.obstacles else "box"
+
     def _fill_obstacle_inputs(self) -> None:
+        """The selected obstacle's fields (a box's, or a mesh's), filled in."""
         has = bool(self.document.obstacles)
-        texts = self.document.obstacle_texts(self.obstacle_index) if has else ("", "", "")
+        variant = self._obstacle_variant()
         with self.prevent(Input.Changed):
-            for wid, text in zip(("ob-name", "ob-min", "ob-max"), texts):
+            for wid, (v, key) in OB_INPUTS.items():
+                self.query_one(f"#{wid}-row").display = v == variant
                 inp = self.query_one("#" + wid, Input)
-                inp.value = text
+                inp.value = (
+                    self.document.obstacle_text(self.obstacle_index, key)
+                    if has and v == variant
+                    else ""
+                )
                 inp.disabled = not has
 
     def show_check(self, check: Check) -> None:
@@ -192,7 +225,7 @@ class ScenarioEditor(VerticalScroll):
         ob_err = self.query_one("#ob-error", Static)
         ob_err.update("\n".join(msgs))
         ob_err.display = bool(msgs)
-        for wid in ("ob-min", "ob-max", "ob-name"):
+        for wid in OB_INPUTS:
             self.query_one("#" + wid).set_class(
                 bool(check.for_obstacle(self.obstacle_index)), "invalid"
             )
@@ -204,12 +237,15 @@ class ScenarioEditor(VerticalScroll):
     def _input_changed(self, event: Input.Changed) -> None:
         wid = event.input.id or ""
         if wid.startswith("ob-"):
-            if not self.document.obstacles:
+            if not self.document.obstacles or wid not in OB_INPUTS:
                 return
-            name = self.query_one("#ob-name", Input).value
-            lo = self.query_one("#ob-min", Input).value
-            hi = self.query_one("#ob-max", Input).value
-            self.document.set_obstacle(self.obstacle_index, name, lo, hi)
+            if OB_INPUTS[wid][0] == "box":
+                name = self.query_one("#ob-name", Input).value
+                lo = self.query_one("#ob-min", Input).value
+                hi = self.query_one("#ob-max", Input).value
+                self.document.set_obstacle(self.obstacle_index, name, lo, hi)
+            else:
+                self.document.set_obstacle_text(self.obstacle_index, OB_INPUTS[wid][1], event.value)
             table = self.query_one("#obstacles", ObstacleTable)
             for c, text in enumerate(self._obstacle_cells(self.obstacle_index)):
                 table.update_cell_at(Coordinate(self.obstacle_index, c), text)
