@@ -5,8 +5,10 @@ planner's parameters, and optionally the arm and the part being carried. Files d
 `units` ("cm" by default, as in the paper); everything in a loaded `Scenario` is SI (metres,
 radians). Conversion happens here and nowhere else.
 
-Every problem found in a file is reported as a `ScenarioIssue(key, message)`; `ScenarioError`
-carries all of them and formats each as one line: `FILE: KEY: MESSAGE`.
+Every key the format has is declared once, in `core.schema` (its type, default, bounds and
+meaning); `parse` checks each key against that declaration, then relates the keys to each other
+in one pass. Every problem found in a file is reported as a `ScenarioIssue(key, message)`;
+`ScenarioError` carries all of them and formats each as one line: `FILE: KEY: MESSAGE`.
 """
 
 from __future__ import annotations

@@ -477,7 +477,7 @@ class Checker:
 
     def _numbers_wording(self, k: Key, v: Any) -> str:
         n0, n1 = k.count
-        what = {1: "one number", 2: "two numbers", 3: "three numbers"}.get(n0, f"{n0} numbers")
+        what = "two numbers" if n0 == 2 else f"{n0} numbers"  # the arm loader's words
         if n0 != n1:
             what = f"{n0} to {n1} numbers"
         unit = f" {k.unit}" if k.unit else ""
@@ -773,7 +773,6 @@ def json_schema() -> dict:
     doc = _json_document(None)
     schema = {
         "$schema": "http://json-schema.org/draft-07/schema#",
-        "$id": "https://esaco.invalid/esaco-scenario.schema.json",
         "title": f"ESACO scenario ({FORMAT})",
         "description": "Generated from core/schema.py by scripts/scenario_schema.py; "
         "`esaco check FILE` checks what a schema cannot (boxes, start and goal, the grid's size).",
