@@ -201,3 +201,30 @@ def test_no_declared_key_is_unbounded_where_the_loader_bounds_it():
     for k in schema.KEYS:
         if k.kind == "number" and k.path != "planner.clearance_weight":
             assert k.hi is not None and math.isfinite(k.hi), k.path
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+def test_what_saving_writes_is_valid_for_the_json_schema(path):
+    """`core.scenario.to_dict` (what `save` and the app write) stays within the schema."""
+    doc = json.loads(json.dumps(sc.to_dict(sc.load(path))))
+    errors = [f"{list(e.absolute_path)}: {e.message}" for e in VALIDATOR.iter_errors(doc)]
+    assert not errors, errors
+
+
+def test_every_scenario_the_loader_takes_is_valid_for_the_json_schema():
+    from tests.property.test_scenario_properties import valid_scenarios
+
+    taken = []
+
+    @settings(max_examples=150, deadline=None)
+    @given(valid_scenarios())
+    def check(doc):
+        try:
+            sc.parse(doc, "gen.toml")
+        except sc.ScenarioError:
+            return  # e.g. a start inside a random box: the loader's second pass
+        taken.append(doc)
+        assert VALIDATOR.is_valid(doc), [e.message for e in VALIDATOR.iter_errors(doc)]
+
+    check()
+    assert taken  # the strategy does make valid scenes
