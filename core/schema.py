@@ -744,6 +744,10 @@ def _json_document(units: str | None) -> dict:
             box = _json_table(t.path, "box", units)
             mesh = _json_table(t.path, "mesh", units)
             if units is None:
+                pairs = [["min", "center"], ["min", "size"], ["max", "center"], ["max", "size"]]
+                box["not"] = {"anyOf": [{"required": p} for p in pairs]}  # one form, not both
+                box["dependencies"] = {"min": ["max"], "max": ["min"], "center": ["size"],
+                                       "size": ["center"]}  # fmt: skip
                 props[t.path] = {
                     "type": "array",
                     "description": t.doc.replace("`", ""),

@@ -78,6 +78,12 @@ def _with(path: str, value, units: str | None = None) -> dict:
         ("workspace.max", [25, 25], None),
         ("part.mass_kg", -2, None),
         ("workspace.max", [25, 25, 2e6], "m"),  # 2000 km: beyond ±1000 m in metres
+        ("arm", {"preset": "paper-6dof", "urdf": "a.urdf"}, None),
+        ("arm", {"urdf": "a.urdf"}, None),  # no base_link, tip_link
+        ("obstacles", [{"min": [1, 1, 1], "max": [2, 2, 2], "size": [1, 1, 1]}], None),
+        ("obstacles", [{"min": [1, 1, 1]}], None),
+        ("obstacles", [{"mesh": "m.stl"}], None),  # no position
+        ("obstacles", [{"mesh": "m.stl", "position": [1, 1, 1], "scale": 0}], None),
     ],
 )
 def test_the_json_schema_refuses_what_the_loader_refuses(path, value, units):
@@ -85,6 +91,14 @@ def test_the_json_schema_refuses_what_the_loader_refuses(path, value, units):
     assert not VALIDATOR.is_valid(doc)
     with pytest.raises(sc.ScenarioError):
         sc.parse(doc, "x.toml")
+
+
+def test_the_example_of_the_format_reference_is_valid_for_both():
+    text = (ROOT / "docs" / "scenario-format.md").read_text()
+    example = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    doc = tomllib.loads(example)
+    assert VALIDATOR.is_valid(doc), [e.message for e in VALIDATOR.iter_errors(doc)]
+    sc.loads(example, ROOT / "docs" / "example.toml")
 
 
 def test_the_json_schemas_length_bounds_follow_the_files_units():
