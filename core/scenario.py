@@ -118,30 +118,34 @@ class Pose:
     orientation_rpy: Vec3 | None = None
 
 
+_PLANNER = {k.name: k.default for k in keys_of("planner")}  # the declared defaults
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Planner parameters; the defaults are the paper's section 4.1 values."""
+    """Planner parameters; the defaults (declared in core.schema) are the paper's section 4.1
+    values."""
 
-    algorithm: str = "esaco"
-    ants: int = 30
-    iterations: int = 50
-    alpha: float = 1.0
-    beta: float = 3.0
-    rho: float = 0.3
-    q: float = 100.0
-    omega: float = 0.3
-    theta: float = 6.0
-    heuristic: str = "goal"
-    seed: int = 1
-    beta_scale: str = "grid"
-    dead_end: str = "backtrack"
+    algorithm: str = _PLANNER["algorithm"]
+    ants: int = _PLANNER["ants"]
+    iterations: int = _PLANNER["iterations"]
+    alpha: float = _PLANNER["alpha"]
+    beta: float = _PLANNER["beta"]
+    rho: float = _PLANNER["rho"]
+    q: float = _PLANNER["q"]
+    omega: float = _PLANNER["omega"]
+    theta: float = _PLANNER["theta"]
+    heuristic: str = _PLANNER["heuristic"]
+    seed: int = _PLANNER["seed"]
+    beta_scale: str = _PLANNER["beta_scale"]
+    dead_end: str = _PLANNER["dead_end"]
     # ESACO's final path: "taut" (the corridor's shortest path, corners rounded) or "paper"
     # (shortcuts and the segmented B-spline, as the paper describes; Tables 4 and 5 as published).
-    final: str = "taut"
+    final: str = _PLANNER["final"]
     # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
-    clearance_weight: float = 0.0
+    clearance_weight: float = _PLANNER["clearance_weight"]
     # Anytime: seconds the colony may search (0: its iterations, as the paper).
-    budget_s: float = 0.0
+    budget_s: float = _PLANNER["budget_s"]
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ MAX_THETA = 1e3
 MAX_ANGLE_DEG = 3600.0  # an orientation's roll, pitch, yaw (ten turns: any typed angle)
 MAX_JOINTS = 7  # a URDF chain's joints (core.arm.urdf.MAX_JOINTS)
 
+DEFAULT_ALGORITHM = "esaco"  # a scenario without `[planner] algorithm`
 REQUIRED = object()  # a key's default when the file must give it
 BAD = object()  # the value of a key that had a problem (its issue is recorded)
 
@@ -182,7 +183,7 @@ KEYS: tuple[Key, ...] = (
     Key("obstacles[].scale", "scale", "the mesh's size in `units` per mesh unit", 1.0,
         variant="mesh", label="mesh scale"),
     # planner
-    Key("planner.algorithm", "choice", "the planner (`core.registry`)", "esaco",
+    Key("planner.algorithm", "choice", "the planner (`core.registry`)", DEFAULT_ALGORITHM,
         choices=_algorithms, label="algorithm"),
     Key("planner.ants", "integer", "the colony's m", 30, lo=1, hi=MAX_ANTS, label="ants m"),
     Key("planner.iterations", "integer", "the colony's N", 50, lo=1, hi=MAX_ITERATIONS,

@@ -4,15 +4,25 @@ has one, URDF arms and mesh obstacles included, and a value typed in any of them
 
 from __future__ import annotations
 
+import copy
 import shutil
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from textual.widgets import Input, Select, Static
 
+from core import scenario as sc
 from core import schema
 from esaco_tui.app import EsacoApp
-from esaco_tui.data.document import FIELDS, OBSTACLE_FIELDS, ScenarioDocument
+from esaco_tui.data.document import (
+    FIELD_KEYS,
+    FIELDS,
+    OBSTACLE_FIELDS,
+    ScenarioDocument,
+    issue_target,
+)
 from esaco_tui.widgets.scenario_editor import fid, obid
-from tests.tui.conftest import REPO, run_async
+from tests.tui.conftest import PAPER, REPO, run_async
 from tests.tui.test_editor import SIZE, set_input, text_of
 
 # Keys the editor has no input of its own for, and why: the format's name is fixed (written on
@@ -103,3 +113,32 @@ def test_a_urdf_arm_and_a_mesh_obstacle_open_in_their_fields_and_are_checked_as_
             assert doc.doc["start"]["orientation_rpy_deg"] == [180, 0, 45]
 
     run_async(go())
+
+
+PAPER_DOC = ScenarioDocument.open(PAPER).doc
+TYPED = st.one_of(
+    st.text(max_size=12),
+    st.sampled_from(["", " ", "1", "-1", "0", "1e309", "nan", "3.5", "1, 2", "1, 2, 3",
+                     "0, -90, 90, 0, 0, 0", "1, 2, 3, 4, 5, 6, 7, 8", "a, b", "[1 2 3]"]),
+)  # fmt: skip
+
+
+@settings(max_examples=200, deadline=None)
+@given(key=st.sampled_from(FIELD_KEYS), text=TYPED)
+def test_any_text_in_any_field_gets_the_loaders_own_issues_shown_at_that_field(key, text):
+    """Whatever is typed into whichever field (URDF and gripper keys included), the document's
+    check is exactly `core.scenario.parse` of what it holds, and an issue of that key is shown
+    under that field."""
+    doc = ScenarioDocument(copy.deepcopy(PAPER_DOC), PAPER)
+    doc.set_text(key, text)
+    chk = doc.check()
+    try:
+        sc.parse(copy.deepcopy(doc.doc), PAPER)
+    except sc.ScenarioError as e:
+        assert list(chk.issues) == e.issues
+    else:
+        assert chk.ok
+    for issue in chk.issues:
+        if issue.key == key:
+            assert issue_target(issue.key) == (key, None)
+            assert f"{issue.key}: {issue.message}" in chk.for_field(key)
