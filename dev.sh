@@ -16,11 +16,10 @@ cd "$(dirname "$0")"
 # Everything a minimal Debian 12 lacks (CI proves it: .ci/run runs set-up and tests in a fresh
 # debootstrap --variant=minbase root).
 # libgomp1 and libtbb12: GNU OpenMP, the threading layer numba runs the colony's parallel loop on,
-# and Intel TBB, the one for processes that fork planning children (`esaco serve`, the workers of
-# `esaco bench`), where GNU OpenMP cannot go (core/jit.py); without either, numba's own workqueue
-# layer runs the loop about twice as slowly (docs/benchmarks.md).
-# python3-dev: Python's C headers, for the kernels compiled ahead of time (core/aot.py).
-APT_PACKAGES=(python3 python3-venv python3-dev make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude
+# and Intel TBB, the one for processes that fork planning children (the workers of `esaco bench`),
+# where GNU OpenMP cannot go (core/jit.py); without either, numba's own workqueue layer runs the
+# loop about twice as slowly (docs/benchmarks.md).
+APT_PACKAGES=(python3 python3-venv make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude
     simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux libgomp1 libtbb12)
 PY=${PYTHON:-python3}
 VENV=.venv
@@ -68,11 +67,6 @@ setup() {
     # numba compiles the planner's kernels once per machine (a minute or two); do it here, not in
     # a person's first plan. Loads numba only to see that nothing is missing when all is cached.
     "$VENV/bin/python" -m core.kernels --if-missing
-    # The same kernels compiled ahead of time (numba.pycc), which the planning child of a cold
-    # `esaco plan` loads in milliseconds instead of loading numba (core/aot.py; about 20-30 s,
-    # again only after an edit to a kernel's source). Without them plans run on the JIT.
-    "$VENV/bin/python" -m core.aot --if-missing ||
-        say "the ahead-of-time kernels were not built: cold plans load numba (see above)"
     # The project's bytecode, so that no command compiles its sources (a shell with
     # PYTHONDONTWRITEBYTECODE=1 would otherwise do so in every process: about 0.07 s of a cold
     # `esaco plan`, docs/benchmarks.md). Python still checks each file's time stamp and reads the

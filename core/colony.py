@@ -859,17 +859,12 @@ def run_iterations_serial():
     bit), for a process that may not launch one: a fork of a process that ran GNU OpenMP
     (core.jit.parallel_ok). Made on first need, and cached on disk under its own name."""
     if not _SERIAL:
-        from core import jit
+        import types
 
-        if jit.mode() == "aot":  # the ahead-of-time loop runs on one thread already
-            _SERIAL.append(run_iterations)
-        else:
-            import types
-
-            f = run_iterations.py_func
-            twin = types.FunctionType(f.__code__, f.__globals__, "run_iterations_serial")
-            twin.__qualname__ = "run_iterations_serial"
-            _SERIAL.append(njit(cache=True, nogil=True)(twin))
+        f = run_iterations.py_func
+        twin = types.FunctionType(f.__code__, f.__globals__, "run_iterations_serial")
+        twin.__qualname__ = "run_iterations_serial"
+        _SERIAL.append(njit(cache=True, nogil=True)(twin))
     return _SERIAL[0]
 
 

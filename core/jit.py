@@ -1,25 +1,12 @@
-"""The kernels' decorator: numba's JIT, or the same kernels compiled ahead of time (core.aot).
+"""The kernels' decorator and intrinsics: numba's JIT with its on-disk cache, one threading layer.
 
 Every compiled kernel of the project (core.colony, core.smoothing, core.taut, core.geometry_jit,
-core.grid_jit) is written once, in numba's Python, and decorated with this module's `njit`. What
-that gives depends on the process:
-
-- "jit" (the default): `numba.njit` itself, the code loaded from numba's on-disk cache
-  (`cache=True`) or compiled on first call. The colony's loop runs on two threads.
-- "aot": the kernels of the module core.aot built with numba's ahead-of-time compiler
-  (numba.pycc) from the same functions, in `./dev.sh setup`. Importing it costs a few
-  milliseconds where numba's import and its first cached kernel cost 0.5-0.6 s, which is most
-  of the planning half of a cold `esaco plan` (docs/benchmarks.md); its loop runs on one thread,
-  with the same result bit for bit (tests/unit/test_aot.py). The planning child of a cold
-  `esaco plan` (esaco_tui/overlap.py) asks for it (`use_aot`); ESACO_KERNELS=aot asks for it in
-  any process, ESACO_KERNELS=jit never.
-
-An ahead-of-time function does not check its arguments' types (a float32 array where it was
-built for float64 is read as float64, or crashes), so each one is called through `_Kernel`,
-which checks every argument against the signature it was built for, numba's own way of typing
-(dtype, dimensions, layout, read-only flag; int, float, bool), and hands any call that does not
-match to the JIT kernel made from the same function (numba then loads at that point). The mode
-is fixed when the first kernel module is imported.
+core.grid_jit) is written in numba's Python and decorated with this module's `njit`, which is
+`numba.njit` with one addition: the cache check of `drop_stale_cache` (below). `./dev.sh setup`
+compiles them once (`python -m core.kernels`); every later process loads their machine code from
+numba's cache (`cache=True`). `prange` is numba's; `fetch_add` and `prefetch` are two LLVM
+intrinsics numba lacks. The colony's threading layer is chosen where numba is first loaded
+(`_numba`).
 """
 
 from __future__ import annotations
@@ -27,14 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
-import types
 from pathlib import Path
-
-ENV = "ESACO_KERNELS"
-
-_mode: str | None = None  # "jit" or "aot" once the first kernel is decorated
-_aot = None  # (module, manifest) in "aot" mode
-
 
 # What this process is for, as far as numba's threading layer goes (`fork_safe`), and whether it
 # is a fork of a process that had GNU OpenMP running (`_after_fork`).
@@ -53,7 +33,7 @@ def _numba():
 
     GNU OpenMP cannot run in a child forked after it ran (numba ends such a child with "fork()
     called from a process already using GNU OpenMP"). A process that forks planning children
-    after planning itself (`esaco serve`, the fork server of `esaco bench`) calls `fork_safe`
+    after planning itself (the fork server of `esaco bench`) calls `fork_safe`
     first and gets a fork-safe layer (TBB, else the workqueue). A child forked from a process
     that ran OpenMP anyway plans on one thread without a parallel region (`parallel_ok`). The
     terminal app's planning process, which shares the cores with the app's screen, asks for
@@ -119,94 +99,12 @@ def parallel_ok() -> bool:
     return not _OMP_INHERITED
 
 
-def mode() -> str:
-    """ "jit" or "aot": what this process's kernels are (fixed at the first kernel's import)."""
-    global _mode
-    if _mode is None:
-        if os.environ.get(ENV, "").strip().lower() == "aot":
-            use_aot()
-        else:
-            _mode = "jit"
-    return _mode
-
-
-def use_aot() -> bool:
-    """Use the ahead-of-time kernels in this process if they are built for the current sources
-    (core.aot.load) and no kernel module has been imported yet; whether they are used.
-    ESACO_KERNELS=jit says never."""
-    global _mode, _aot
-    if _mode is None:
-        if os.environ.get(ENV, "").strip().lower() != "jit":
-            from core import aot
-
-            _aot = aot.load()
-        _mode = "jit" if _aot is None else "aot"
-    return _mode == "aot"
-
-
 def njit(*args, **options):
-    """`numba.njit`, as `@njit` or `@njit(cache=True, ...)` (see the module's text)."""
+    """`numba.njit`, as `@njit` or `@njit(cache=True, ...)`, its cache folder checked once in
+    this process for kernels compiled from other sources (`drop_stale_cache`)."""
     if args and callable(args[0]) and not options:
-        return _decorate(args[0], {})
-    return lambda f: _decorate(f, options)
-
-
-def _decorate(f, options):
-    if mode() == "jit":
-        return _fresh(_numba().njit(**options)(f))
-    module, manifest = _aot
-    variants = [
-        (getattr(module, name), _checker(spec))
-        for name, spec in manifest["exports"].get(f"{f.__module__}.{f.__qualname__}", [])
-    ]
-    return _Kernel(f, options, variants)
-
-
-class _Kernel:
-    """An ahead-of-time kernel: each call goes to the first variant whose signature its
-    arguments match, else to the JIT kernel of the same function (made on first need)."""
-
-    def __init__(self, py_func, options, variants) -> None:
-        self.py_func = py_func
-        self.__name__ = py_func.__name__
-        self.__qualname__ = py_func.__qualname__
-        self.__doc__ = py_func.__doc__
-        self._options = options
-        self._variants = variants
-        self._jit = None
-
-    def __call__(self, *args):
-        for fn, fits in self._variants:
-            if fits(args):
-                return fn(*args)
-        return self.jit()(*args)
-
-    def jit(self):
-        """The JIT kernel of the same function (numba's, from its cache). Its module's globals
-        hold the other kernels as `_Kernel`s, which numba cannot call, and `prange` as `range`:
-        the JIT kernel is made from the same code over a copy of those globals holding their
-        JIT kernels and numba's prange instead."""
-        if self._jit is None:
-            numba = _numba()
-            f = self.py_func
-            names = dict(f.__globals__)
-            for k in _names_read(f.__code__):
-                v = names.get(k)
-                if isinstance(v, _Kernel) and v is not self:
-                    names[k] = v.jit()
-            if names.get("prange") is range:
-                names["prange"] = numba.prange
-            for k, v in list(names.items()):
-                if v is _fetch_add_stand_in:
-                    names[k] = _fetch_add()
-                elif v is _prefetch_stand_in:
-                    names[k] = _prefetch()
-            twin = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
-            twin.__qualname__, twin.__module__ = f.__qualname__, f.__module__
-            twin.__kwdefaults__ = f.__kwdefaults__
-            self._jit = _fresh(numba.njit(**self._options)(twin))
-            names[f.__name__] = self._jit  # a kernel that calls itself calls its JIT twin
-        return self._jit
+        return _fresh(_numba().njit(args[0]))
+    return lambda f: _fresh(_numba().njit(**options)(f))
 
 
 # numba's disk cache (`cache=True`) keys each kernel on its own source file's stamp alone: a
@@ -370,96 +268,14 @@ def _prefetch():
     return _PREFETCH[0]
 
 
-def _prefetch_stand_in(array, i):
-    """`prefetch` in a process on the ahead-of-time kernels: nothing to do in Python."""
-
-
-def _fetch_add_stand_in(counter, i):
-    """`fetch_add` in a process on the ahead-of-time kernels, in Python (one thread)."""
-    old = counter[i]
-    counter[i] += 1
-    return old
-
-
-def _names_read(code) -> set[str]:
-    """The global names a function's code (and the code nested in it) reads."""
-    out = set(code.co_names)
-    for c in code.co_consts:
-        if isinstance(c, types.CodeType):
-            out |= _names_read(c)
-    return out
-
-
-def _checker(spec):
-    """A test that arguments are typed, numba's way, as `spec` (core.aot's manifest) says."""
-    import numpy as np
-
-    ndarray = np.ndarray
-    tests = []
-    for kind, *rest in spec:
-        if kind == "array":
-            dtype, ndim, layout, readonly = rest
-            tests.append((True, (np.dtype(dtype), ndim, layout, readonly)))
-        else:
-            tests.append((False, rest[0]))
-    n = len(tests)
-
-    def fits(args) -> bool:
-        if len(args) != n:
-            return False
-        for a, (is_array, want) in zip(args, tests):
-            if is_array:
-                if type(a) is not ndarray:
-                    return False
-                dtype, ndim, layout, readonly = want
-                flags = a.flags
-                if (
-                    a.dtype != dtype
-                    or a.ndim != ndim
-                    or flags.writeable == readonly
-                    or not flags.aligned
-                    or _layout(flags) != layout
-                ):
-                    return False
-            elif _scalar(a) != want:
-                return False
-        return True
-
-    return fits
-
-
-def _layout(flags) -> str:
-    return "C" if flags.c_contiguous else "F" if flags.f_contiguous else "A"
-
-
-def _scalar(x) -> str | None:
-    """numba's type of a scalar argument, for the kinds the kernels take."""
-    t = type(x)
-    if t is bool:
-        return "bool"
-    if t is int:
-        return "int64" if -(2**63) <= x < 2**63 else None
-    if t is float:
-        return "float64"
-    dtype = getattr(x, "dtype", None)
-    if dtype is not None and getattr(x, "ndim", None) == 0:
-        return "bool" if dtype.kind == "b" else dtype.name
-    return None
-
-
 def __getattr__(name):
-    # `from core.jit import prange`: numba's own in "jit" mode (numba knows its parallel loop by
-    # that object), `range` in "aot" mode, where the kernels' Python bodies only ever reach numba
-    # again through `_Kernel.jit` (a call the ahead-of-time code was not built for), which then
-    # runs the loop on one thread, with the same result.
+    # `from core.jit import prange, fetch_add, prefetch`: numba's parallel loop (numba knows it by
+    # that object) and this module's two intrinsics, made when a kernel module first asks, so
+    # that importing this module alone loads no numba.
     if name == "prange":
-        return _numba().prange if mode() == "jit" else range
-    # `from core.jit import fetch_add`: the compiled atomic counter in "jit" mode (and in the
-    # module core.aot builds, which is compiled on the JIT), a stand-in in "aot" mode whose body
-    # never runs (the kernels that call it run ahead-of-time code, or their JIT twins, which get
-    # the compiled one).
+        return _numba().prange
     if name == "fetch_add":
-        return _fetch_add() if mode() == "jit" else _fetch_add_stand_in
+        return _fetch_add()
     if name == "prefetch":
-        return _prefetch() if mode() == "jit" else _prefetch_stand_in
+        return _prefetch()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

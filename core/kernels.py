@@ -9,7 +9,6 @@ itself takes a minute or more on a small machine, which is why `./dev.sh setup` 
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 from collections.abc import Callable
 
@@ -65,7 +64,6 @@ def main(argv: list[str] | None = None) -> int:
     import time
 
     argv = sys.argv[1:] if argv is None else argv
-    os.environ["ESACO_KERNELS"] = "jit"  # numba's cache is what this fills (core/jit.py)
     todo = missing()
     if not todo and "--if-missing" in argv:
         return 0

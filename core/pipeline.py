@@ -89,8 +89,7 @@ def run(
     sensitivity sweep compares the colony's lengths only). `current` is the arm's
     pose now (six angles, rad; default its home): the approach starts there, the return ends there.
 
-    It is `arm_half(plan_half(...))`: the two halves may run in two processes (`esaco plan` in a
-    cold process plans in a child while it loads the arm stage's libraries, esaco_tui/overlap.py).
+    It is `arm_half(plan_half(...))`.
     """
     planned = plan_half(
         scenario,
@@ -108,22 +107,13 @@ def run(
 @dataclass(frozen=True, eq=False)
 class Planned:
     """The planning half of a run: the planner's result and, unless the run ended there
-    (`ended`: blocked ends, no path, no arm stage), what the arm half needs. `problem` and
-    `arm_model` are None in a Planned sent between processes (`portable`): the receiver fills in
-    its own (`with_arm`), built from the same scenario, so the same."""
+    (`ended`: blocked ends, no path, no arm stage), what the arm half needs."""
 
     scenario: Scenario
     result: object  # core.planners.PlanResult
     ended: PipelineResult | None = None
     problem: object = None  # core.planners.Problem
     arm_model: object = None
-
-    def portable(self) -> Planned:
-        """This without the grid and the arm model: small, and picklable for any arm."""
-        return Planned(self.scenario, self.result, self.ended)
-
-    def with_arm(self, problem, arm_model) -> Planned:
-        return Planned(self.scenario, self.result, self.ended, problem, arm_model)
 
 
 def plan_half(
@@ -138,8 +128,7 @@ def plan_half(
     planner: Planner | None = None,
 ) -> Planned:
     """The run up to the planner's result (`run`'s arguments): the arm's ends checked, the
-    problem built, the planner run. Loads no scipy.interpolate, scipy.spatial, toppra or
-    pinocchio for a preset arm (tests/unit/test_import_cost.py)."""
+    problem built, the planner run."""
     from core import planners
     from core.grid import NoPathError
 

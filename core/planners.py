@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -249,13 +248,9 @@ def colony_threads(chunks: int):
 
     numba's parallel pool is process-wide; with the "workqueue" layer (numba's own, the last
     resort where neither GNU OpenMP nor TBB loads) two threads must not launch parallel loops at
-    once, so launches are serialised by a lock. The kernels compiled ahead of time (core.jit's
-    "aot" mode) run the loop on one thread: nothing to set."""
+    once, so launches are serialised by a lock."""
     from core import colony, jit
 
-    if jit.mode() == "aot" and "numba" not in sys.modules:
-        yield colony.run_iterations
-        return
     if not jit.parallel_ok():
         yield colony.run_iterations_serial()
         return
@@ -659,9 +654,9 @@ def warm_up() -> None:
     if _WARM:
         return
     _WARM = True
-    from core import jit, kernels
+    from core import kernels
 
-    if kernels.notify is not None and jit.mode() == "jit":
+    if kernels.notify is not None:
         todo = kernels.missing()
         if todo:
             kernels.notify(

@@ -12,41 +12,20 @@ import sys
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from esaco_tui import cli_bench, cli_check, cli_export, cli_hil, cli_plan, cli_serve
+    from esaco_tui import cli_bench, cli_check, cli_export, cli_hil, cli_plan
 
     parser = argparse.ArgumentParser(
         prog="esaco",
         description="Plan collision-free paths for a 6-DOF grasping arm with ESACO and drive it through an Uno.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (cli_plan, cli_check, cli_hil, cli_bench, cli_export, cli_serve):
+    for module in (cli_plan, cli_check, cli_hil, cli_bench, cli_export):
         module.add_parser(sub)
     return parser
 
 
 def _say_compiling(line: str) -> None:
     print(f"esaco: {line}", file=sys.stderr, flush=True)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`esaco ARGV`: in a warm planning server when one runs for these sources (`esaco serve`,
-    esaco_tui/serve.py: same code, same output and exit status), else in this process, after
-    which a server is started in the background for the next commands (ESACO_SERVER=auto, the
-    default; `manual` and `off` never start one)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    from esaco_tui import serve  # light: the standard library only
-
-    code = serve.try_serve(argv)
-    if code is not None:
-        return code
-    code = run_command(argv)
-    if code != 130 and serve.start_in_background(argv) and sys.stderr.isatty():
-        print(
-            "esaco: started a planning server in the background: the next plans skip the "
-            "start-up (`esaco serve --stop` ends it, ESACO_SERVER=off never starts one)",
-            file=sys.stderr,
-        )
-    return code
 
 
 def entry() -> int:
@@ -65,8 +44,9 @@ def entry() -> int:
     return code
 
 
-def run_command(argv: list[str]) -> int:
-    """Run `esaco ARGV` in this process."""
+def main(argv: list[str] | None = None) -> int:
+    """Run `esaco ARGV` in this process; it starts nothing that outlives it."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     from core.lazy import lazy_numpy_extras
 
     lazy_numpy_extras()  # before anything imports scipy (core/lazy.py)

@@ -41,7 +41,7 @@ def check_interrupted() -> None:
 @contextmanager
 def interrupts_kept():
     """For one command: Ctrl-C raises KeyboardInterrupt and is remembered. A process that
-    ignores SIGINT (a served run of the app's) keeps ignoring it; off the main thread nothing
+    ignores SIGINT (started from a background shell) keeps ignoring it; off the main thread nothing
     changes (signals are the main thread's)."""
     global _interrupted
     _interrupted = False

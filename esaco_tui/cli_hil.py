@@ -182,7 +182,7 @@ class _ProgressLine:
 
     def __init__(self, stream=None):
         # sys.stderr when the line is made, not when this module was imported: a test's
-        # captured stream (or a served child's) is another object by then
+        # captured stream is another object by then
         self.stream = sys.stderr if stream is None else stream
         self.tty = self.stream.isatty()
         self.last = 0.0

@@ -41,11 +41,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="FILE.rrd",
         help="record every run into a Rerun file (open it with `rerun FILE.rrd`)",
     )
-    p.add_argument(
-        "--no-server",
-        action="store_true",
-        help="plan in this process even when a warm server runs (`esaco serve`)",
-    )
     p.set_defaults(run=run)
 
 
@@ -76,23 +71,12 @@ def run(args: argparse.Namespace) -> int:
     check_run_bounds(args, s, first)  # the resource bounds with the flags applied (exit 2)
     show_progress = sys.stderr.isatty() and not args.json
     results = []
-    from esaco_tui import overlap
-
-    # In a cold process the planner runs in a child while this one loads the arm stage
-    # (esaco_tui/overlap.py); forked first, before the recorder starts its threads.
-    child = overlap.start(s, [first + i for i in range(args.runs)])
+    recorder = _recorder(args.record, s)
     try:
-        recorder = _recorder(args.record, s)
-        try:
-            _plan_runs(args, s, first, show_progress, results, recorder, child)
-        finally:
-            if recorder is not None:
-                recorder.close()
-    except overlap.ChildFailed as e:
-        raise CliError(f"esaco plan: {args.scenario}: {e}", 70) from None
+        _plan_runs(args, s, first, show_progress, results, recorder)
     finally:
-        if child is not None:
-            child.close()
+        if recorder is not None:
+            recorder.close()
     failed = [r for r in results if not r.success]
     for r in failed[:3]:
         print(f"esaco: {args.scenario}: seed {r.seed}: {r.message}", file=sys.stderr)
@@ -113,7 +97,7 @@ def _recorder(path: str | None, s):
     return recorder
 
 
-def _plan_runs(args, s, first, show_progress, results, recorder, child=None) -> None:
+def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
     from core import pipeline
     from core.planners import Cancelled
     from esaco_tui.cli_common import check_interrupted, interrupted
@@ -130,10 +114,7 @@ def _plan_runs(args, s, first, show_progress, results, recorder, child=None) -> 
                 flush=True,
             )
         try:  # Ctrl-C stops the colony at its next block even if fcl swallowed it
-            if child is not None:  # planned in the child (esaco_tui/overlap.py)
-                pr = pipeline.arm_half(child.next())
-            else:
-                pr = pipeline.run(s, seed=seed, cancel=interrupted)
+            pr = pipeline.run(s, seed=seed, cancel=interrupted)
         except Cancelled:
             raise KeyboardInterrupt from None
         check_interrupted()  # and the runs after this one, whichever stage it came in

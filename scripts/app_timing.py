@@ -22,9 +22,6 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# Both sides in their own processes, and no server started behind the figures (its rows are
-# scripts/bench_perf.py's): unless the caller says otherwise.
-os.environ.setdefault("ESACO_SERVER", "off")
 
 
 def cli_times(scenario: str, first: int, n: int) -> dict[int, float]:

@@ -7,22 +7,17 @@ machines can be compared through their references.
     .venv/bin/python scripts/bench_perf.py --quick    # fewer runs, no app rows
 
 Rows and how each is measured:
-- whole-process `esaco check` / `esaco plan` on the paper scene: wall time of the real command
-  (`esaco plan` plans in a child process while it loads the arm stage's libraries,
-  esaco_tui/overlap.py, on the kernels compiled ahead of time, core/aot.py; beside it the same
-  two processes with the child on numba's JIT, ESACO_KERNELS=jit, the same command in one
-  process, ESACO_OVERLAP=off, and a probe's clock at each step of both processes)
-  (subprocess), after one unmeasured run that fills the caches (arm mask, numba's disk cache):
-  cold caches are excluded. Beside them, the wall time of `python -c pass` and of
+- whole-process `esaco check` / `esaco plan` on the paper scene: wall time of the real command,
+  one process each (subprocess), after one unmeasured run that fills the caches (arm mask,
+  numba's disk cache): cold caches are excluded. The commands and their references run in turn,
+  round after round (`paired_process_times`), so that a minute of load from another process on
+  the machine falls on all of them alike. Beside them, the wall time of `python -c pass` and of
   `python -c "import numpy"` (what any Python tool pays) and, from a probe process that does what
   the command does with a clock between stages, the breakdown: interpreter start, imports (the
-  command's modules, numba's kernels loaded from disk, the arm stage's libraries), grid (the
-  scenario's grid with the arm's cells, mask read from disk), planner (ESACO's `runtime_s`) and
-  the arm stage (IK, timing, collision, energy, and the board's motion).
-- the same `esaco plan` with a warm server running (`esaco serve --detach`, started for the row
-  in a folder of its own and stopped after it): the client's wall time, the run being made in a
-  fork of the server; and the app's first plan with that server (its planning process is then a
-  fork too). Every other row runs with ESACO_SERVER=off, whatever the machine runs.
+  command's modules, numba and its kernels loaded from disk, the arm stage's libraries), grid
+  (the scenario's grid with the arm's cells, mask read from disk), planner (the planning half:
+  ESACO's run and the checks of the arm's ends), the arm stage (IK, timing, whole-arm collision,
+  energy) and the motion (the board's motion, verified).
 - planner rows, in one warm process: ESACO's own `runtime_s` (median over seeds of each seed's
   least of REPS = 3 runs), beside A* on
   the same grid (scipy's Dijkstra, `astar`) and OMPL's RRTConnect with path simplification
@@ -39,10 +34,7 @@ Rows and how each is measured:
   each in turn (all their runs pooled; the first row and the open time are medians of the
   sessions): the CLI's
   as `esaco plan --algorithm esaco --seed 1 --runs 6 --json` reports them, in a fresh process as
-  the app is (its planning child on the kernels compiled ahead of time, one thread, while the
-  command loads the arm stage on the other core), and with the warm server beside the app's run
-  with it (both forks of the server); beside them the same seeds in this warm process (numba's
-  JIT on GNU OpenMP, as the ESACO `runtime_s` row).
+  the app is; beside them the same seeds in this warm process (as the ESACO `runtime_s` row).
 Nothing here is asserted (timing tests flake on shared machines); the load average before and
 after is printed with the figures.
 """
@@ -83,9 +75,8 @@ def med(xs) -> float:
 
 
 def bench_env(**extra: str) -> dict:
-    """The environment of every measured process: no warm server (`esaco serve`) unless a row
-    asks for one (`extra`)."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ESACO_SERVER="off")
+    """The environment of every measured process."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
     # as on a person's machine: Python keeps the project's bytecode (a shell that says not to
     # would have each measured process compile the project's sources again)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -93,43 +84,32 @@ def bench_env(**extra: str) -> dict:
     return env
 
 
-class WarmServer:
-    """`esaco serve --detach` in a folder of its own, for the rows measured with a server."""
-
-    def __enter__(self) -> dict:
-        self.dir = tempfile.mkdtemp(prefix="esaco-bench-")
-        self.env = bench_env(ESACO_SERVER="manual", ESACO_SERVER_DIR=self.dir)
-        p = subprocess.run(
-            [*ESACO, "serve", "--detach", "--idle", "900"],
-            cwd=ROOT,
-            env=self.env,
-            capture_output=True,
-            text=True,
-            timeout=900,
-        )
-        if p.returncode != 0:
-            raise SystemExit(f"esaco serve failed: {p.stderr.strip()[-300:]}")
-        return self.env
-
-    def __exit__(self, *exc) -> None:
-        subprocess.run([*ESACO, "serve", "--stop"], cwd=ROOT, env=self.env, capture_output=True)
+def _timed(cmd: list[str], env: dict) -> tuple[float, float]:
+    """Wall and CPU (user + system of the child) of one run of `cmd`."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed: {p.stderr.strip()[-300:]}")
+    return wall, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
 
 
-def process_times(cmd: list[str], runs: int, env: dict | None = None) -> dict:
-    """Wall and CPU (user + system of the child) of `runs` runs after one unmeasured run."""
-    env = env or bench_env()
-    subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False)
-    walls, cpus = [], []
+def paired_process_times(cmds: dict[str, list[str]], runs: int) -> dict[str, dict]:
+    """For each named command, the median wall and CPU of `runs` runs after one unmeasured run;
+    the commands run in turn, round after round (a, b, c, a, b, c, ...)."""
+    env = bench_env()
+    for cmd in cmds.values():
+        subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, check=False)
+    got: dict[str, list[tuple[float, float]]] = {k: [] for k in cmds}
     for _ in range(runs):
-        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
-        walls.append(time.perf_counter() - t0)
-        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
-        if p.returncode != 0:
-            raise SystemExit(f"{' '.join(cmd)} failed: {p.stderr.strip()[-300:]}")
-    return {"wall": med(walls), "cpu": med(cpus), "runs": runs}
+        for k, cmd in cmds.items():
+            got[k].append(_timed(cmd, env))
+    return {
+        k: {"wall": med([w for w, _ in v]), "cpu": med([c for _, c in v]), "runs": runs}
+        for k, v in got.items()
+    }
 
 
 PROBE = r"""
@@ -139,12 +119,14 @@ what, path, spawned = sys.argv[1], sys.argv[2], float(sys.argv[3])
 t_start = t_main - spawned  # from the parent's spawn to here (CLOCK_MONOTONIC is system-wide)
 t0 = time.perf_counter()
 from esaco_tui import cli  # noqa: F401  (what `esaco` imports before parsing)
+from core.lazy import lazy_numpy_extras
+lazy_numpy_extras()  # as `esaco` does first
 from esaco_tui.cli_common import load_scenario
 from core import pipeline, planners
 from core.arm import kinematics, mask, pipeline as arm_pipeline  # noqa: F401 (check's too)
 if what == "plan":
     from core import colony, smoothing  # noqa: F401
-    planners.warm_up()  # numba's kernels from disk
+    planners.warm_up()  # numba and its kernels from disk
     arm_pipeline.preload()  # the arm stage's libraries
 t1 = time.perf_counter()
 s = load_scenario(path)
@@ -152,11 +134,14 @@ problem = planners.make_problem(s)
 t2 = time.perf_counter()
 out = {"start": t_start, "imports": t1 - t0, "grid": t2 - t1}
 if what == "plan":
-    pr = pipeline.run(s)
+    planned = pipeline.plan_half(s)
     t3 = time.perf_counter()
-    out["planner"] = pr.result.runtime_s
-    out["arm"] = (t3 - t2) - pr.result.runtime_s
-    out["ok"] = bool(pr.result.success)
+    r = arm_pipeline.follow_result(planned.problem, planned.result, planned.arm_model)
+    t4 = time.perf_counter()
+    pr = pipeline.finish(s, r, planned.arm_model)
+    t5 = time.perf_counter()
+    out.update(planner=t3 - t2, runtime_s=planned.result.runtime_s, arm=t4 - t3, motion=t5 - t4)
+    out["ok"] = bool(pr.result.success and pr.motion is not None)
 else:
     problem.grid.connected(problem.start_cell, problem.goal_cell)
     t3 = time.perf_counter()
@@ -164,58 +149,6 @@ else:
 out["total"] = time.monotonic() - spawned
 print(json.dumps(out))
 """
-
-
-# `esaco plan` as the command runs it in a cold process (two processes, esaco_tui/overlap.py),
-# with a clock at each step of both: the marks go to a file, one line each.
-OVERLAP_PROBE = r"""
-import json, os, sys, time
-path, marks, spawned = sys.argv[1], sys.argv[2], float(sys.argv[3])
-def mark(what):
-    with open(marks, "a") as f:
-        f.write(json.dumps([what, time.monotonic() - spawned]) + "\n")
-from esaco_tui import overlap
-from core import pipeline, planners
-def wrap(owner, name, before, after):
-    real = getattr(owner, name)
-    def inner(*a, **k):
-        if before: mark(before)
-        r = real(*a, **k)
-        if after: mark(after)
-        return r
-    setattr(owner, name, inner)
-wrap(overlap, "_plan_in_child", "child forked", None)
-wrap(planners, "warm_up", None, "child: its kernels loaded (compiled ahead of time, or numba's)")
-wrap(pipeline, "plan_half", None, "child: planned")
-from core.arm import pipeline as arm_pipeline
-wrap(arm_pipeline, "preload", None, "parent: arm stage's libraries loaded")
-wrap(overlap.PlanningChild, "_prepare", None, "parent: its problem built")
-wrap(overlap.PlanningChild, "next", None, "parent: result received")
-wrap(pipeline, "arm_half", None, "parent: arm stage and motion done")
-from esaco_tui import cli
-import contextlib, io
-with contextlib.redirect_stdout(io.StringIO()):
-    code = cli.main(["plan", path])
-mark("parent: printed")
-sys.exit(code)
-"""
-
-
-def overlap_timeline(scenario: Path, runs: int) -> dict:
-    """Median time (from the spawn) of each step of the two-process `esaco plan`."""
-    env = bench_env()
-    rows = []
-    for i in range(runs + 1):  # the first fills the caches
-        with tempfile.TemporaryDirectory() as d:
-            marks = Path(d) / "marks"
-            cmd = [PY, "-c", OVERLAP_PROBE, str(scenario), str(marks), repr(time.monotonic())]
-            p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
-            if p.returncode != 0:
-                raise SystemExit(f"overlap probe failed: {p.stderr.strip()[-300:]}")
-            seen = dict(json.loads(line) for line in marks.read_text().splitlines())
-        if i:
-            rows.append(seen)
-    return {k: med([r[k] for r in rows]) for k in rows[0]}
 
 
 def breakdown(what: str, scenario: Path, runs: int) -> dict:
@@ -231,6 +164,8 @@ def breakdown(what: str, scenario: Path, runs: int) -> dict:
         if p.returncode != 0:
             raise SystemExit(f"probe {what} failed: {p.stderr.strip()[-300:]}")
         rows.append(json.loads(p.stdout.splitlines()[-1]))
+    if what == "plan" and not all(r["ok"] for r in rows):
+        raise SystemExit("probe plan: a run found no path or no motion")
     return {k: med([r[k] for r in rows]) for k in rows[0] if k != "ok"}
 
 
@@ -473,48 +408,32 @@ def main() -> int:
     rows: list[tuple[str, str, str, str]] = []  # what, figure, target, references
 
     # whole processes
-    pass_ = process_times([PY, "-c", "pass"], args.runs)
-    numpy_ = process_times([PY, "-c", "import numpy"], args.runs)
+    procs = paired_process_times(
+        {
+            "pass": [PY, "-c", "pass"],
+            "numpy": [PY, "-c", "import numpy"],
+            "check": [*ESACO, "check", str(PAPER)],
+            "plan": [*ESACO, "plan", str(PAPER)],
+        },
+        args.runs,
+    )
+    pass_, numpy_, check, plan = (procs[k] for k in ("pass", "numpy", "check", "plan"))
     ref_proc = f"python -c pass {pass_['wall']:.3f} s; import numpy {numpy_['wall']:.3f} s"
-    check = process_times([*ESACO, "check", str(PAPER)], args.runs)
-    plan = process_times([*ESACO, "plan", str(PAPER)], args.runs)
-    plan_one = process_times(
-        [*ESACO, "plan", str(PAPER)], args.runs, bench_env(ESACO_OVERLAP="off")
-    )
-    # the same two processes with the child loading numba (the kernels on the JIT, core/jit.py)
-    plan_jit = process_times(
-        [*ESACO, "plan", str(PAPER)], args.runs, bench_env(ESACO_KERNELS="jit")
-    )
-    with WarmServer() as served_env:
-        plan_served = process_times([*ESACO, "plan", str(PAPER)], args.runs, served_env)
-        app_served, cli_served = (None, None) if args.quick else app_and_cli(served_env)
     bc = breakdown("check", PAPER, args.runs)
     bp = breakdown("plan", PAPER, args.runs)
-    timeline = overlap_timeline(PAPER, args.runs)
     rows.append(
         (
-            "`esaco plan` paper scene, whole process, wall (the planner in a child while the arm"
-            " stage's libraries load)",
+            "`esaco plan` paper scene, whole process (one process), wall",
             f"{plan['wall']:.2f} s (cpu {plan['cpu']:.2f} s)",
             "≤ 1.0 s",
-            f"{ref_proc}; the child on numba's JIT (ESACO_KERNELS=jit) {plan_jit['wall']:.2f} s"
-            f" (cpu {plan_jit['cpu']:.2f} s); in one process (ESACO_OVERLAP=off)"
-            f" {plan_one['wall']:.2f} s (cpu {plan_one['cpu']:.2f} s)",
-        )
-    )
-    rows.append(
-        (
-            "`esaco plan` paper scene, whole process, wall, warm server running (started by the first plan, or `esaco serve`)",
-            f"{plan_served['wall']:.2f} s (cpu {plan_served['cpu']:.2f} s)",
-            "≤ 1.0 s",
-            "the client's cpu; the run is in a fork of the server",
+            f"{ref_proc}; {args.runs} runs in turn with the others",
         )
     )
     rows.append(
         (
             "`esaco check`, whole process, wall",
             f"{check['wall']:.2f} s (cpu {check['cpu']:.2f} s)",
-            "≤ 0.4 s",
+            "≤ 0.3 s",
             ref_proc,
         )
     )
@@ -540,11 +459,6 @@ def main() -> int:
     if isinstance(app, dict) and isinstance(cli_cold, list):
         a_med, c_med = med(app["runtime_s"]), med(cli_cold)
         refs = ["medians of runtime_s"]
-        if isinstance(app_served, dict) and isinstance(cli_served, list):
-            sa, sc_ = med(app_served["runtime_s"]), med(cli_served)
-            refs.append(
-                f"with the warm server (forks of it both) {sa / sc_:.2f} ({sa:.4f} / {sc_:.4f} s)"
-            )
         refs.append(
             f"over the same seeds in one warm process (JIT, OpenMP) {a_med / cli_esaco['time']:.2f}"
             f" ({a_med:.4f} / {cli_esaco['time']:.4f} s)"
@@ -553,27 +467,18 @@ def main() -> int:
             (
                 ratio_what,
                 f"{a_med / c_med:.2f} ({a_med:.4f} / {c_med:.4f} s)",
-                "≤ 1.2",
+                "≤ 1.1",
                 "; ".join(refs),
             )
         )
     elif isinstance(app, dict):
-        rows.append((ratio_what, f"not measured: esaco plan: {cli_cold}", "≤ 1.2", ""))
-    if isinstance(app_served, dict):
-        rows.append(
-            (
-                "first plan after `esaco-tui` opens (key to row), warm server running",
-                f"{app_served['first_row']:.2f} s",
-                "≤ 1.0 s",
-                f"app open {app_served['open']:.2f} s; ESACO {med(app_served['runtime_s']):.4f} s",
-            )
-        )
+        rows.append((ratio_what, f"not measured: esaco plan: {cli_cold}", "≤ 1.1", ""))
     if not isinstance(app, dict):
         why = "skipped (--quick)" if args.quick else f"not measured: {app}"
         rows.append(
             ("first plan after `esaco-tui` opens (key to row in Table 4)", why, "≤ 1.0 s", "")
         )
-        rows.append((ratio_what, why, "≤ 1.2", ""))
+        rows.append((ratio_what, why, "≤ 1.1", ""))
 
     # planners on the paper scene
     seeds = range(1, args.seeds + 1)
@@ -651,24 +556,17 @@ def main() -> int:
         print(f"| {what} | {fig} | {target} | {ref} |")
     print()
     print(f"Whole-process breakdown (median of {args.runs} probe runs, s; caches warm):\n")
-    print("| command | interpreter start | imports | grid | planner | arm stage | total |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print("| command | interpreter start | imports | grid | planner | arm stage | motion | total |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     print(
-        f"| `esaco check` | {bc['start']:.3f} | {bc['imports']:.3f} | {bc['grid']:.3f} | - | - | {bc['total']:.3f} |"
+        f"| `esaco check` | {bc['start']:.3f} | {bc['imports']:.3f} | {bc['grid']:.3f} | - | - |"
+        f" - | {bc['total']:.3f} |"
     )
     print(
-        f"| `esaco plan`, in one process | {bp['start']:.3f} | {bp['imports']:.3f} | {bp['grid']:.3f} | "
-        f"{bp['planner']:.3f} | {bp['arm']:.3f} | {bp['total']:.3f} |"
+        f"| `esaco plan` | {bp['start']:.3f} | {bp['imports']:.3f} | {bp['grid']:.3f} |"
+        f" {bp['planner']:.3f} (ESACO {bp['runtime_s']:.3f}) | {bp['arm']:.3f} |"
+        f" {bp['motion']:.3f} | {bp['total']:.3f} |"
     )
-    print()
-    print(
-        f"The two-process `esaco plan` step by step (median of {args.runs} probe runs, s from the"
-        " spawn):\n"
-    )
-    print("| step | at |")
-    print("|---|---:|")
-    for k, v in sorted(timeline.items(), key=lambda kv: kv[1]):
-        print(f"| {k} | {v:.3f} |")
     print()
     print(
         f"Successes: ESACO point {es_point['ok']}, arm {es_arm['ok']}, 0.25 cm {es_fine['ok']}, "

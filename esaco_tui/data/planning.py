@@ -15,10 +15,8 @@ raises `Cancelled` at its next iteration. The child is started when the `Plannin
 the app opens; `start()` then warms it up on the scene the app opened (grid, arm mask, and a short
 ESACO plan for the first uses), so the first plan a person asks for pays for none of that. A
 child that dies is reported as `PlanningError` and replaced at the next call. Messages cross as
-tuples on two queues; results are pickled (plain dataclasses and numpy arrays). When a warm
-`esaco serve` runs for the same sources (esaco_tui/serve.py), the child is a fork of it instead of
-a new interpreter: the same loop on one socket (jobs, progress, cancel), ready at once, with only
-the scene's own grid and mask left to warm.
+tuples on two queues; results are pickled (plain dataclasses and numpy arrays). The child is a
+daemon process of the app's: it ends when `close()` is called or the app exits.
 """
 
 from __future__ import annotations
@@ -148,17 +146,6 @@ def _warm(scenario, hurry: Callable[[], bool] = lambda: False) -> str:
     planners.warm_up()  # the compiled kernels
     if scenario is None:
         return f"planner ready ({time.perf_counter() - t0:.1f} s)"
-    if _FORKED_WARM:
-        # a fork of a warm `esaco serve`: every library and first use is paid already; what is
-        # this scene's own is its arm model, grid and arm mask
-        try:
-            from core.arm import pipeline as arm_pipeline
-
-            arm_pipeline.arm_of(scenario)
-            planners.make_problem(scenario)
-        except Exception as e:  # noqa: BLE001 - the plan itself reports a scene's problem
-            return f"planner ready (warm server); this scene: {type(e).__name__}: {e}"
-        return f"planner ready (warm server, {time.perf_counter() - t0:.1f} s for this scene)"
     from dataclasses import replace
 
     try:
@@ -175,120 +162,6 @@ def _warm(scenario, hurry: Callable[[], bool] = lambda: False) -> str:
     except Exception as e:  # noqa: BLE001 - a scene A* cannot plan still gets planned later
         return f"planner ready; warming up on this scene failed: {type(e).__name__}: {e}"
     return f"planner ready ({time.perf_counter() - t0:.1f} s to warm up)"
-
-
-class _Conn:
-    """One end of a socket carrying pickled messages (multiprocessing's Connection), sendable
-    from several threads."""
-
-    def __init__(self, sock) -> None:
-        from multiprocessing.connection import Connection
-
-        self.conn = Connection(sock.detach())
-        self.lock = threading.Lock()
-
-    def put(self, msg) -> None:
-        with self.lock:
-            self.conn.send(msg)
-
-
-_FORKED_WARM = False  # set in a planning process forked by a warm `esaco serve`
-
-
-def serve_socket(fd: int, plugins: Sequence[str]) -> None:
-    """The planning process's loop (`_serve`) on a socket instead of multiprocessing's queues:
-    the process a warm `esaco serve` forks for the app (esaco_tui/serve.py). A reader thread
-    turns the app's messages into the job queue and the cancel flag; EOF ends the loop."""
-    import socket
-
-    global _FORKED_WARM
-    _FORKED_WARM = True
-    conn = _Conn(socket.socket(fileno=fd))
-    jobs: queue.Queue = queue.Queue()
-    cancel = threading.Event()
-
-    def read() -> None:
-        try:
-            while True:
-                kind, value = conn.conn.recv()
-                if kind == "job":
-                    jobs.put(value)
-                elif kind == "cancel":
-                    (cancel.set if value else cancel.clear)()
-        except (EOFError, OSError):
-            jobs.put(None)
-
-    threading.Thread(target=read, name="esaco-planner-reader", daemon=True).start()
-    _serve(jobs, conn, cancel, plugins)
-
-
-class _ServedChild:
-    """The app's side of a planning process forked by `esaco serve`: the queue, event and
-    process interface `PlanningProcess` uses, over one socket."""
-
-    def __init__(self, sock, pid: int) -> None:
-        self._conn = _Conn(sock)
-        self.pid = pid
-        self._cancel = False
-        self._dead = False
-        self.exitcode = None
-
-    # the job queue
-    def put(self, job) -> None:
-        if job is None:
-            self.close()
-            return
-        try:
-            self._conn.put(("job", job))
-        except OSError:
-            self._dead = True
-
-    # the answer queue
-    def get(self, timeout: float):
-        try:
-            if self._conn.conn.poll(timeout):
-                return self._conn.conn.recv()
-        except (EOFError, OSError):
-            self._dead = True
-        raise queue.Empty
-
-    # the cancel event
-    def set(self) -> None:
-        self._cancel = True
-        try:
-            self._conn.put(("cancel", True))
-        except OSError:
-            self._dead = True
-
-    def clear(self) -> None:
-        self._cancel = False
-        try:
-            self._conn.put(("cancel", False))
-        except OSError:
-            self._dead = True
-
-    def is_set(self) -> bool:
-        return self._cancel
-
-    # the process
-    def is_alive(self) -> bool:
-        return not self._dead
-
-    def join(self, timeout: float | None = None) -> None:
-        pass
-
-    def terminate(self) -> None:
-        self.close()
-
-    def close(self) -> None:
-        self._dead = True
-        try:
-            self._conn.conn.close()
-        except OSError:
-            pass
-
-    def cancel_join_thread(self) -> None:
-        pass
 
 
 @contextmanager
@@ -327,8 +200,6 @@ class PlanningProcess:
         self._proc = None
         self._jobs = self._out = self._cancel = None
         self._ident = 0
-        self.served = False  # True while the child is one `esaco serve` forked
-        self._asked_for_server = False  # a server was started for later (`start`), once
         self._busy = None  # the kind of the job running, while one runs
         # Started now, before the app runs: the child loads the kernels and the arm stage's
         # libraries while the app itself imports, composes and lays out its screen.
@@ -339,15 +210,6 @@ class PlanningProcess:
         if self._proc is not None and self._proc.is_alive():
             return
         self._close_process()
-        from esaco_tui import serve
-
-        got = serve.worker(self._plugins)  # a warm `esaco serve` forks one in no time
-        if got is not None:
-            child = _ServedChild(*got)
-            self._jobs = self._out = self._cancel = self._proc = child
-            self.served = True
-            return
-        self.served = False
         self._jobs, self._out = self._ctx.Queue(), self._ctx.Queue()
         self._cancel = self._ctx.Event()
         self._proc = self._ctx.Process(
@@ -403,14 +265,6 @@ class PlanningProcess:
     def start(self, scenario=None, cancelled: Callable[[], bool] = lambda: False) -> str:
         """Start the child if needed and warm it up on `scenario`; returns a status line."""
         what, payload = self._call("warm", (scenario,), lambda what, p: None, cancelled)
-        if not self.served and not self._asked_for_server:
-            from esaco_tui import serve
-
-            # A warm server for the app's next session and for `esaco plan`, started once this
-            # child is warm, so that the two warm-ups never share the cores while someone waits.
-            self._asked_for_server = True
-            if serve.start_in_background(["plan"]):
-                payload += "; a planning server starts in the background for the next session"
         return payload
 
     def plan(

@@ -89,7 +89,6 @@ def test_the_planning_child_does_not_import_the_apps_main_script(tmp_path, how):
         os.environ,
         PYTHONPATH=os.pathsep.join([str(repo), str(tmp_path)]),
         PROBE_OUT=str(out),
-        ESACO_SERVER="off",
     )
     main = [str(tmp_path / "esaco_tui_like.py")] if how == "script" else ["-m", "esaco_tui_like"]
     done = subprocess.run(

@@ -115,30 +115,6 @@ def test_the_hand_written_corner_spline_is_scipys_bit_for_bit(degree, coords, sa
     assert clamped_spline(ctrl, x).tobytes() == BSpline(knots, ctrl, degree)(x).tobytes()
 
 
-PLAN_HALF = """
-import json, sys
-from core import pipeline, scenario
-planned = pipeline.plan_half(scenario.load(sys.argv[1]), seed=3)
-print(json.dumps({"ok": bool(planned.result.success), "modules": sorted(sys.modules)}))
-"""
-
-
-def test_the_planning_half_loads_none_of_the_arm_stage_libraries():
-    # What lets esaco_tui/overlap.py load them in another process while the planner runs.
-    p = subprocess.run(
-        [sys.executable, "-c", PLAN_HALF, str(PAPER)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=600,
-    )
-    assert p.returncode == 0, p.stderr
-    d = json.loads(p.stdout.splitlines()[-1])
-    assert d["ok"]
-    arm_side = {"scipy.interpolate", "scipy.spatial", "toppra", "pinocchio", "matplotlib", "pymunk"}
-    assert not arm_side & set(d["modules"]), sorted(arm_side & set(d["modules"]))
-
-
 LAZY_PYPLOT = """
 import json, sys
 from core.arm import pipeline

@@ -64,7 +64,7 @@ def test_esaco_plan_stops_on_a_ctrl_c_that_the_arm_stage_swallowed(monkeypatch, 
         return real(*a, **k)
 
     monkeypatch.setattr(arm_pipeline, "follow_result", follow_result)
-    code = main(["plan", str(PAPER), "--runs", "50", "--json", "--no-server"])
+    code = main(["plan", str(PAPER), "--runs", "50", "--json"])
     captured = capsys.readouterr()
     assert code == 130, captured.err
     assert captured.err.strip().splitlines()[-1] == "esaco: interrupted"

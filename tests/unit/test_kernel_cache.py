@@ -103,8 +103,6 @@ def test_the_kernels_of_this_process_were_checked_before_they_loaded():
     # numba's cache object names its folder where _fresh reads it (an internal attribute)
     probe = numba.njit(cache=True)(_one_more)  # never called: nothing is cached
     assert isinstance(probe._cache._cache_path, str)
-    if jit.mode() != "jit":
-        pytest.skip("this process runs the kernels compiled ahead of time")
     folder = colony._walk._cache._cache_path
     assert folder in jit._CHECKED
     assert (Path(folder) / jit.CACHE_STAMP).read_text() == jit.sources_key()
