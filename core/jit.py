@@ -23,21 +23,23 @@ _OMP_INHERITED = False
 
 
 def _numba():
-    """numba, with the colony's threading layer chosen before its first parallel loop.
+    """numba, with the colony's threading layer chosen before its first parallel loop: Intel TBB,
+    else GNU OpenMP, else numba's own workqueue layer, in every process that plans.
 
-    The loop launches one short parallel region per iteration (50 on the paper scene, about
-    0.3 ms of walking each). GNU OpenMP's workers wait for the next region spinning a while, so
-    both threads walk from the start; TBB's and numba's workqueue's go to sleep, and waking one
-    costs about as long as a region: on this kind of 2-core VM the second thread then adds
-    little (docs/benchmarks.md). So OpenMP first, then TBB, then the workqueue layer.
+    The loop launches one short parallel region per iteration (50 on the paper scene, a fraction
+    of a millisecond of walking each). GNU OpenMP's workers spin between regions; TBB's sleep.
+    On an idle 2-core machine spinning wins a little (ESACO's `runtime_s` 18-19 ms on OpenMP
+    against 21-22 ms on TBB, docs/benchmarks.md); beside any other busy process (the terminal
+    app drawing its screen, a board's control loop, a build) the spinning worker fights it for
+    the core and loses by far more (median `runtime_s` at load 4-6 on 2 cores: 0.129-0.277 s on
+    OpenMP, 0.047-0.069 s on TBB, in turn in the same minutes). So TBB first, everywhere: the
+    `esaco plan` and the app's planning process run the same loop on the same layer.
 
-    GNU OpenMP cannot run in a child forked after it ran (numba ends such a child with "fork()
-    called from a process already using GNU OpenMP"). A process that forks planning children
-    after planning itself (the fork server of `esaco bench`) calls `fork_safe`
-    first and gets a fork-safe layer (TBB, else the workqueue). A child forked from a process
-    that ran OpenMP anyway plans on one thread without a parallel region (`parallel_ok`). The
-    terminal app's planning process, which shares the cores with the app's screen, asks for
-    sleeping workers (`share_cores`). NUMBA_THREADING_LAYER in the environment still wins."""
+    GNU OpenMP cannot run in a child forked after it ran (numba ends such a child). A process
+    that forks planning children after planning itself (the fork server of `esaco bench`) calls
+    `fork_safe` first and never gets it; a child forked from a process that ran OpenMP anyway
+    (no TBB on the machine, or NUMBA_THREADING_LAYER=omp) plans on one thread without a parallel
+    region (`parallel_ok`). NUMBA_THREADING_LAYER in the environment wins."""
     import numba
 
     if not os.environ.get("NUMBA_THREADING_LAYER"):
@@ -45,32 +47,17 @@ def _numba():
             numba.config.THREADING_LAYER = "forksafe"
         else:
             numba.config.THREADING_LAYER = "default"
-            numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+            numba.config.THREADING_LAYER_PRIORITY = ["tbb", "omp", "workqueue"]
     return numba
 
 
 def fork_safe() -> None:
     """This process forks children that plan after it planned itself: give it a fork-safe
-    threading layer. Must come before its first parallel loop (a layer cannot change once
-    running); an error says so when it does not."""
+    threading layer (TBB, else the workqueue; never GNU OpenMP). Must come before its first
+    parallel loop (a layer cannot change once running); an error says so when it does not."""
+    global _FORK_SAFE
     if _running_layer() == "omp":
         raise RuntimeError("core.jit.fork_safe: numba already runs GNU OpenMP in this process")
-    _sleeping_workers()
-
-
-def share_cores() -> None:
-    """This process shares the cores with a busy one (the terminal app's planning process, beside
-    the app drawing its screen): a layer whose idle workers sleep (TBB, else numba's workqueue),
-    as `fork_safe` gives. GNU OpenMP's workers spin between regions and after a plan, taking the
-    core the screen needs (measured in the app: ESACO runs of 35 ms against 27 ms on TBB,
-    docs/benchmarks.md). Before the first parallel loop; a no-op after it."""
-    if _running_layer() is None:
-        _sleeping_workers()
-
-
-def _sleeping_workers() -> None:
-    """Ask for TBB (else the workqueue) at numba's first parallel loop, if it has not run one."""
-    global _FORK_SAFE
     _FORK_SAFE = True
     if "numba" in sys.modules and _running_layer() is None:
         _numba()

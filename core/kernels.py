@@ -58,6 +58,38 @@ def missing() -> list[str]:
     return out
 
 
+def load() -> bool:
+    """Load every kernel of ENTRY from numba's cache, each signature this machine has compiled
+    code for, without running any; whether all of them had some (False: a kernel must be
+    compiled first, which only a call does: `core.planners.warm_up` then runs its tiny plans).
+
+    This is what numba does at a kernel's first call (its dispatcher's `compile(signature)`,
+    which reads the cache first), done ahead so that a plan's clock does not include it, and
+    without the two tiny plans that load them otherwise (about 0.1 s of a cold `esaco plan`,
+    docs/benchmarks.md). A signature cached for another CPU or another version of the source is
+    not loaded (numba's own index key says so)."""
+    loaded = []
+    for full in ENTRY:
+        mod_name, name = full.rsplit(".", 1)
+        disp = getattr(importlib.import_module(mod_name), name, None)
+        if disp is None:
+            continue
+        try:
+            cache = disp._cache
+            index = cache._cache_file._load_index()
+            codegen = disp.targetctx.codegen()
+            sigs = [k[0] for k in index if k[1:] == cache._index_key(k[0], codegen)[1:]]
+        except Exception:  # noqa: BLE001 - numba internals moved: the warm-up plans do it
+            return False
+        if not sigs:
+            return False
+        loaded.append((disp, sigs))
+    for disp, sigs in loaded:
+        for sig in sigs:
+            disp.compile(sig)
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     """Compile (or load) every kernel now: `python -m core.kernels` (`./dev.sh setup` runs it
     with --if-missing, which only loads numba to find that nothing is missing)."""

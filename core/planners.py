@@ -656,6 +656,8 @@ def warm_up() -> None:
     _WARM = True
     from core import kernels
 
+    if kernels.load():  # all cached for this machine: loaded without the plans below
+        return
     if kernels.notify is not None:
         todo = kernels.missing()
         if todo:

@@ -55,10 +55,8 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
     quiet = os.open(os.devnull, os.O_WRONLY)
     os.dup2(quiet, 1)
     os.dup2(quiet, 2)
-    from core import jit
-
-    # The app draws its screen on the other core while this plans: workers that sleep when idle.
-    jit.share_cores()
+    # The colony's loop runs on the layer every planning process uses (core.jit: TBB, whose idle
+    # workers sleep while the app draws its screen on the other core).
     for name in plugins:  # planners registered by import (as the app's own process did)
         importlib.import_module(name)
     from core import planners

@@ -309,11 +309,7 @@ def test_the_sight_length_is_the_greedy_line_of_sight_of_segment_free(paper_poin
 def _layer_env():
     import os
 
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
-    # the plan in this process, on numba's JIT (a cold plan's child runs the built kernels on one
-    # thread, which says nothing about numba's layers)
-    env.update(ESACO_SERVER="off", ESACO_OVERLAP="off", ESACO_KERNELS="jit")
-    return env
+    return {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
 
 
 def _layer_of(code: str) -> str:
@@ -329,20 +325,17 @@ def _layer_of(code: str) -> str:
     return p.stdout.strip()
 
 
-def test_the_colony_runs_on_openmp_and_a_process_that_forks_planners_on_tbb():
-    """./dev.sh installs libgomp1 and libtbb12. A plan's process runs the loop on GNU OpenMP,
-    whose idle workers spin (docs/benchmarks.md: the second thread then pays); a process that
-    forks planning children after planning (`core.jit.fork_safe`: `esaco serve`, the fork server
-    of `esaco bench`) on TBB, which survives a fork, and so does one that shares the cores with
-    the terminal app's screen (`core.jit.share_cores`)."""
+def test_the_colony_runs_on_tbb_in_every_planning_process():
+    """./dev.sh installs libgomp1 and libtbb12. A plan's process runs the loop on TBB, whose idle
+    workers sleep (GNU OpenMP's spin, and lose the core to any other busy process:
+    docs/benchmarks.md), and so does a process that forks planning children after planning
+    (`core.jit.fork_safe`: the fork server of `esaco bench`), where GNU OpenMP cannot go."""
     import ctypes.util
 
     if ctypes.util.find_library("gomp") is None or ctypes.util.find_library("tbb") is None:
         pytest.skip("no libgomp or libtbb on this machine (./dev.sh setup installs both)")
-    assert _layer_of("import core") == "omp"
+    assert _layer_of("import core") == "tbb"
     assert _layer_of("from core import jit; jit.fork_safe()") == "tbb"
-    # the terminal app's planning process, beside the app's screen: workers that sleep
-    assert _layer_of("from core import jit; jit.share_cores()") == "tbb"
 
 
 def test_the_plan_is_the_same_on_every_threading_layer():
@@ -394,7 +387,8 @@ print(os.waitstatus_to_exitcode(status))
 """
     p = subprocess.run(
         [sys.executable, "-c", code],
-        capture_output=True, text=True, cwd=ROOT, env=_layer_env(), timeout=300,
+        capture_output=True, text=True, cwd=ROOT,
+        env={**_layer_env(), "NUMBA_THREADING_LAYER": "omp"}, timeout=300,
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     lines = p.stdout.split("\n")

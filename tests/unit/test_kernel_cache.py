@@ -106,3 +106,48 @@ def test_the_kernels_of_this_process_were_checked_before_they_loaded():
     folder = colony._walk._cache._cache_path
     assert folder in jit._CHECKED
     assert (Path(folder) / jit.CACHE_STAMP).read_text() == jit.sources_key()
+
+
+LOADED_THEN_PLANNED = """
+import json, sys
+from core import kernels, pipeline, scenario
+ok = kernels.load()
+from core import planners
+planners.warm_up()  # must find them loaded: no warm-up plans
+before = {}
+import importlib
+for full in kernels.ENTRY:
+    m, n = full.rsplit(".", 1)
+    d = getattr(importlib.import_module(m), n)
+    before[full] = len(d.overloads)
+r = pipeline.run(scenario.load(sys.argv[1]))
+grown = {}
+for full in kernels.ENTRY:
+    m, n = full.rsplit(".", 1)
+    d = getattr(importlib.import_module(m), n)
+    misses = sum(d._cache_misses.values())
+    if len(d.overloads) != before[full] or misses:
+        grown[full] = [before[full], len(d.overloads), misses]
+print(json.dumps({"ok": ok, "success": bool(r.result.success), "grown": grown}))
+"""
+
+
+def test_the_kernels_loaded_from_the_cache_are_all_a_plan_of_the_paper_scene_calls():
+    """`core.kernels.load` loads, without running anything, every signature a real plan then
+    calls (nothing is compiled or loaded during the plan, so its clock holds none of it)."""
+    import json
+    import subprocess
+    import sys
+
+    paper = CORE.parent / "scenarios" / "paper-3-obstacles.toml"
+    p = subprocess.run(
+        [sys.executable, "-c", LOADED_THEN_PLANNED, str(paper)],
+        capture_output=True,
+        text=True,
+        cwd=CORE.parent,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout.splitlines()[-1])
+    assert d["ok"] and d["success"]
+    assert d["grown"] == {}
