@@ -31,15 +31,23 @@ def _say_compiling(line: str) -> None:
 def entry() -> int:
     """The `esaco` program: `main`, then the process ends.
 
-    Before it ends, the heap is frozen (`gc.freeze`): interpreter shutdown runs several full
-    collections, and after a plan they walk every object numba, scipy, toppra and pinocchio
-    made, about 0.2 s of a 1.4 s command (docs/benchmarks.md). Frozen, those objects are not
-    walked; the memory goes back to the system with the process, and every atexit handler and
-    every finaliser that reference counting triggers still runs. Only the program does this:
-    `main` called in a longer-lived process (the tests) leaves its collector alone."""
-    code = main()
+    The cyclic garbage collector is held off while the command starts (`hold_collector`):
+    importing numba, scipy, toppra and pinocchio makes hundreds of thousands of objects, and
+    each few hundred of them set off a collection that walks all the others again, about 15 %
+    of a cold `esaco plan`'s CPU (docs/benchmarks.md). Reference counting frees everything as
+    before; only cycles wait. `esaco plan` turns the collector back on after its first run
+    (`release_collector`: what is there by then is frozen, kept out of later collections), the
+    long-running commands (`hil`, `bench`, `export`) as soon as they start; `check` is short.
+    Before the process ends, the heap is frozen too (`gc.freeze`): interpreter shutdown runs
+    several full collections, which would walk every object those libraries made, about 0.2 s
+    of a 1.4 s command. Only the program does this: `main` called in a longer-lived process
+    (the tests) leaves its collector alone."""
     import gc
 
+    from esaco_tui.cli_common import hold_collector
+
+    hold_collector()
+    code = main()
     gc.freeze()
     return code
 
@@ -50,10 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     from core.lazy import lazy_numpy_extras
 
     lazy_numpy_extras()  # before anything imports scipy (core/lazy.py)
-    from esaco_tui.cli_common import CliError, interrupts_kept
+    from esaco_tui.cli_common import CliError, interrupts_kept, release_collector
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command not in ("plan", "check"):
+        release_collector()  # a command that may run for long (see `entry`)
     from core import kernels  # light: says on stderr when the planner must compile first
 
     kernels.notify = _say_compiling

@@ -59,6 +59,34 @@ def interrupts_kept():
         signal.signal(signal.SIGINT, old)
 
 
+# -- the collector held off while a command starts (esaco_tui/cli.py, `entry`) ----------------
+
+_COLLECTOR_HELD = False
+
+
+def hold_collector() -> None:
+    """Turn the cyclic garbage collector off for the command's start (`release_collector` ends
+    it); the `esaco` program's alone."""
+    global _COLLECTOR_HELD
+    import gc
+
+    if gc.isenabled():
+        gc.disable()
+        _COLLECTOR_HELD = True
+
+
+def release_collector() -> None:
+    """Turn the collector back on if `hold_collector` turned it off, what exists by then frozen
+    (kept out of later collections: the libraries' objects live as long as the process)."""
+    global _COLLECTOR_HELD
+    if _COLLECTOR_HELD:
+        import gc
+
+        _COLLECTOR_HELD = False
+        gc.freeze()
+        gc.enable()
+
+
 class CliError(Exception):
     """An error already formatted for the user; `code` is the exit status."""
 

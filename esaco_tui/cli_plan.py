@@ -100,7 +100,7 @@ def _recorder(path: str | None, s):
 def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
     from core import pipeline
     from core.planners import Cancelled
-    from esaco_tui.cli_common import check_interrupted, interrupted
+    from esaco_tui.cli_common import check_interrupted, interrupted, release_collector
 
     if not args.json:
         _header(s)
@@ -118,6 +118,7 @@ def _plan_runs(args, s, first, show_progress, results, recorder) -> None:
         except Cancelled:
             raise KeyboardInterrupt from None
         check_interrupted()  # and the runs after this one, whichever stage it came in
+        release_collector()  # the libraries are loaded: the later runs collect as usual
         r = pr.result
         results.append(r)
         if recorder is not None:
