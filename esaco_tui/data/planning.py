@@ -51,12 +51,20 @@ class PlannerRaised(Exception):
 
 def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
     """The child's loop: one job at a time from `jobs`, answers on `out`."""
+    import gc
+
+    # While it loads the kernels and the arm stage's libraries, the cyclic collector waits (as
+    # in `esaco`, esaco_tui/cli.py); after, what exists is frozen and collection goes on.
+    gc.disable()
     # the child shares the app's terminal: anything it printed would land on the screen
     quiet = os.open(os.devnull, os.O_WRONLY)
     os.dup2(quiet, 1)
     os.dup2(quiet, 2)
-    # The colony's loop runs on the layer every planning process uses (core.jit: TBB, whose idle
-    # workers sleep while the app draws its screen on the other core).
+    # The ants walk on one thread here (unless ESACO_THREADS says otherwise): the app draws its
+    # screen on the other core, and a second thread waits for it at every iteration's end
+    # (ESACO's median `runtime_s` in the app, load 3.5 on 2 cores: 0.074 s on two threads,
+    # 0.035 s on one, against 0.031 s for a plain `esaco plan` on two; docs/benchmarks.md).
+    os.environ.setdefault("ESACO_THREADS", "1")
     for name in plugins:  # planners registered by import (as the app's own process did)
         importlib.import_module(name)
     from core import planners
@@ -68,6 +76,8 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
     from core.arm import pipeline as arm_pipeline
 
     arm_pipeline.preload()  # the arm stage's libraries
+    gc.freeze()
+    gc.enable()
 
     while True:
         job = jobs.get()
