@@ -304,7 +304,7 @@ def run():
                 await pilot.pause(0.005)
             out["first_row"] = time.perf_counter() - t0
             while table.row_count < runs or app.query_one("#run").disabled:
-                await pilot.pause(0.02)
+                await pilot.pause(0.25)
             out["runtime_s"] = [r.result.runtime_s for r in app.runs_tab.runs]
             out["seeds"] = [r.result.seed for r in app.runs_tab.runs]
     asyncio.run(go())
