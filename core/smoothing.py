@@ -196,8 +196,8 @@ def clamped_spline(ctrl: np.ndarray, x: np.ndarray) -> np.ndarray:
 
     Written out so that the planner needs no scipy: importing scipy.interpolate (with the
     scipy.special, linalg, optimize and sparse it brings) costs 0.3-0.6 s of a cold `esaco plan`,
-    for one cubic segment per corner, and without it the arm stage's libraries load in a second
-    process while the planner runs (esaco_tui/overlap.py). It is scipy's own arithmetic, step
+    for one cubic segment per corner, which a plan without an arm stage then never pays. It is
+    scipy's own arithmetic, step
     for step: de Boor's recursion as scipy's `_deBoor_D` runs it on this knot vector (every
     knot difference is 1.0, the interval is always t[k] <= x <= t[k + 1]), then the sum of
     `evaluate_spline` from 0.0, control point by control point;

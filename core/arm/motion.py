@@ -236,8 +236,8 @@ def _leg_key(arm, obstacles, q0, q1) -> str:
 
 def prepare_approach(scenario, arm, home=None):
     """Find, ahead of the plan, the approach a run of `scenario` will start with: from `home`
-    (default the arm's) to the start's IK, as the arm stage solves it (`leg`). For a process that
-    waits for a plan anyway (esaco_tui/overlap.py). Nothing is kept when the start has no IK.
+    (default the arm's) to the start's IK, as the arm stage solves it (`leg`), for a caller that
+    waits for a plan anyway. Nothing is kept when the start has no IK.
     Returns the kept entry, (key, value), for `keep_leg` in another process, or None."""
     from core.arm.collision import obstacles_in_base, origin_in_base
 

@@ -43,8 +43,8 @@ def arm_of(scenario) -> ArmPreset | None:
 
 def preload() -> None:
     """Import the libraries the arm stage uses (scipy.spatial and scipy.interpolate, toppra
-    without pyplot, pinocchio, python-fcl, pymunk), so that its first run does not pay for them.
-    esaco_tui/overlap.py calls it while the planner runs in another process."""
+    without pyplot, pinocchio, python-fcl, pymunk), so that its first run does not pay for them
+    (the app's planning process calls it before its first job)."""
     import fcl  # noqa: F401
     import pinocchio  # noqa: F401
     import pymunk  # noqa: F401
