@@ -15,10 +15,10 @@ cd "$(dirname "$0")"
 
 # Everything a minimal Debian 12 lacks (CI proves it: .ci/run runs set-up and tests in a fresh
 # debootstrap --variant=minbase root).
-# libgomp1 and libtbb12: GNU OpenMP, the threading layer numba runs the colony's parallel loop on,
-# and Intel TBB, the one for processes that fork planning children (the workers of `esaco bench`),
-# where GNU OpenMP cannot go (core/jit.py); without either, numba's own workqueue layer runs the
-# loop about twice as slowly (docs/benchmarks.md).
+# libtbb12 and libgomp1: Intel TBB, the threading layer numba runs the colony's parallel loop on in
+# every process (its idle workers sleep), and GNU OpenMP, the fallback where TBB is missing
+# (core/jit.py); without either, numba's own workqueue layer runs the loop about twice as slowly
+# (docs/benchmarks.md).
 APT_PACKAGES=(python3 python3-venv make gcc libc6-dev pkg-config gcc-avr avr-libc avrdude
     simavr libsimavr-dev libelf-dev clang arduino-core-avr tmux libgomp1 libtbb12)
 PY=${PYTHON:-python3}
