@@ -35,6 +35,9 @@ Rows and how each is measured:
   sessions): the CLI's
   as `esaco plan --algorithm esaco --seed 1 --runs 6 --json` reports them, in a fresh process as
   the app is; beside them the same seeds in this warm process (as the ESACO `runtime_s` row).
+- the app's planning process without the app (`PlanningProcess`, even with --quick): its ESACO
+  `runtime_s` over the CLI's for the same seeds 1-6, a fresh process of each, three rounds in
+  turn; apart from the app's own screen, which shares the cores with it in the row above.
 Nothing here is asserted (timing tests flake on shared machines); the load average before and
 after is printed with the figures.
 """
@@ -356,6 +359,43 @@ def app_rows(runs: int, env: dict | None = None, warm: bool = True) -> dict | st
     return json.loads(p.stdout.splitlines()[-1])
 
 
+PROCESS_PROBE = r"""
+import json, sys
+from core import scenario
+from esaco_tui.data.planning import PlanningProcess
+s = scenario.load(sys.argv[1])
+pp = PlanningProcess()
+pp.start(s)
+out = [pp.plan(s, "esaco", seed).result.runtime_s for seed in range(1, int(sys.argv[2]) + 1)]
+pp.close()
+print(json.dumps(out))
+"""
+
+
+def process_and_cli(env: dict, rounds: int = APP_ROUNDS, runs: int = APP_SEEDS):
+    """The app's planning process driven without the app (`PlanningProcess`, a fresh one each
+    round) and `esaco plan --json` in turn, seeds 1..runs each: (every `runtime_s` of the one,
+    of the other), or a line saying what failed."""
+    proc_t, cli_t = [], []
+    for r in range(rounds):
+        p = subprocess.run(
+            [PY, "-c", PROCESS_PROBE, str(PAPER), str(runs)],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        if p.returncode != 0:
+            return (p.stderr.strip().splitlines() or ["failed"])[-1][:160]
+        proc_t += json.loads(p.stdout.splitlines()[-1])
+        cli = cli_runtimes(env, runs, warm=r == 0)
+        if not isinstance(cli, list):
+            return cli
+        cli_t += cli
+    return proc_t, cli_t
+
+
 def app_and_cli(env: dict, rounds: int = APP_ROUNDS, runs: int = APP_SEEDS):
     """The app and `esaco plan --json` in turn, `rounds` times, seeds 1..runs each (one
     process each): (the app's open and first-row times, medians over the rounds, and every
@@ -440,6 +480,7 @@ def main() -> int:
 
     # the terminal app
     app, cli_cold = (None, None) if args.quick else app_and_cli(bench_env())
+    alone = process_and_cli(bench_env())  # the planning process without the app's screen
     paper = sc.load(PAPER)
     # one run per seed, as the app makes them: like with like (the least of 3 would favour the CLI)
     cli_esaco = planner_times(paper, "esaco", range(1, APP_SEEDS + 1), arm=True, reps=1)
@@ -460,7 +501,7 @@ def main() -> int:
         a_med, c_med = med(app["runtime_s"]), med(cli_cold)
         refs = ["medians of runtime_s"]
         refs.append(
-            f"over the same seeds in one warm process (JIT, OpenMP) {a_med / cli_esaco['time']:.2f}"
+            f"over the same seeds in one warm process {a_med / cli_esaco['time']:.2f}"
             f" ({a_med:.4f} / {cli_esaco['time']:.4f} s)"
         )
         rows.append(
@@ -479,6 +520,16 @@ def main() -> int:
             ("first plan after `esaco-tui` opens (key to row in Table 4)", why, "≤ 1.0 s", "")
         )
         rows.append((ratio_what, why, "≤ 1.1", ""))
+
+    alone_what = (
+        f"the app's planning process alone (`PlanningProcess`) / CLI, ESACO `runtime_s`, same"
+        f" seeds 1-{APP_SEEDS}, {APP_ROUNDS} rounds in turn"
+    )
+    if isinstance(alone, tuple):
+        p_med, c_med = med(alone[0]), med(alone[1])
+        rows.append((alone_what, f"{p_med / c_med:.2f} ({p_med:.4f} / {c_med:.4f} s)", "≤ 1.1", ""))
+    else:
+        rows.append((alone_what, f"not measured: {alone}", "≤ 1.1", ""))
 
     # planners on the paper scene
     seeds = range(1, args.seeds + 1)
