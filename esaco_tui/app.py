@@ -5,15 +5,25 @@ and `esaco_tui/data/` never import it. The app lays out the three tabs (esaco_tu
 widget per tab, each owning its state and workers) beside the cell views, routes the keys, and
 joins the tabs: the run chosen in the runs tab is drawn in the views and is what the board tab
 sends. Every blocking call runs in a thread worker that reports through messages
-(esaco_tui/messages.py); a worker that raises is handled in one place, `_worker_failed`
-(STYLE: the toolong and harlequin habits).
+(esaco_tui/messages.py); a worker that raises is handled in one place, `_worker_failed`.
+
+The cell shown (`cell`, esaco_tui.data.runs.Cell) is the digest of the scenario being edited;
+runs of other cells are stale (Table 4, the views) and never sent. Every way out of the app
+ends in `BoardSession.shutdown` (STOP, the board recording closed complete, the port closed):
+ctrl+q and the palette's Quit, ctrl+c (STOP at once, then quit), SIGTERM, SIGHUP, SIGINT, a
+board worker that raised (STOP and disconnect; the app stays), and `main`'s last word when the
+app itself fails.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import importlib
+import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from textual import on
@@ -37,9 +47,11 @@ from textual.worker import Worker, WorkerState
 from core import planners
 from core.scenario import ScenarioError
 from esaco_tui.data import recording
+from esaco_tui.data.board_session import BoardSession
 from esaco_tui.data.document import ScenarioDocument
 from esaco_tui.data.planning import PlanningProcess
 from esaco_tui.data.projection import Scene
+from esaco_tui.data.runs import Cell, cell_of, is_stale
 from esaco_tui.dialogs.confirm import ConfirmDialog
 from esaco_tui.messages import DocumentChanged, Recorded, RunChosen
 from esaco_tui.screens.help import HelpScreen
@@ -68,7 +80,15 @@ class EsacoApp(App):
         Binding("f7", "tab('board')", "Board", show=False),
         Binding("f1", "help", "Help"),
         Binding("ctrl+q", "request_quit", "Quit", priority=True),
+        Binding("ctrl+c", "stop_and_quit", "STOP and quit", show=False, priority=True),
+        # the board tab's keys, wherever the focus is while that tab is shown (check_action)
+        Binding("c", "board_key('connect')", "Connect", show=False),
+        Binding("a", "board_key('arm')", "Arm", show=False),
+        Binding("s", "board_key('send')", "Send", show=False),
+        Binding("v", "board_key('reverify')", "Re-verify and send", show=False),
     ]
+    EXIT_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+    EXIT_GRACE_S = 2.0  # after a signal, the most the app's own shutdown may take
 
     def __init__(
         self,
@@ -78,6 +98,7 @@ class EsacoApp(App):
         connect: bool = False,
         record_dir: str | None = None,
         plugins: tuple[str, ...] = (),
+        record: bool = False,
     ) -> None:
         """`plugins`: modules that register planners when imported (here and in the planning
         process)."""
@@ -92,6 +113,10 @@ class EsacoApp(App):
         self.last_recording: str | None = None
         self.chosen = None  # the run drawn in the views (esaco_tui.data.runs.Run)
         self._scene_key = object()
+        self.record_on_start = record
+        self.board_session = BoardSession()  # the app's: its shutdown is every exit's last step
+        self.cell: Cell | None = self._cell_of(self._document)
+        self.exit_reason: str | None = None
 
     # -- layout ---------------------------------------------------------------------------------
 
@@ -104,7 +129,7 @@ class EsacoApp(App):
                 with TabPane("Runs", id="runs"):
                     yield RunsTab(list(planners.PLANNERS), self.planning, id="runs-panel")
                 with TabPane("Board", id="board"):
-                    yield BoardTab(self.board_target, id="board-tab")
+                    yield BoardTab(self.board_target, self.board_session, id="board-tab")
             with Vertical(id="views"):
                 yield Static("", id="view-note")
                 yield CellView("xy", id="view-xy", classes="cell-view")
@@ -138,6 +163,11 @@ class EsacoApp(App):
         self.refresh_views()
         self.query_one("#record-last", Static).update("recording: off")
         self.runs_tab.warm_up(self.scenario_tab.last_valid)
+        self.runs_tab.set_current_cell(self.cell)
+        self.board_tab.cell_changed()
+        self._catch_exit_signals()
+        if self.record_on_start:
+            self.query_one("#record", Switch).value = True
         if self.connect_on_start:
             self.board_tab.connect(self.board_target)
 
@@ -149,9 +179,24 @@ class EsacoApp(App):
         where = str(doc.path) if doc.path else "not saved yet"
         self.sub_title = where + ("  ● modified" if doc.dirty else "")
 
+    @staticmethod
+    def _cell_of(doc: ScenarioDocument) -> Cell | None:
+        chk = doc.check()
+        return cell_of(chk.scenario) if chk.ok else None
+
+    def shown_scenario(self):
+        """The scenario shown, when it is valid (else None)."""
+        chk = self.document.check()
+        return chk.scenario if chk.ok else None
+
     @on(DocumentChanged)
     def _document_changed(self) -> None:
         self.update_title()
+        cell = self._cell_of(self.document)
+        if cell != self.cell:  # opened, edited, new: runs of other cells are stale now
+            self.cell = cell
+            self.runs_tab.set_current_cell(cell)
+            self.board_tab.cell_changed()
         self.refresh_views()
 
     def refresh_views(self) -> None:
@@ -159,7 +204,10 @@ class EsacoApp(App):
         scn = chk.scenario or self.scenario_tab.last_valid
         path = None
         note = ""
-        if self.chosen is not None:
+        if self.chosen is not None and is_stale(self.chosen, self.cell):
+            was = self.chosen.cell.label if self.chosen.cell is not None else "another cell"
+            note = f"STALE: {self.chosen.label} was planned in {was}; not drawn"
+        elif self.chosen is not None:
             path = self.chosen.result.path
             note = f"path: {self.chosen.label}"
         if not chk.ok:
@@ -231,18 +279,39 @@ class EsacoApp(App):
     def _cancel_button(self) -> None:
         self.action_cancel_runs()
 
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action == "board_key":  # the board's letters only while its tab is shown
+            return self.query_one("#tabs", TabbedContent).active == "board"
+        return True
+
+    def action_board_key(self, name: str) -> None:
+        getattr(self.board_tab, f"action_{name}")()
+
     async def action_quit(self) -> None:
         """The palette's Quit asks about unsaved changes as ctrl+q does."""
         self.action_request_quit()
 
-    def action_request_quit(self) -> None:
+    def leave(self, why: str = "quit", return_code: int = 0) -> None:
+        """Quit: STOP the board and close its recording first (`BoardSession.shutdown`)."""
+        self.exit_reason = why
+        self.board_session.shutdown(why)
+        self.exit(return_code=return_code)
+
+    def action_stop_and_quit(self) -> None:
+        """ctrl+c: STOP the arm at once (no question), then quit as ctrl+q does (which asks
+        only when there are unsaved changes)."""
+        if self.board_session.connected:
+            self.board_tab.action_stop()
+        self.action_request_quit(why="ctrl+c")
+
+    def action_request_quit(self, why: str = "quit") -> None:
         if not self.document.dirty:
-            self.exit()
+            self.leave(why)
             return
 
         def answer(choice: str | None) -> None:
             if choice == "quit" or (choice == "save" and self.scenario_tab.save_first()):
-                self.exit()
+                self.leave(why)
 
         self.push_screen(
             ConfirmDialog(
@@ -332,7 +401,37 @@ class EsacoApp(App):
             last.update(f"last recording: {m.path}")
 
     def on_unmount(self) -> None:
+        self.board_session.shutdown(self.exit_reason or "the app closed")
         self.planning.close()
+
+    # -- signals: every way out stops the arm ---------------------------------------------------
+
+    def _catch_exit_signals(self) -> None:
+        """SIGTERM, SIGHUP (the terminal closed, ssh dropped) and SIGINT: STOP and close the
+        board's recording at once, then quit. If the app's own shutdown then hangs (a closed
+        terminal it cannot write to), it is cut short after EXIT_GRACE_S: the arm is already
+        stopped. Only SIGKILL is left to the firmware's host-silence HOLD."""
+        loop = asyncio.get_running_loop()
+        for sig in self.EXIT_SIGNALS:
+            try:
+                loop.add_signal_handler(sig, self._exit_signal, sig)
+            except (ValueError, RuntimeError, NotImplementedError):
+                pass  # not the main thread (a test's pilot), or no such signal here
+
+    def _exit_signal(self, sig: int) -> None:
+        name = signal.Signals(sig).name
+        self.board_session.shutdown(name)
+        self.exit_reason = name
+        code = 128 + sig
+
+        def cut_short() -> None:
+            self.planning.close()
+            os._exit(code)
+
+        timer = threading.Timer(self.EXIT_GRACE_S, cut_short)
+        timer.daemon = True
+        timer.start()
+        self.exit(return_code=code)
 
     # -- worker failures: the one place ---------------------------------------------------------
 
@@ -344,6 +443,8 @@ class EsacoApp(App):
         err = event.worker.error
         text = f"{event.worker.name}: {type(err).__name__}: {err}"
         self.notify(text, title="background task failed", severity="error", timeout=10)
+        if event.worker.group.startswith("board") or event.worker.group == "telemetry":
+            self.board_tab.emergency_stop(f"{event.worker.name} raised {type(err).__name__}")
         if event.worker.group == "runs":
             self.runs_tab.worker_failed(text)
 
@@ -365,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--connect", action="store_true", help="connect to the board at start")
     p.add_argument("--record-dir", metavar="DIR", help="folder for .rrd recordings")
+    p.add_argument("--record", action="store_true", help="start with recording on")
     return p
 
 
@@ -381,8 +483,17 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             print(f"esaco-tui: {args.scenario}: {e.strerror or e}", file=sys.stderr)
             return 2
-    app = EsacoApp(doc, board_target=args.board, connect=args.connect, record_dir=args.record_dir)
-    app.run()
+    app = EsacoApp(
+        doc,
+        board_target=args.board,
+        connect=args.connect,
+        record_dir=args.record_dir,
+        record=args.record,
+    )
+    try:
+        app.run()
+    finally:  # however the app ended (a failure in the app itself too), the arm is stopped
+        app.board_session.shutdown(app.exit_reason or "the app ended")
     return app.return_code or 0
 
 

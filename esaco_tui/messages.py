@@ -90,9 +90,10 @@ class RunChosen(Message):
 class BoardEvent(Message):
     """A board worker's report: a log line, and optionally a new state.
 
-    `connected` (True/False) when the connection changed, `hello` the board's HELLO, `stopped`
-    whether the board now holds after a STOP (False once it is armed again), `send_failed` when
-    a send ended early (after a STOP that is what was asked for)."""
+        `connected` (True/False) when the connection changed, `hello` the board's HELLO, `stopped`
+        whether the board now holds after a STOP (False once it is armed again), `send_failed` when
+        a send ended early (after a STOP that is what was asked for), `rebound` when the board was
+    bound to the cell shown (armed in it)."""
 
     def __init__(
         self,
@@ -103,10 +104,12 @@ class BoardEvent(Message):
         hello=None,
         stopped: bool | None = None,
         send_failed: bool = False,
+        rebound: bool = False,
     ) -> None:
         super().__init__()
         self.text, self.error, self.connected = text, error, connected
         self.hello, self.stopped, self.send_failed = hello, stopped, send_failed
+        self.rebound = rebound
 
 
 class SendProgressed(Message):

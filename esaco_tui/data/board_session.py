@@ -2,8 +2,13 @@
 
 Plain code the app's thread workers call: `connect`, `arm`, `send` (blocks while segments go out),
 `poll` (one STATUS: the telemetry), `stop` (the real-time STOP byte; safe from any thread while
-`send` runs, the link serialises writes), `close`. Every failure is raised as `BoardSessionError`
-with a one-line message.
+`send` runs, the link serialises writes), `close`, and `shutdown`: every way out of the app ends
+there (quit, Ctrl-C, SIGTERM, SIGHUP, a worker that raised): STOP reaches the board whatever it
+was doing, the session's recording is closed complete, then the port. Every failure is raised
+as `BoardSessionError` with a one-line message.
+
+The session also holds the `cell` it drives (esaco_tui.data.runs.Cell): the scenario shown when
+the operator connected or armed; a motion is sent only when it was verified in that cell.
 """
 
 from __future__ import annotations
@@ -68,6 +73,8 @@ class BoardSession:
         self.rig = None
         self.board = None
         self.target: str | None = None
+        self.cell = None  # esaco_tui.data.runs.Cell the board stands in (bound at connect/arm)
+        self.recording = None  # esaco_tui.data.recording.BoardRecording, while recording
         self._lock = threading.Lock()  # connect/close against poll
 
     @property
@@ -166,11 +173,34 @@ class BoardSession:
         b = self._need()
         self._call("STOP failed", b.stop)
 
+    def shutdown(self, why: str) -> str | None:
+        """STOP the board (whatever it was doing), close the recording complete, close the port.
+        Safe from any thread and idempotent; returns the recording's path, if one was closed.
+        Only SIGKILL skips this: then the firmware's host-silence HOLD (250 ms) ends the motion."""
+        board = self.board
+        if board is not None:
+            try:
+                board.stop()  # three bytes written at once, past anything queued
+            except _errors():
+                pass  # the port is gone: nothing more can reach the board
+        rec, self.recording = self.recording, None
+        path = None
+        if rec is not None:
+            try:
+                if board is not None:
+                    rec.event(f"STOP sent: {why}", "WARN")
+                path = rec.close()
+            except Exception:  # noqa: BLE001 - closing on the way out: the STOP above is what counts
+                pass
+        self.close()
+        return None if path is None else str(path)
+
     def close(self) -> None:
         with self._lock:
             board, rig = self.board, self.rig
             self.board = self.rig = None
             self.target = None
+            self.cell = None
         for thing in (board, rig):
             if thing is not None:
                 try:

@@ -69,21 +69,38 @@ def record_run(folder: str | Path, scenario, result) -> Path:
 
 
 class BoardRecording:
-    """One board session in one .rrd file."""
+    """One board session in one .rrd file, named after the scenario and the target.
 
-    def __init__(self, folder: str | Path, target: str) -> None:
+    On one timeline (`time`, seconds since the recording started): the board's HELLO (firmware
+    build, limits) first; every STATUS as it arrives (the angles the board reports under
+    `board/measured/*`, the queue fill and link counters), each flushed at once; the samples of a
+    send under `board/commanded/*` as they are sent, at the time each is due to be reached; every
+    event, STOP and alarms (a STOPPED, HOLD or FAULT state) at warning level. So an abrupt exit
+    loses at most what was not yet flushed; `close` writes the footer."""
+
+    WARN_STATES = frozenset({"STOPPED", "HOLD", "FAULT", "ALARM"})
+
+    def __init__(self, folder: str | Path, target: str, scenario: str = "", hello=None) -> None:
         self._mod = _module()
-        self.path = next_file(folder, "board", target.strip("/").replace("/", "-"))
+        where = target.strip("/").replace("/", "-")
+        label = f"{scenario}-{where}" if scenario else where
+        self.path = next_file(folder, "board", label)
         try:
-            self.rec = self._mod.Recorder(self.path, name=f"esaco-tui board {target}")
+            self.rec = self._mod.Recorder(
+                self.path, name=f"esaco-tui board {scenario or '-'} {target}"
+            )
         except self._mod.RecordingError as e:
             raise RecordingUnavailable(str(e)) from None
         self.run = self.rec.new_run("board", 0)
         self.t0 = time.monotonic()
         self._lock = threading.Lock()
-        self._t: list[float] = []
-        self._q: list[tuple[float, ...]] = []
         self._closed = False
+        self._state: str | None = None
+        self._send_t0: float | None = None
+        self._send: tuple[np.ndarray, np.ndarray] | None = None
+        self._written = 0  # samples of the current send written so far
+        if hello is not None:
+            self.event(describe_hello(hello))
 
     def _now(self, at: float | None = None) -> float:
         return (time.monotonic() if at is None else at) - self.t0
@@ -106,8 +123,18 @@ class BoardRecording:
             if self._closed:
                 return
             t = self._now(tm.at)
-            self._t.append(t)
-            self._q.append(tuple(tm.q_deg))
+            if tm.state != self._state:
+                level = "WARN" if tm.state in self.WARN_STATES else "INFO"
+                text = f"state {tm.state} (last error {tm.last_error})"
+                self._write(self.rec.event, self.run, t, text, level)
+                self._state = tm.state
+            self._write(
+                self.rec.telemetry,
+                self.run,
+                self._mod.BoardTelemetry(
+                    measured_t_s=np.array([t]), measured_deg=np.array([tm.q_deg], float)
+                ),
+            )
             self._write(
                 self.rec.status,
                 self.run,
@@ -122,8 +149,9 @@ class BoardRecording:
                 },
             )
 
-    def sent(self, scenario, result, label: str) -> None:
-        """The result whose motion was sent: its paths and trajectory (the plan's own)."""
+    def sent(self, scenario, result, label: str, t_s=None, q_deg=None) -> None:
+        """A send starts: the result's paths and trajectory (the plan's own), and, with `t_s`
+        and `q_deg` (the samples streamed), the timeline its commanded samples go on."""
         with self._lock:
             if self._closed:
                 return
@@ -133,20 +161,41 @@ class BoardRecording:
                 self.rec.event(self.run, self._now(), f"sent {label} ({run})", "INFO")
             except self._mod.RecordingError as e:
                 raise RecordingUnavailable(str(e)) from None
+            if t_s is not None:
+                self._send_t0 = self._now()
+                self._send = (np.asarray(t_s, float), np.asarray(q_deg, float))
+                self._written = 0
+
+    def commanded(self, sent: int) -> None:
+        """The first `sent` segments of the current send are on their way: write their samples
+        (each at the time it is due) that are not written yet."""
+        with self._lock:
+            if self._closed or self._send is None:
+                return
+            t, q = self._send
+            upto = min(len(t), sent + 1)  # segment k ends at sample k + 1; sample 0 is the start
+            if upto <= self._written:
+                return
+            sl = slice(self._written, upto)
+            self._write(
+                self.rec.telemetry,
+                self.run,
+                self._mod.BoardTelemetry(commanded_t_s=self._send_t0 + t[sl], commanded_deg=q[sl]),
+            )
+            self._written = upto
 
     def close(self) -> Path:
         with self._lock:
             if not self._closed:
                 self._closed = True
-                try:
-                    if self._t:
-                        self._write(
-                            self.rec.telemetry,
-                            self.run,
-                            self._mod.BoardTelemetry(
-                                commanded_t_s=np.array(self._t), commanded_deg=np.array(self._q)
-                            ),
-                        )
-                finally:
-                    self._write(self.rec.close)
+                self._write(self.rec.close)
         return self.path
+
+
+def describe_hello(h) -> str:
+    """The board's HELLO in one line: what firmware, what limits."""
+    return (
+        f"HELLO: protocol {h.version}, firmware build {h.build_id:08x}, limits crc "
+        f"{h.limits_crc:04x}, queue {h.queue_depth} segments, window {h.rx_window}, "
+        f"{h.n_joints} channels, reset cause {h.reset_cause}"
+    )

@@ -5,6 +5,9 @@ then, when the arm model gives them, whether the whole arm stays clear and its l
 Table 5 sums each planner up: minimum, mean and standard deviation of the length (over the runs
 that succeeded), mean and standard deviation of the time (over all runs). The standard deviation
 is the sample one, as `esaco plan` prints it.
+
+Both tables belong to a cell: each row names the cell (scenario) its run was planned in, and
+Table 5 sums up each (cell, planner) on its own, so runs of different cells are never pooled.
 """
 
 from __future__ import annotations
@@ -26,9 +29,11 @@ class RunRow:
     message: str
     arm_free: bool | None = None  # the whole arm along the trajectory (arm model), if known
     min_clearance_cm: float | None = None
+    cell: str = ""  # the cell's label (esaco_tui.data.runs.Cell.label), "" when unknown
+    stale: bool = False  # planned in another cell than the one shown now
 
 
-def row_of(result) -> RunRow:
+def row_of(result, cell: str = "", stale: bool = False) -> RunRow:
     length = result.path_length * 100 if math.isfinite(result.path_length) else None
     collision = None if len(result.path) == 0 else (not result.collision_free)
     extra = result.extra or {}
@@ -45,11 +50,18 @@ def row_of(result) -> RunRow:
         result.message,
         None if arm_free is None else bool(arm_free),
         None if clearance is None else float(clearance),
+        cell,
+        stale,
     )
+
+
+def cell_text(cell: str, stale: bool) -> str:
+    return f"{cell} STALE" if stale else cell
 
 
 def table4_cells(r: RunRow) -> tuple[str, ...]:
     return (
+        cell_text(r.cell, r.stale),
         r.planner,
         str(r.seed),
         "-" if r.length_cm is None else f"{r.length_cm:.3f}",
@@ -63,6 +75,7 @@ def table4_cells(r: RunRow) -> tuple[str, ...]:
 
 
 TABLE4_COLUMNS = (
+    "cell",  # the scenario it was planned in; STALE: not the one shown now
     "planner",
     "seed",
     "len/cm",
@@ -74,6 +87,7 @@ TABLE4_COLUMNS = (
     "clear/cm",
 )
 TABLE5_COLUMNS = (
+    "cell",
     "planner",
     "runs",
     "success",
@@ -88,6 +102,7 @@ TABLE5_COLUMNS = (
 
 @dataclass(frozen=True)
 class Summary:
+    cell: str
     planner: str
     runs: int
     successes: int
@@ -104,14 +119,15 @@ def _sd(v: list[float]) -> float:
 
 
 def summarise(rows: list[RunRow]) -> list[Summary]:
-    """One Table 5 line per planner, in the order the planners first appear."""
+    """One Table 5 line per (cell, planner), in the order they first appear."""
     out = []
-    for name in dict.fromkeys(r.planner for r in rows):
-        mine = [r for r in rows if r.planner == name]
+    for cell, name in dict.fromkeys((r.cell, r.planner) for r in rows):
+        mine = [r for r in rows if r.planner == name and r.cell == cell]
         ok = [r.length_cm for r in mine if r.success and r.length_cm is not None]
         times = [r.time_s for r in mine]
         out.append(
             Summary(
+                cell,
                 name,
                 len(mine),
                 sum(r.success for r in mine),
@@ -131,6 +147,7 @@ def table5_cells(s: Summary) -> tuple[str, ...]:
         return "-" if v is None else f"{v:.3f}"
 
     return (
+        s.cell,
         s.planner,
         str(s.runs),
         f"{s.successes}/{s.runs}",

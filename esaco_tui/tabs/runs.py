@@ -1,6 +1,10 @@
 """The runs tab: pick planners and runs, plan them in the planning process, show progress, the
 convergence plot and the results in the shape of the paper's Table 4 (every run) and Table 5
-(per planner).
+(per planner), each row naming the cell it was planned in.
+
+Runs belong to their cell: `set_current_cell` (the app calls it whenever the scenario shown
+changes) marks the rows of other cells STALE, and a re-run of the same (cell, planner, seed)
+replaces its row, so Table 5 never counts a seed twice nor pools different cells.
 
 The runs go to one thread worker that hands each (planner, seed) to the planning process
 (`esaco_tui.data.planning`: the planners never share the app's GIL) and posts what happens as
@@ -30,7 +34,7 @@ from esaco_tui.data.results import (
     table4_cells,
     table5_cells,
 )
-from esaco_tui.data.runs import Run, export
+from esaco_tui.data.runs import Cell, Run, export, is_stale
 from esaco_tui.dialogs.path_dialog import PathDialog
 from esaco_tui.messages import (
     PlannerReady,
@@ -68,6 +72,8 @@ class RunsTab(Vertical):
         self.progress_log: list[tuple[int, int, int]] = []  # (run, iteration, of), as reported
         self.planner_ready: str | None = None
         self._shown_at: dict[int, int] = {}  # job index -> its place in `runs`
+        self.current_cell: Cell | None = None  # the cell shown now: other cells' runs are stale
+        self._t4_columns: list = []
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="run-controls"):
@@ -87,7 +93,7 @@ class RunsTab(Vertical):
             classes="section",
         )
         t4 = ResultsTable(id="table4", cursor_type="row", zebra_stripes=True)
-        t4.add_columns(*TABLE4_COLUMNS)
+        self._t4_columns = t4.add_columns(*TABLE4_COLUMNS)
         yield t4
         yield Label("Per planner (Table 5; std = sample standard deviation)", classes="section")
         t5 = DataTable(id="table5", cursor_type="none")
@@ -286,19 +292,57 @@ class RunsTab(Vertical):
         plot.series.append((f"{r.algorithm} s{r.seed}", [v * 100 for v in r.convergence]))
         plot.live = None
         plot.redraw()
-        self.runs.append(run)
-        self._shown_at[m.index] = len(self.runs) - 1
-        rows = [row_of(x.result) for x in self.runs]
-        self.query_one("#table4", DataTable).add_row(
-            *table4_cells(rows[-1]), key=str(len(self.runs) - 1)
+        k = self._place_of(run)
+        self._shown_at[m.index] = k
+        if k == len(self.runs):
+            self.runs.append(run)
+            self.query_one("#table4", DataTable).add_row(*table4_cells(self._row_of(k)), key=str(k))
+        else:  # the same seed of the same planner in the same cell: its row is replaced
+            self.runs[k] = run
+            self._update_row(k)
+        self._summarise()
+        self._status(f"{len(self.runs)} result(s); last: {run.label}: {r.message}")
+        chosen_stale = self.selected is not None and is_stale(
+            self.runs[self.selected], self.current_cell
         )
+        if (self.selected is None or self.selected == k or chosen_stale) and r.success:
+            self.choose(k)  # a stale choice gives way to the first run of the cell shown
+
+    def _place_of(self, run: Run) -> int:
+        """Where `run` goes in `runs`: the row of the same (cell, planner, seed), else a new one."""
+        me = (run.cell, run.result.algorithm, run.result.seed)
+        for i, x in enumerate(self.runs):
+            if (x.cell, x.result.algorithm, x.result.seed) == me:
+                return i
+        return len(self.runs)
+
+    def _row_of(self, k: int):
+        run = self.runs[k]
+        label = run.cell.label if run.cell is not None else "?"
+        return row_of(run.result, label, is_stale(run, self.current_cell))
+
+    def _update_row(self, k: int) -> None:
+        t4 = self.query_one("#table4", DataTable)
+        for col, value in zip(self._t4_columns, table4_cells(self._row_of(k))):
+            t4.update_cell(str(k), col, value)
+
+    def _summarise(self) -> None:
         t5 = self.query_one("#table5", DataTable)
         t5.clear()
-        for s in summarise(rows):
+        for s in summarise([self._row_of(k) for k in range(len(self.runs))]):
             t5.add_row(*table5_cells(s))
-        self._status(f"{len(self.runs)} result(s); last: {run.label}: {r.message}")
-        if self.selected is None and r.success:
-            self.choose(len(self.runs) - 1)
+
+    def set_current_cell(self, cell: Cell | None) -> None:
+        """The cell shown changed (opened, edited, new): mark the runs of other cells stale."""
+        if cell == self.current_cell:
+            return
+        self.current_cell = cell
+        t4 = self.query_one("#table4", DataTable)
+        col = self._t4_columns[0] if self._t4_columns else None
+        for k in range(len(self.runs)):
+            if col is not None:
+                t4.update_cell(str(k), col, table4_cells(self._row_of(k))[0])
+        self._summarise()
 
     @on(RunVerified)
     @while_shown

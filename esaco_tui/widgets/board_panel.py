@@ -1,6 +1,11 @@
 """The board tab's controls and read-outs: target, connect, arm, send, STOP, the board's HELLO,
 the trajectory chosen, live telemetry and the log. Display only: what the buttons do is in
-esaco_tui/tabs/board.py."""
+esaco_tui/tabs/board.py.
+
+STOP and Send come first, in the top row, so they stay on screen in the narrowest terminal
+(80x24). The counters of a send are of that send only (from the board's own counts at its start);
+the board's totals since its boot are labelled as such; link health is from the host's counts,
+which cannot exceed each other (frames written, of which resends)."""
 
 from __future__ import annotations
 
@@ -36,6 +41,13 @@ class BoardPanel(Vertical):
 
     def compose(self) -> ComposeResult:
         with Horizontal(classes="board-row"):
+            yield Button("STOP (f9)", id="stop", variant="error", compact=True)
+            yield Button("Send", id="send", compact=True, disabled=True)
+            yield Button("Arm", id="arm", compact=True, disabled=True)
+        with Horizontal(classes="board-row"):
+            yield Button("Connect", id="connect", variant="primary", compact=True)
+            yield Button("Disconnect", id="disconnect", compact=True, disabled=True)
+        with Horizontal(classes="board-row"):
             yield Label("target", classes="field-label")
             yield Select(
                 [(label, t) for label, t in list_targets()],
@@ -45,15 +57,11 @@ class BoardPanel(Vertical):
                 id="target",
             )
             yield Button("Refresh ports", id="refresh-ports", compact=True)
-        with Horizontal(classes="board-row"):
-            yield Button("Connect", id="connect", variant="primary", compact=True)
-            yield Button("Disconnect", id="disconnect", compact=True, disabled=True)
-            yield Button("Arm", id="arm", compact=True, disabled=True)
-            yield Button("Send", id="send", compact=True, disabled=True)
-            yield Button("STOP (f9)", id="stop", variant="error", compact=True)
         yield Static("not connected", id="hello")
+        yield Static("", id="cell")
         yield Static("trajectory: select a result in the runs tab", id="trajectory")
         yield Static("", id="send-progress")
+        yield Static("", id="state")
         yield Static("", id="telemetry")
         with Horizontal(classes="board-row"):
             yield Label("queue", classes="field-label")
@@ -93,16 +101,43 @@ class BoardPanel(Vertical):
     def show_trajectory(self, text: str) -> None:
         self.query_one("#trajectory", Static).update(text)
 
+    def show_cell(self, text: str, mismatch: bool) -> None:
+        cell = self.query_one("#cell", Static)
+        cell.update(text)
+        cell.set_class(mismatch, "mismatch")
+
+    def start_send(self) -> None:
+        """A new send: the last one's figures go."""
+        line = self.query_one("#send-progress", Static)
+        line.display = True
+        line.update("send: starting")
+
     def show_send(self, p) -> None:
-        """A send's progress (hil.board.StreamProgress), under the trajectory line."""
+        """A send's progress (hil.board.StreamProgress: this send's segments only)."""
         line = self.query_one("#send-progress", Static)
         line.display = True
         line.update(
-            f"send: {p.sent}/{p.total} segments sent, {p.acknowledged} acknowledged, "
-            f"{p.executed} run; resends {p.resends}, NAKs {p.naks}, link {p.link_quality:.0%}"
+            f"this send: {p.sent}/{p.total} segments sent, {p.acknowledged} acknowledged, "
+            f"{p.executed} executed; resends {p.resends}, NAKs {p.naks}"
         )
 
-    def show_telemetry(self, tm: Telemetry, limits) -> None:
+    def show_stopped(self) -> None:
+        """STOP was just written: say so before the next STATUS confirms it."""
+        self.query_one("#state", Static).update(
+            Text.assemble(("state ", "bold"), ("STOPPED", "bold red"), " (STOP sent)")
+        )
+
+    def clear_telemetry(self) -> None:
+        """Disconnected: nothing read from the board stays on screen."""
+        for name in ("#state", "#telemetry", "#health"):
+            self.query_one(name, Static).update("")
+        self.query_one("#queue-text", Label).update("")
+        self.query_one("#queue", ProgressBar).update(total=16, progress=0)
+        line = self.query_one("#send-progress", Static)
+        line.update("")
+        line.display = False
+
+    def show_telemetry(self, tm: Telemetry, limits, send_start=None) -> None:
         table = Table.grid(padding=(0, 1))
         table.add_column(justify="left", style="bold")
         table.add_column(justify="right")
@@ -110,23 +145,34 @@ class BoardPanel(Vertical):
         for name, v, lim in zip(JOINTS, tm.q_deg, limits):
             table.add_row(name, f"{v:+7.1f}°", joint_bar(v, lim.min_deg, lim.max_deg))
         state_style = {"STOPPED": "bold red", "MOVING": "bold green"}.get(tm.state, "bold")
-        head = Text.assemble(
-            ("state ", "bold"),
-            (tm.state, state_style),
-            f"   last error {tm.last_error}   uptime {tm.uptime_ms / 1000:.1f} s",
+        self.query_one("#state", Static).update(
+            Text.assemble(
+                ("state ", "bold"),
+                (tm.state, state_style),
+                f"  last error {tm.last_error}  uptime {tm.uptime_ms / 1000:.1f} s",
+            )
         )
-        self.query_one("#telemetry", Static).update(Group(head, table))
+        self.query_one("#telemetry", Static).update(Group(table))
         q = self.query_one("#queue", ProgressBar)
         q.update(total=max(1, tm.queue_depth), progress=tm.queue_fill)
-        self.query_one("#queue-text", Label).update(
-            f"{tm.queue_fill}/{tm.queue_depth}  executed {tm.segments_executed}/{tm.segments_queued}"
-        )
-        healthy = tm.bad_crc == 0 and tm.timeouts == 0
+        text = f"{tm.queue_fill}/{tm.queue_depth}"
+        if send_start is not None:  # this send's segments, from the board's counts at its start
+            ex0, qu0 = send_start
+            text += (
+                f"  this send: executed {(tm.segments_executed - ex0) % 65536}"
+                f" of {(tm.segments_queued - qu0) % 65536} queued"
+            )
+        text += f"  board since boot: executed {tm.segments_executed} of {tm.segments_queued}"
+        self.query_one("#queue-text", Label).update(text)
+        # the host's counts: every resend is one of the frames written, so resends <= written
+        written = tm.frames_sent + tm.resends
+        quality = tm.frames_sent / written if written else 1.0
+        healthy = tm.timeouts == 0 and quality >= 0.95
         self.query_one("#health", Static).update(
             Text.assemble(
                 ("link ", "bold"),
                 ("ok" if healthy else "degraded", "green" if healthy else "yellow"),
-                f"  frames sent {tm.frames_sent}  ok at board {tm.frames_ok}  resends {tm.resends}"
-                f"  NAKs {tm.naks}  bad CRC {tm.bad_crc}  timeouts {tm.timeouts}",
+                f" {quality:.0%}: {written} frames written, {tm.resends} of them resends;"
+                f" timeouts {tm.timeouts}; board since boot: NAKs {tm.naks}, bad CRC {tm.bad_crc}",
             )
         )

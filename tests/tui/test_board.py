@@ -191,3 +191,81 @@ def test_a_missing_port_and_stop_without_a_board_are_messages_not_crashes(paper_
             assert app.is_running
 
     run_async(go())
+
+
+WALL = '\n[[obstacles]]\nname = "wall"\nmin = [10, 4, 9.5]\nmax = [11, 12, 17]\n'
+
+
+def refusals(app) -> list[str]:
+    return [n.message for n in app._notifications if n.message.startswith("not sent")]
+
+
+@needs_sim
+def test_a_motion_verified_in_another_cell_is_refused_until_replanned_and_armed_in_this_one(
+    paper_copy, tmp_path
+):
+    """Plan the paper scene, connect and arm, then open a copy with a wall across that path:
+    Send is refused in one line naming both cells and nothing reaches the board; Table 4 and the
+    views say the run is stale. Re-planned in the new cell, the send is refused until Arm binds
+    the board to it; then it goes."""
+    walled = tmp_path / "walled.toml"
+    walled.write_text(paper_copy.read_text().replace("paper-3-obstacles", "walled") + WALL)
+
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            plan_one(app, "astar")
+            await pilot.press("ctrl+r")
+            runs = app.runs_tab.runs
+            await wait_for(pilot, lambda: runs and not runs[0].verifying, 180, "a verified run")
+            paper_cell = app.cell
+            await connect_and_arm(app, pilot)
+            board = app.board_tab
+            assert board.session.cell == paper_cell
+            app.open_path(str(walled))
+            await wait_for(
+                pilot, lambda: app.cell is not None and app.cell != paper_cell, 10, "open"
+            )
+            walled_cell = app.cell
+            assert "STALE" in str(app.query_one("#view-note").render())
+            t4 = app.query_one("#table4", DataTable)
+            assert t4.get_row_at(0)[0] == f"{paper_cell.label} STALE"
+            queued = board.telemetry.segments_queued
+            await pilot.press("f7")  # the board tab shown, the focus on the tab bar: keys work
+            await pilot.press("s")
+            await wait_for(pilot, lambda: refusals(app), 5, "the refusal")
+            (line,) = refusals(app)
+            assert "\n" not in line
+            assert paper_cell.label in line and walled_cell.label in line
+            count = board.telemetry_count
+            await wait_for(pilot, lambda: board.telemetry_count >= count + 3, 5, "telemetry")
+            assert board.telemetry.segments_queued == queued  # nothing reached the board
+            assert board.telemetry.state == "IDLE"
+            # re-planned in the walled cell: the new run is chosen, fresh; the board still
+            # stands in the paper cell as far as the app knows, so Arm must bind it first
+            await pilot.press("ctrl+r")
+            await wait_for(
+                pilot,
+                lambda: len(runs) == 2 and not runs[1].verifying and runs[1].motion is not None,
+                180,
+                "the run in the walled cell",
+            )
+            assert app.chosen is runs[1] and runs[1].cell == walled_cell
+            assert t4.get_row_at(1)[0] == walled_cell.label
+            await pilot.press("f7")
+            await pilot.press("s")
+            await wait_for(pilot, lambda: len(refusals(app)) == 2, 5, "the second refusal")
+            assert "Arm binds the board" in refusals(app)[1]
+            await pilot.press("a")
+            await wait_for(pilot, lambda: board.session.cell == walled_cell, 10, "armed")
+            await wait_for(pilot, lambda: board.telemetry.state == "IDLE", 10, "IDLE")
+            await pilot.press("s")
+            await wait_for(
+                pilot, lambda: board.telemetry.segments_queued > queued, 20, "segments queued"
+            )
+            assert len(refusals(app)) == 2
+            await pilot.press("f9")
+            await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED")
+
+    run_async(go())

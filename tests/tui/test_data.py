@@ -89,7 +89,7 @@ def test_table5_summary_matches_the_statistics(esaco_result, paper):
     assert aco.std_length_cm == pytest.approx(statistics.stdev(lengths))
     assert summary["esaco"].std_length_cm == 0.0
     cells = results.table5_cells(aco)
-    assert cells[2] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
+    assert cells[3] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
 
 
 def test_a_failed_or_point_only_run_has_no_motion_and_is_refused_in_one_line(paper):
@@ -119,14 +119,45 @@ def test_the_motion_sent_is_the_verified_one_in_the_boards_units_from_its_home(p
     assert "verified motion" in runs.describe(run)
 
 
+def test_table5_never_pools_runs_of_different_cells(esaco_result):
+    a = results.row_of(esaco_result, cell="paper [1]")
+    b = results.row_of(esaco_result, cell="walled [2]")
+    summary = results.summarise([a, b, a])
+    assert [(s.cell, s.planner, s.runs) for s in summary] == [
+        ("paper [1]", "esaco", 2),
+        ("walled [2]", "esaco", 1),
+    ]
+    assert results.table4_cells(results.row_of(esaco_result, "walled [2]", stale=True))[0] == (
+        "walled [2] STALE"
+    )
+
+
+def test_a_cells_digest_follows_what_verification_reads_and_nothing_else(paper):
+    from dataclasses import replace
+
+    here = runs.cell_of(paper)
+    assert runs.cell_of(replace(paper, name="renamed")).digest == here.digest
+    assert runs.cell_of(paper.with_planner(seed=7)).digest == here.digest
+    wall = sc.Box("wall", (0.10, 0.0, 0.0), (0.11, 0.25, 0.25))
+    changed = [
+        replace(paper, obstacles=paper.obstacles + (wall,)),
+        replace(paper, workspace=replace(paper.workspace, clearance=paper.workspace.clearance * 2)),
+        replace(paper, part=sc.Part(0.02, 0.3)),
+    ]
+    for other in changed:
+        assert runs.cell_of(other).digest != here.digest
+    run = runs.Run(planners.failure("esaco", 1, "x", 0.0), paper, None, cell=here)
+    assert runs.is_stale(run, runs.cell_of(changed[0])) and not runs.is_stale(run, here)
+
+
 def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_result):
     from dataclasses import replace
 
     hit = replace(esaco_result, extra={"arm_collision_free": False, "min_clearance_cm": -0.25})
     cells = results.table4_cells(results.row_of(hit))
-    assert cells[7:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
+    assert cells[8:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
     bare = results.table4_cells(results.row_of(replace(esaco_result, extra={})))
-    assert bare[5:] == ("0", "yes", "-", "-")
+    assert bare[6:] == ("0", "yes", "-", "-")
 
 
 def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included():
