@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import atexit
 import importlib
 import os
 import signal
@@ -497,5 +498,24 @@ def main(argv: list[str] | None = None) -> int:
     return app.return_code or 0
 
 
+def run_main() -> None:
+    """The console script: `main`, then a quick end. Everything the app opened is closed by
+    then (the board STOPPED, its port and recording closed, the planning process ended) and the
+    atexit handlers run; what is skipped is the interpreter's module teardown, which with numba,
+    pinocchio and rerun loaded took about 0.9 s after the screen was gone (measured in tmux)."""
+    finish(main())
+
+
+def finish(code: int) -> None:
+    """End the process now with `code`, after the atexit handlers (see `run_main`)."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # the terminal is gone (SIGHUP)
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main()

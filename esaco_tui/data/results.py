@@ -55,13 +55,9 @@ def row_of(result, cell: str = "", stale: bool = False) -> RunRow:
     )
 
 
-def cell_text(cell: str, stale: bool) -> str:
-    return f"{cell} STALE" if stale else cell
-
-
 def table4_cells(r: RunRow) -> tuple[str, ...]:
     return (
-        cell_text(r.cell, r.stale),
+        "STALE" if r.stale else "",
         r.planner,
         str(r.seed),
         "-" if r.length_cm is None else f"{r.length_cm:.3f}",
@@ -71,11 +67,12 @@ def table4_cells(r: RunRow) -> tuple[str, ...]:
         "yes" if r.success else "no",
         "-" if r.arm_free is None else ("ok" if r.arm_free else "HIT"),
         "-" if r.min_clearance_cm is None else f"{r.min_clearance_cm:.2f}",
+        r.cell,
     )
 
 
 TABLE4_COLUMNS = (
-    "cell",  # the scenario it was planned in; STALE: not the one shown now
+    "",  # STALE: planned in another cell than the one shown now
     "planner",
     "seed",
     "len/cm",
@@ -85,9 +82,9 @@ TABLE4_COLUMNS = (
     "success",
     "arm",  # the whole arm clear along the trajectory (arm model)
     "clear/cm",
+    "cell",  # the scenario it was planned in: name [digest]
 )
 TABLE5_COLUMNS = (
-    "cell",
     "planner",
     "runs",
     "success",
@@ -97,6 +94,7 @@ TABLE5_COLUMNS = (
     "mean time/s",
     "std time",
     "mean iter",
+    "cell",
 )
 
 
@@ -147,7 +145,6 @@ def table5_cells(s: Summary) -> tuple[str, ...]:
         return "-" if v is None else f"{v:.3f}"
 
     return (
-        s.cell,
         s.planner,
         str(s.runs),
         f"{s.successes}/{s.runs}",
@@ -157,4 +154,5 @@ def table5_cells(s: Summary) -> tuple[str, ...]:
         f"{s.mean_time_s:.3f}",
         f"{s.std_time_s:.3f}",
         f"{s.mean_iterations:.1f}",
+        s.cell,
     )

@@ -230,7 +230,7 @@ def test_a_motion_verified_in_another_cell_is_refused_until_replanned_and_armed_
             walled_cell = app.cell
             assert "STALE" in str(app.query_one("#view-note").render())
             t4 = app.query_one("#table4", DataTable)
-            assert t4.get_row_at(0)[0] == f"{paper_cell.label} STALE"
+            assert t4.get_row_at(0)[0] == "STALE" and t4.get_row_at(0)[-1] == paper_cell.label
             queued = board.telemetry.segments_queued
             await pilot.press("f7")  # the board tab shown, the focus on the tab bar: keys work
             await pilot.press("s")
@@ -252,7 +252,7 @@ def test_a_motion_verified_in_another_cell_is_refused_until_replanned_and_armed_
                 "the run in the walled cell",
             )
             assert app.chosen is runs[1] and runs[1].cell == walled_cell
-            assert t4.get_row_at(1)[0] == walled_cell.label
+            assert t4.get_row_at(1)[0] == "" and t4.get_row_at(1)[-1] == walled_cell.label
             await pilot.press("f7")
             await pilot.press("s")
             await wait_for(pilot, lambda: len(refusals(app)) == 2, 5, "the second refusal")

@@ -89,7 +89,7 @@ def test_table5_summary_matches_the_statistics(esaco_result, paper):
     assert aco.std_length_cm == pytest.approx(statistics.stdev(lengths))
     assert summary["esaco"].std_length_cm == 0.0
     cells = results.table5_cells(aco)
-    assert cells[3] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
+    assert cells[2] == "3/3" and len(cells) == len(results.TABLE5_COLUMNS)
 
 
 def test_a_failed_or_point_only_run_has_no_motion_and_is_refused_in_one_line(paper):
@@ -127,9 +127,8 @@ def test_table5_never_pools_runs_of_different_cells(esaco_result):
         ("paper [1]", "esaco", 2),
         ("walled [2]", "esaco", 1),
     ]
-    assert results.table4_cells(results.row_of(esaco_result, "walled [2]", stale=True))[0] == (
-        "walled [2] STALE"
-    )
+    cells = results.table4_cells(results.row_of(esaco_result, "walled [2]", stale=True))
+    assert (cells[0], cells[-1]) == ("STALE", "walled [2]")
 
 
 def test_a_cells_digest_follows_what_verification_reads_and_nothing_else(paper):
@@ -155,9 +154,9 @@ def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_re
 
     hit = replace(esaco_result, extra={"arm_collision_free": False, "min_clearance_cm": -0.25})
     cells = results.table4_cells(results.row_of(hit))
-    assert cells[8:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
+    assert cells[8:] == ("HIT", "-0.25", "") and len(cells) == len(results.TABLE4_COLUMNS)
     bare = results.table4_cells(results.row_of(replace(esaco_result, extra={})))
-    assert bare[6:] == ("0", "yes", "-", "-")
+    assert bare[6:] == ("0", "yes", "-", "-", "")
 
 
 def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included():

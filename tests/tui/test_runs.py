@@ -40,11 +40,11 @@ def test_ctrl_r_runs_esaco_with_progress_and_a_result_row_shown_in_the_views(pap
             assert its[0] == 1 and its[-1] == 50 and its == sorted(its)
             assert all(of == 50 for run, _, of in runs.progress_log)
             row = table.get_row_at(0)
-            assert row[0] == app.cell.label and row[0].startswith("paper-3-obstacles [")
-            assert row[1] == "esaco" and row[2] == "1" and row[7] == "yes"
+            assert row[-1] == app.cell.label and row[-1].startswith("paper-3-obstacles [")
+            assert row[0] == "" and row[1] == "esaco" and row[2] == "1" and row[7] == "yes"
             assert float(row[3]) > 22.9  # longer than the blocked straight segment
             summary = app.query_one("#table5", DataTable).get_row_at(0)
-            assert summary[0] == app.cell.label and summary[1] == "esaco" and summary[3] == "2/2"
+            assert summary[-1] == app.cell.label and summary[0] == "esaco" and summary[2] == "2/2"
             # selecting a row shows that run's path in the views
             table.focus()
             table.move_cursor(row=1)
@@ -171,6 +171,6 @@ def test_a_rerun_seed_replaces_its_row_and_table5_counts_it_once(paper_copy):
                 await wait_for(pilot, lambda: table.row_count == 1, 120, "the row")
                 await wait_for(pilot, lambda: not app.query_one("#run").disabled, 60, "done")
             assert len(app.runs_tab.runs) == 1 and table.row_count == 1
-            assert t5.row_count == 1 and t5.get_row_at(0)[2] == "1"  # runs: 1, not 2
+            assert t5.row_count == 1 and t5.get_row_at(0)[1] == "1"  # runs: 1, not 2
 
     run_async(go())
