@@ -16,7 +16,10 @@ esaco hil stream   --plan SCENARIO.toml|RUN.json|-
 esaco hil sim      [--firmware ELF]    run a simulated Uno and print its pty until Ctrl-C
 
 While `stream` runs it prints its progress (segments sent and executed, link quality) on
-stderr; Ctrl-C or SIGTERM sends the real-time STOP byte first, then reports and exits.
+stderr; Ctrl-C, SIGTERM or SIGHUP (the terminal closed) sends the real-time STOP byte first,
+then reports and exits (130, 143, 129). `selftest` turns the same signals into an exception in
+the check that runs, which STOPs the board as it propagates (hil.board.Board). Only SIGKILL
+is left to the firmware's host-silence hold.
 """
 
 from __future__ import annotations
@@ -117,7 +120,8 @@ def cmd_selftest(args) -> int:
 
     print(f"esaco hil selftest on {args.port}")
     start = time.monotonic()
-    results = run_selftest(args.port)
+    with _raise_on_signals():  # the check under way STOPs the board as the exception leaves it
+        results = run_selftest(args.port)
     passed = sum(r.passed for r in results)
     ok = passed == len(results)
     print(
@@ -480,10 +484,44 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, handled like Ctrl-C (exit 143)."""
 
 
+class _HungUp(KeyboardInterrupt):
+    """SIGHUP (the terminal closed, ssh dropped), handled like Ctrl-C (exit 129)."""
+
+
+EXIT_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _raised_for(signum: int) -> KeyboardInterrupt:
+    if signum == signal.SIGTERM:
+        return _Terminated()
+    if signum == signal.SIGHUP:
+        return _HungUp()
+    return KeyboardInterrupt()
+
+
+class _raise_on_signals:
+    """SIGTERM and SIGHUP raise like Ctrl-C does, so that what runs unwinds (and STOPs)."""
+
+    def __init__(self):
+        self.old = {}
+
+    def _handler(self, signum, frame):
+        raise _raised_for(signum)
+
+    def __enter__(self):
+        for sig in EXIT_SIGNALS[1:]:
+            self.old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self.old.items():
+            signal.signal(sig, old)
+
+
 class _stop_on_signals:
-    """While the arm may move: Ctrl-C (SIGINT) and SIGTERM write the STOP byte from the signal
-    handler itself, before anything else runs, then raise KeyboardInterrupt so the command
-    reports and exits."""
+    """While the arm may move: Ctrl-C (SIGINT), SIGTERM and SIGHUP write the STOP byte from the
+    signal handler itself, before anything else runs, then raise KeyboardInterrupt so the
+    command reports and exits."""
 
     def __init__(self, board):
         self.board = board
@@ -494,10 +532,10 @@ class _stop_on_signals:
             self.board.link.send_stop()
         except Exception:  # noqa: BLE001 - the port is gone: nothing more can be sent
             pass
-        raise _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+        raise _raised_for(signum)
 
     def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in EXIT_SIGNALS:
             self.old[sig] = signal.signal(sig, self._handler)
         return self
 
@@ -512,14 +550,17 @@ def _report_stop(b, e: BaseException) -> int:
     from hil.link import LinkError
 
     b.stop()
-    why = "SIGTERM" if isinstance(e, _Terminated) else "Ctrl-C"
+    why = {_Terminated: "SIGTERM", _HungUp: "SIGHUP"}.get(type(e), "Ctrl-C")
     try:
         st = b.status()
         said = f"board {st.state_name} ({st.error_name}), executed {st.segments_executed}"
     except LinkError as err:
         said = f"no STATUS after it: {err}"
-    print(f"esaco hil: {why}: STOP sent; {said}", file=sys.stderr)
-    return 143 if isinstance(e, _Terminated) else 130
+    try:
+        print(f"esaco hil: {why}: STOP sent; {said}", file=sys.stderr)
+    except OSError:  # the terminal is gone (SIGHUP): the STOP is what counts
+        pass
+    return {_Terminated: 143, _HungUp: 129}.get(type(e), 130)
 
 
 def _stream_recorded(rig, b, t, q, rec, seed: int, progress=None):

@@ -1,5 +1,5 @@
 """The link under faults, on the simulated Uno: whole frames lost at 3, 5 and 10 %, byte flips,
-a restart whose boot HELLO is lost, Ctrl-C and SIGTERM during `esaco hil stream`, STOP behind a
+a restart whose boot HELLO is lost, Ctrl-C, SIGTERM and SIGHUP during `esaco hil stream`, STOP behind a
 full send queue, ARM from a far pose, SYNC with a payload. Timing from the emulator's cycle
 counter and its byte log, never from host wall time."""
 
@@ -186,7 +186,9 @@ def test_a_restart_while_disarmed_with_its_hello_lost_is_seen_by_the_uptime(firm
 # -- stop means stop -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize(
+    "sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)]
+)
 def test_a_signal_during_esaco_hil_stream_sends_stop_within_5_ms(firmware_image, sig, code):
     with SimulatedUno.with_firmware() as uno:
         cmd = [sys.executable, "-m", "esaco_tui.cli", "hil", "stream", "--port", uno.port]
