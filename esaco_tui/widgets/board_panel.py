@@ -48,7 +48,7 @@ class BoardPanel(Vertical):
             yield Button("Connect", id="connect", variant="primary", compact=True)
             yield Button("Disconnect", id="disconnect", compact=True, disabled=True)
         with Horizontal(classes="board-row"):
-            yield Label("target", classes="field-label")
+            yield Label("target", classes="board-label")
             yield Select(
                 [(label, t) for label, t in list_targets()],
                 value=SIM,
@@ -56,7 +56,7 @@ class BoardPanel(Vertical):
                 compact=True,
                 id="target",
             )
-            yield Button("Refresh ports", id="refresh-ports", compact=True)
+            yield Button("Refresh", id="refresh-ports", compact=True)
         yield Static("not connected", id="hello")
         yield Static("", id="cell")
         yield Static("trajectory: select a result in the runs tab", id="trajectory")
@@ -64,7 +64,7 @@ class BoardPanel(Vertical):
         yield Static("", id="state")
         yield Static("", id="telemetry")
         with Horizontal(classes="board-row"):
-            yield Label("queue", classes="field-label")
+            yield Label("queue", classes="board-label")
             yield ProgressBar(total=16, show_eta=False, show_percentage=False, id="queue")
             yield Label("", id="queue-text")
         yield Static("", id="health")
@@ -106,20 +106,41 @@ class BoardPanel(Vertical):
         cell.update(text)
         cell.set_class(mismatch, "mismatch")
 
+    _progress = None  # the current send's last hil.board.StreamProgress
+    _board_send: tuple[int, int] | None = None  # this send's (queued, executed) at the board
+
     def start_send(self) -> None:
         """A new send: the last one's figures go."""
+        self._progress = None
+        self._board_send = None
         line = self.query_one("#send-progress", Static)
         line.display = True
-        line.update("send: starting")
+        line.update("this send: starting")
 
     def show_send(self, p) -> None:
         """A send's progress (hil.board.StreamProgress: this send's segments only)."""
+        self._progress = p
+        self._show_send_line()
+
+    def _show_send_line(self) -> None:
+        """The host's figures of this send (sent, acknowledged) beside the board's own (queued,
+        executed: its STATUS counters less their values when the send started)."""
+        p = self._progress
+        if p is None and self._board_send is None:
+            return
+        text = "this send:"
+        if p is not None:
+            text += f" {p.sent}/{p.total} segments sent, {p.acknowledged} acknowledged;"
+        if self._board_send is not None:
+            queued, executed = self._board_send
+            text += f" board: {queued} queued, {executed} executed"
+        elif p is not None:
+            text += f" {p.executed} executed"
+        if p is not None:
+            text += f"; resends {p.resends}, NAKs {p.naks}"
         line = self.query_one("#send-progress", Static)
         line.display = True
-        line.update(
-            f"this send: {p.sent}/{p.total} segments sent, {p.acknowledged} acknowledged, "
-            f"{p.executed} executed; resends {p.resends}, NAKs {p.naks}"
-        )
+        line.update(text)
 
     def show_stopped(self) -> None:
         """STOP was just written: say so before the next STATUS confirms it."""
@@ -132,6 +153,7 @@ class BoardPanel(Vertical):
         for name in ("#state", "#telemetry", "#health"):
             self.query_one(name, Static).update("")
         self.query_one("#queue-text", Label).update("")
+        self._progress = self._board_send = None
         self.query_one("#queue", ProgressBar).update(total=16, progress=0)
         line = self.query_one("#send-progress", Static)
         line.update("")
@@ -158,10 +180,11 @@ class BoardPanel(Vertical):
         text = f"{tm.queue_fill}/{tm.queue_depth}"
         if send_start is not None:  # this send's segments, from the board's counts at its start
             ex0, qu0 = send_start
-            text += (
-                f"  this send: executed {(tm.segments_executed - ex0) % 65536}"
-                f" of {(tm.segments_queued - qu0) % 65536} queued"
+            self._board_send = (
+                (tm.segments_queued - qu0) % 65536,
+                (tm.segments_executed - ex0) % 65536,
             )
+            self._show_send_line()
         text += f"  board since boot: executed {tm.segments_executed} of {tm.segments_queued}"
         self.query_one("#queue-text", Label).update(text)
         # the host's counts: every resend is one of the frames written, so resends <= written

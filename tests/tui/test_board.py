@@ -269,3 +269,92 @@ def test_a_motion_verified_in_another_cell_is_refused_until_replanned_and_armed_
             await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED")
 
     run_async(go())
+
+
+def numbers_after(text: str, label: str) -> list[int]:
+    """The whole numbers in `text` after `label` (up to the next ';')."""
+    import re
+
+    part = text.split(label, 1)[1].split(";")[0]
+    return [int(v) for v in re.findall(r"\d+", part)]
+
+
+@needs_sim
+def test_after_two_sends_and_a_stop_the_panel_shows_what_the_boards_status_says(paper_copy):
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            plan_one(app, "astar")
+            await pilot.press("ctrl+r")
+            runs = app.runs_tab.runs
+            await wait_for(pilot, lambda: runs and runs[0].motion is not None, 180, "a motion")
+            await connect_and_arm(app, pilot)
+            board = app.board_tab
+            first = board.telemetry.segments_executed
+            await pilot.press("s")  # the first send runs to its end
+            await wait_for(pilot, lambda: board.telemetry.state == "MOVING", 10, "MOVING")
+            await wait_for(
+                pilot,
+                lambda: board.telemetry.state == "IDLE" and board.telemetry.queue_fill == 0,
+                60,
+                "the first send's end",
+            )
+            assert board.telemetry.segments_executed > first
+            ex0, qu0 = board.telemetry.segments_executed, board.telemetry.segments_queued
+            await pilot.press("s")  # the second: from where the first ended, then STOP
+            await wait_for(pilot, lambda: board.telemetry.segments_executed > ex0 + 3, 60, "run")
+            await pilot.press("f9")
+            await pilot.pause()
+            # STOPPED on the panel at once, before any STATUS says so
+            assert "STOPPED" in str(app.query_one("#state").render())
+            await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOPPED")
+            count = board.telemetry_count
+            await wait_for(pilot, lambda: board.telemetry_count >= count + 3, 5, "telemetry")
+            st = board.session.poll()  # the board's own STATUS, read now (the arm is frozen)
+            await wait_for(pilot, lambda: board.telemetry_count >= count + 5, 5, "telemetry")
+            state = str(app.query_one("#state").render())
+            assert f"state {st.state}" in state and f"last error {st.last_error}" in state
+            assert st.state == "STOPPED" and st.last_error == "STOP_BYTE"
+            queue = str(app.query_one("#queue-text").render())
+            assert numbers_after(queue, "board since boot:") == [
+                st.segments_executed,
+                st.segments_queued,
+            ]
+            sent = str(app.query_one("#send-progress").render())
+            queued, executed = numbers_after(sent, "board:")
+            assert (queued, executed) == (st.segments_queued - qu0, st.segments_executed - ex0)
+            s, total, acked = numbers_after(sent, "this send:")
+            assert acked <= s <= total and executed <= queued
+            health = str(app.query_one("#health").render())
+            written, resends = numbers_after(health, "%:")[:2]
+            assert resends <= written  # counts that cannot exceed each other
+            await pilot.click("#disconnect")
+            await wait_for(pilot, lambda: not board.session.connected, 10, "disconnect")
+            await pilot.pause()
+            for name in ("#state", "#telemetry", "#queue-text", "#health"):
+                assert str(app.query_one(name).render()).strip() == "", name
+
+    run_async(go())
+
+
+def test_at_80x24_stop_and_send_are_on_screen_and_the_board_keys_work_without_focus(paper_copy):
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("f7")
+            await pilot.pause()
+            screen = app.screen.region
+            for name in ("#stop", "#send"):
+                button = app.query_one(name)
+                region = button.region
+                assert region.width > 0 and screen.contains_region(region), name
+                assert app.screen.get_widget_at(region.x + 1, region.y)[0] is button, name
+            # the focus stays where f7 left it (the tab bar), and "c" connects
+            assert app.focused is not None and app.board_tab not in app.focused.ancestors
+            await pilot.press("c")
+            await pilot.pause()
+            log = app.query_one("#board-log", Log)
+            assert any("connecting to" in line for line in log.lines)
+
+    run_async(go())

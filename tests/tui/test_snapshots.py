@@ -49,3 +49,7 @@ def test_snapshot_board_tab(paper_app, snap_compare):
 
 def test_snapshot_help_screen(paper_app, snap_compare):
     assert snap_compare(paper_app, terminal_size=SIZE, press=["f1"])
+
+
+def test_snapshot_board_tab_at_80x24_shows_stop_and_send(paper_app, snap_compare):
+    assert snap_compare(paper_app, terminal_size=(80, 24), press=["f7"])
