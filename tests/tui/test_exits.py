@@ -132,6 +132,27 @@ def assert_stopped_and_recorded(uno, tmp_path) -> None:
     assert "paper-3-obstacles" in rrd.name
     r = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr + r.stdout
+    assert_auditable(rrd)
+
+
+def assert_auditable(rrd: Path) -> None:
+    """The board recording holds, on one timeline, the angles the board reported (measured)
+    beside those sent (commanded), the HELLO first, and the STOP as a warning."""
+    from tests.recording import readback
+
+    names = readback.entities(rrd)
+    (root,) = {n.split("/board/")[0] for n in names if "/board/measured/" in n}
+    t_meas, _ = readback.scalars(rrd, f"{root}/board/measured/q1", "time")
+    t_cmd, _ = readback.scalars(rrd, f"{root}/board/commanded/q1", "time")
+    assert len(t_meas) > 5 and len(t_cmd) > 5
+    assert t_meas[0] < t_cmd[0] < t_meas[-1]  # the same timeline: sent while it was read
+    _, texts = readback.rows(rrd, f"{root}/board/events", "TextLog:text", "time")
+    _, levels = readback.rows(rrd, f"{root}/board/events", "TextLog:level", "time")
+    texts = [v[0] if isinstance(v, list) else v for v in texts]
+    levels = [v[0] if isinstance(v, list) else v for v in levels]
+    assert texts[0].startswith("HELLO: protocol 1, firmware build")
+    stops = [lv for tx, lv in zip(texts, levels) if tx.startswith("STOP sent")]
+    assert stops and all(lv == "WARN" for lv in stops)
 
 
 def keys(*k: str):
