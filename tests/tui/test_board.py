@@ -358,3 +358,74 @@ def test_at_80x24_stop_and_send_are_on_screen_and_the_board_keys_work_without_fo
             assert any("connecting to" in line for line in log.lines)
 
     run_async(go())
+
+
+@needs_sim
+def test_v_reverifies_a_stale_run_in_the_cell_shown_and_sends_it_only_if_it_passes(
+    paper_copy, tmp_path
+):
+    """A stale run re-verified on request: through a wall across its path it is refused (the
+    motion stage's reason, one line, nothing queued); in a cell that changed away from its
+    path (a box in a far corner) it passes and is sent."""
+    walled = tmp_path / "walled.toml"
+    walled.write_text(paper_copy.read_text().replace("paper-3-obstacles", "walled") + WALL)
+    corner = tmp_path / "corner.toml"
+    corner.write_text(
+        paper_copy.read_text().replace("paper-3-obstacles", "corner")
+        + '\n[[obstacles]]\nname = "far"\nmin = [23, 22, 22]\nmax = [25, 25, 25]\n'
+    )
+
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.pause()
+            plan_one(app, "astar")
+            await pilot.press("ctrl+r")
+            runs = app.runs_tab.runs
+            await wait_for(pilot, lambda: runs and runs[0].motion is not None, 180, "a motion")
+            stale = runs[0]
+            board = app.board_tab
+            await pilot.press("f7")
+            await pilot.press("c")
+            await wait_for(pilot, lambda: board.telemetry is not None, 30, "telemetry")
+            log = app.query_one("#board-log", Log)
+            for path, passes in ((walled, False), (corner, True)):
+                app.open_path(str(path))
+                await wait_for(pilot, lambda p=path: app.cell.name == p.stem, 10, "opened")
+                assert board.chosen is stale  # no run of this cell yet: the stale one stays
+                await pilot.press("f7")
+                await pilot.press("a")  # the board now stands in this cell
+                await wait_for(pilot, lambda: board.session.cell == app.cell, 10, "armed")
+                await wait_for(pilot, lambda: board.telemetry.state == "IDLE", 10, "IDLE")
+                queued = board.telemetry.segments_queued
+                await pilot.press("s")  # stale: refused
+                await wait_for(
+                    pilot, lambda: any("the cell is now" in x for x in log.lines), 5, "refusal"
+                )
+                await pilot.press("v")
+                if not passes:
+                    await wait_for(
+                        pilot,
+                        lambda: any(
+                            f"re-verified in cell {app.cell.label}:" in x for x in log.lines
+                        ),
+                        120,
+                        "the re-verification's refusal",
+                    )
+                    line = next(x for x in log.lines if "re-verified in cell" in x)
+                    assert "not sent" in line and "refused" in line
+                    count = board.telemetry_count
+                    await wait_for(pilot, lambda c=count: board.telemetry_count >= c + 3, 5, "tm")
+                    assert board.telemetry.segments_queued == queued
+                else:
+                    await wait_for(
+                        pilot,
+                        lambda q=queued: board.telemetry.segments_queued > q,
+                        120,
+                        "the re-verified motion sent",
+                    )
+                    assert any("it passes; sending" in x for x in log.lines)
+                    await pilot.press("f9")
+                    await wait_for(pilot, lambda: board.telemetry.state == "STOPPED", 5, "STOP")
+
+    run_async(go())
