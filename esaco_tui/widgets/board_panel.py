@@ -139,8 +139,9 @@ class BoardPanel(Vertical):
         if p is not None:
             text += f"; resends {p.resends}, NAKs {p.naks}"
         line = self.query_one("#send-progress", Static)
-        line.display = True
-        line.update(text)
+        if not line.display:
+            line.display = True
+        line.update(text, layout=False)  # a fixed-size box (app.tcss): no layout of the screen
 
     def show_stopped(self) -> None:
         """STOP was just written: say so before the next STATUS confirms it."""
@@ -167,14 +168,17 @@ class BoardPanel(Vertical):
         for name, v, lim in zip(JOINTS, tm.q_deg, limits):
             table.add_row(name, f"{v:+7.1f}°", joint_bar(v, lim.min_deg, lim.max_deg))
         state_style = {"STOPPED": "bold red", "MOVING": "bold green"}.get(tm.state, "bold")
+        # each STATUS (10 a second) repaints fixed-size boxes (app.tcss) without a layout of the
+        # whole screen, which costs tens of milliseconds on the app's thread (docs/tui.md)
         self.query_one("#state", Static).update(
             Text.assemble(
                 ("state ", "bold"),
                 (tm.state, state_style),
                 f"  last error {tm.last_error}  uptime {tm.uptime_ms / 1000:.1f} s",
-            )
+            ),
+            layout=False,
         )
-        self.query_one("#telemetry", Static).update(Group(table))
+        self.query_one("#telemetry", Static).update(Group(table), layout=False)
         q = self.query_one("#queue", ProgressBar)
         q.update(total=max(1, tm.queue_depth), progress=tm.queue_fill)
         text = f"{tm.queue_fill}/{tm.queue_depth}"
@@ -186,7 +190,7 @@ class BoardPanel(Vertical):
             )
             self._show_send_line()
         text += f"  board since boot: executed {tm.segments_executed} of {tm.segments_queued}"
-        self.query_one("#queue-text", Label).update(text)
+        self.query_one("#queue-text", Label).update(text, layout=False)
         # the host's counts: every resend is one of the frames written, so resends <= written
         written = tm.frames_sent + tm.resends
         quality = tm.frames_sent / written if written else 1.0
@@ -197,5 +201,6 @@ class BoardPanel(Vertical):
                 ("ok" if healthy else "degraded", "green" if healthy else "yellow"),
                 f" {quality:.0%}: {written} frames written, {tm.resends} of them resends;"
                 f" timeouts {tm.timeouts}; board since boot: NAKs {tm.naks}, bad CRC {tm.bad_crc}",
-            )
+            ),
+            layout=False,
         )
