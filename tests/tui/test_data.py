@@ -6,6 +6,8 @@ import statistics
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from core import planners
 from core import scenario as sc
@@ -195,3 +197,32 @@ def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included()
     # a moved mesh draws another picture
     moved = (name, verts + np.array([0.02, 0, 0]), faces)
     assert projection.Scene(ws.min, ws.max, (), corner, corner, None, (moved,)).key() != scene.key()
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    box=st.integers(0, 2),
+    axis=st.integers(0, 2),
+    corner=st.sampled_from(["min", "max"]),
+    step_mm=st.integers(1, 20),
+    name=st.text(min_size=1, max_size=12),
+    seed=st.integers(1, 10_000),
+)
+def test_a_cells_digest_changes_with_any_obstacle_coordinate_and_never_with_name_or_planner(
+    paper, box, axis, corner, step_mm, name, seed
+):
+    """Property: moving any face of any box by any amount (1..20 mm) gives another cell; a new
+    name or planner seed never does."""
+    from dataclasses import replace
+
+    here = runs.cell_of(paper).digest
+    b = paper.obstacles[box]
+    lo, hi = list(b.min), list(b.max)
+    side = lo if corner == "min" else hi
+    side[axis] += step_mm / 1000 * (-1 if corner == "min" else 1)  # the box only grows
+    moved = replace(b, min=tuple(lo), max=tuple(hi))
+    obstacles = paper.obstacles[:box] + (moved,) + paper.obstacles[box + 1 :]
+    assert runs.cell_of(replace(paper, obstacles=obstacles)).digest != here
+    assert runs.cell_of(replace(paper, name=name).with_planner(seed=seed)).digest == here
