@@ -8,6 +8,11 @@ to as it is now (`esaco_tui.data.runs.send_refusal` says why not, in one line). 
 bound to the cell shown when it is connected or armed; `v` re-verifies a stale run in the cell
 shown (the approach planned from where the board stands) and sends it only if that passes.
 
+While a board is connected the app's own thread runs at the link's priority
+(`hil.link.realtime_thread`): at a normal priority on a busy machine it sat descheduled behind
+the link's real-time threads for up to 0.66 s during a send (a frozen screen, F9 handled late;
+scripts/bench_board_tab.py), and one descheduled while holding the GIL stalls those threads too.
+
 STOP is written on the app's thread at once (three bytes, no wait): the panel says STOPPED at
 the same moment, and the next STATUS confirms it.
 """
@@ -60,6 +65,7 @@ class BoardTab(Vertical):
         self.stopped = False
         self.record_folder: str | None = None
         self.send_start: tuple[int, int] | None = None  # board (executed, queued) at the send
+        self._priority = None  # hil.link.realtime_thread entered while a board is connected
 
     @property
     def recording(self) -> recording.BoardRecording | None:
@@ -85,6 +91,18 @@ class BoardTab(Vertical):
     def on_unmount(self) -> None:
         self.app.workers.cancel_group(self.app, "telemetry")
         self.session.shutdown("the app closed")
+        self._app_thread_priority(False)
+
+    def _app_thread_priority(self, raised: bool) -> None:
+        """The app's thread at the link's priority while a board is connected (main thread)."""
+        from hil.link import realtime_thread
+
+        if raised and self._priority is None:
+            self._priority = realtime_thread()
+            self._priority.__enter__()
+        elif not raised and self._priority is not None:
+            rt, self._priority = self._priority, None
+            rt.__exit__(None, None, None)
 
     def _work(self, fn, *args, group: str, exclusive: bool = True) -> None:
         self.app.run_worker(
@@ -217,6 +235,7 @@ class BoardTab(Vertical):
             self.choose(self.chosen)
         if m.connected is not None:
             panel.set_connected(m.connected)
+            self._app_thread_priority(m.connected)
             if m.connected:
                 self._open_recording()
                 self._work(self._poll_telemetry, group="telemetry")
@@ -494,6 +513,7 @@ class BoardTab(Vertical):
         self.app.workers.cancel_group(self.app, "telemetry")
         was = self.session.connected
         self.session.shutdown(why)
+        self._app_thread_priority(False)
         if was:
             self._log(f"{why}: STOP sent, the board disconnected", error=True)
         self.panel.set_connected(False)
