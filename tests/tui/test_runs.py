@@ -174,3 +174,28 @@ def test_a_rerun_seed_replaces_its_row_and_table5_counts_it_once(paper_copy):
             assert t5.row_count == 1 and t5.get_row_at(0)[1] == "1"  # runs: 1, not 2
 
     run_async(go())
+
+
+def test_editing_the_cell_marks_its_runs_stale_and_undoing_the_edit_makes_them_current(paper_copy):
+    from tests.tui.test_editor import set_input
+
+    async def go():
+        app = EsacoApp(ScenarioDocument.open(paper_copy), record_dir="recordings")
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.pause()
+            choose(app, "astar")
+            app.query_one("#runs-per-planner", Input).value = "1"
+            await pilot.press("ctrl+r")
+            table = app.query_one("#table4", DataTable)
+            await wait_for(pilot, lambda: table.row_count == 1, 120, "the row")
+            assert table.get_row_at(0)[0] == ""
+            await pilot.press("f5")
+            app.query_one("#editor").select_obstacle(1)
+            await set_input(pilot, "#ob-max", "14, 11, 9.5")  # B2 grows: another cell
+            assert table.get_row_at(0)[0] == "STALE"
+            assert "STALE" in str(app.query_one("#view-note").render())
+            await set_input(pilot, "#ob-max", "13.5, 11, 9.5")  # as it was: the same cell
+            assert table.get_row_at(0)[0] == ""
+            assert "path: astar seed 1" in str(app.query_one("#view-note").render())
+
+    run_async(go())
