@@ -6,6 +6,8 @@ import statistics
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from core import planners
 from core import scenario as sc
@@ -119,14 +121,44 @@ def test_the_motion_sent_is_the_verified_one_in_the_boards_units_from_its_home(p
     assert "verified motion" in runs.describe(run)
 
 
+def test_table5_never_pools_runs_of_different_cells(esaco_result):
+    a = results.row_of(esaco_result, cell="paper [1]")
+    b = results.row_of(esaco_result, cell="walled [2]")
+    summary = results.summarise([a, b, a])
+    assert [(s.cell, s.planner, s.runs) for s in summary] == [
+        ("paper [1]", "esaco", 2),
+        ("walled [2]", "esaco", 1),
+    ]
+    cells = results.table4_cells(results.row_of(esaco_result, "walled [2]", stale=True))
+    assert (cells[0], cells[-1]) == ("STALE", "walled [2]")
+
+
+def test_a_cells_digest_follows_what_verification_reads_and_nothing_else(paper):
+    from dataclasses import replace
+
+    here = runs.cell_of(paper)
+    assert runs.cell_of(replace(paper, name="renamed")).digest == here.digest
+    assert runs.cell_of(paper.with_planner(seed=7)).digest == here.digest
+    wall = sc.Box("wall", (0.10, 0.0, 0.0), (0.11, 0.25, 0.25))
+    changed = [
+        replace(paper, obstacles=paper.obstacles + (wall,)),
+        replace(paper, workspace=replace(paper.workspace, clearance=paper.workspace.clearance * 2)),
+        replace(paper, part=sc.Part(0.02, 0.3)),
+    ]
+    for other in changed:
+        assert runs.cell_of(other).digest != here.digest
+    run = runs.Run(planners.failure("esaco", 1, "x", 0.0), paper, None, cell=here)
+    assert runs.is_stale(run, runs.cell_of(changed[0])) and not runs.is_stale(run, here)
+
+
 def test_table4_shows_the_arm_columns_only_when_the_arm_model_gave_them(esaco_result):
     from dataclasses import replace
 
     hit = replace(esaco_result, extra={"arm_collision_free": False, "min_clearance_cm": -0.25})
     cells = results.table4_cells(results.row_of(hit))
-    assert cells[7:] == ("HIT", "-0.25") and len(cells) == len(results.TABLE4_COLUMNS)
+    assert cells[8:] == ("HIT", "-0.25", "") and len(cells) == len(results.TABLE4_COLUMNS)
     bare = results.table4_cells(results.row_of(replace(esaco_result, extra={})))
-    assert bare[5:] == ("0", "yes", "-", "-")
+    assert bare[6:] == ("0", "yes", "-", "-", "")
 
 
 def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included():
@@ -165,3 +197,32 @@ def test_projection_draws_a_mesh_obstacle_in_the_cells_it_covers_hole_included()
     # a moved mesh draws another picture
     moved = (name, verts + np.array([0.02, 0, 0]), faces)
     assert projection.Scene(ws.min, ws.max, (), corner, corner, None, (moved,)).key() != scene.key()
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    box=st.integers(0, 2),
+    axis=st.integers(0, 2),
+    corner=st.sampled_from(["min", "max"]),
+    step_mm=st.integers(1, 20),
+    name=st.text(min_size=1, max_size=12),
+    seed=st.integers(1, 10_000),
+)
+def test_a_cells_digest_changes_with_any_obstacle_coordinate_and_never_with_name_or_planner(
+    paper, box, axis, corner, step_mm, name, seed
+):
+    """Property: moving any face of any box by any amount (1..20 mm) gives another cell; a new
+    name or planner seed never does."""
+    from dataclasses import replace
+
+    here = runs.cell_of(paper).digest
+    b = paper.obstacles[box]
+    lo, hi = list(b.min), list(b.max)
+    side = lo if corner == "min" else hi
+    side[axis] += step_mm / 1000 * (-1 if corner == "min" else 1)  # the box only grows
+    moved = replace(b, min=tuple(lo), max=tuple(hi))
+    obstacles = paper.obstacles[:box] + (moved,) + paper.obstacles[box + 1 :]
+    assert runs.cell_of(replace(paper, obstacles=obstacles)).digest != here
+    assert runs.cell_of(replace(paper, name=name).with_planner(seed=seed)).digest == here
