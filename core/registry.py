@@ -50,6 +50,10 @@ def lazy(module: str, attr: str, *args) -> Callable[[], object]:
 for _n in ("aco", "eaco", "esaco"):
     register(_n, lazy("core.planners", "AntColonyPlanner", _n))
 register("astar", lazy("core.planners", "GridOptimumPlanner"))
+# The any-angle planners (core.anyangle): the default, and the two peers of every comparison.
+register("esaco-fast", lazy("core.anyangle", "FastPlanner"))
+register("astar-taut", lazy("core.anyangle", "AStarTautPlanner"))
+register("lazy-theta", lazy("core.anyangle", "LazyThetaPlanner"))
 
 
 def _register_experiments() -> None:

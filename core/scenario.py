@@ -49,6 +49,7 @@ MAX_ANTS = 10_000
 MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations
 MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
+MAX_BUDGET_S = 3600.0  # [planner] budget_s: an hour at most
 MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
 MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
 MAX_EXPONENT = 10.0  # alpha and beta (tau^alpha, eta^beta stay finite)
@@ -129,6 +130,9 @@ class PlannerConfig:
     final: str = "taut"
     # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
     clearance_weight: float = 0.0
+    # Anytime: seconds the colony may search (0: its iterations, as the paper); the best verified
+    # path when it ends, never longer than the default's first answer (core.anyangle).
+    budget_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -577,6 +581,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
             clearance_weight=c.number(
                 pt, "clearance_weight", "planner", d.clearance_weight, lo=0.0
             ),
+            budget_s=c.number(pt, "budget_s", "planner", d.budget_s, lo=0.0, hi=MAX_BUDGET_S),
         )
         if all(v is not None for v in values.values()):
             planner = PlannerConfig(**values)  # type: ignore[arg-type]

@@ -319,13 +319,15 @@ def taut_final(
     clearance_weight: float = 0.0,
     degree: int = 3,
     bounds=None,
+    margin: float | None = None,
 ) -> tuple[np.ndarray, dict]:
     """ESACO's final path with `final = "taut"`: each candidate (clear polylines, the colony's
     best first) is pulled taut (core.taut), the shortest corridor is kept, widened by the margin
     the Eq. 2 objective chooses (minimise length - clearance_weight * margin; with weight 0 the
     smallest margin, TAUT_MARGIN), and its corners are rounded within that margin.
 
-    Bends stay inside `bounds` ((lo, hi) of the workspace). Returns (dense path, info) with
+    Bends stay inside `bounds` ((lo, hi) of the workspace); `margin` (metres) replaces the
+    smallest margin, TAUT_MARGIN grid spacings (core.anyangle's planners: a fixed one). Returns (dense path, info) with
     info's keys for the run's JSON. Never returns a path that touches `checker`'s boxes when the
     first candidate is clear."""
     from core import taut
@@ -340,7 +342,7 @@ def taut_final(
             distinct.append(c)
     pulled = [taut.pull_taut(c, checker, resolution, bounds) for c in distinct]
     shortest = min(range(len(pulled)), key=lambda i: pulled[i].length)
-    margins = [TAUT_MARGIN * resolution]
+    margins = [TAUT_MARGIN * resolution if margin is None else margin]
     if clearance_weight > 0:
         margins += [s * resolution for s in CLEARANCE_STEPS]
     # Eq. 2 as a weighted objective: length - weight * margin over every corridor and margin

@@ -1,0 +1,482 @@
+"""Any-angle planners beside the colony (docs/algorithm.md, "Any-angle planners and the default").
+
+- `astar-taut`: the grid's shortest path (core.planners.GridOptimumPlanner's search) pulled taut
+  by the project's own final stage (`core.smoothing.taut_final`, as ESACO's final path is made).
+- `lazy-theta`: 3D Lazy Theta* (Nash, Koenig and Tovey, AAAI 2010) on the same grid and moves,
+  its line of sight the exact segment test against the same inflated boxes.
+- `esaco-fast`, the default: the shortest path of the box edges' visibility graph (the start, the
+  goal and points along every free piece of every inflated box's edges; searched lazily, each
+  segment tested when the search takes it), pulled taut by the same final stage. It sees every
+  corridor the boxes leave, which the grid's optimum (one corridor) and the colony (the corridors
+  its ants happen to walk) do not. Where the obstacles are not boxes (meshes) it is A* + the
+  paper's smoothing. With `[planner] budget_s` the ESACO colony searches on after it for the
+  rest of the budget (`AntColonyPlanner`, anytime), never returning a longer path.
+
+The kernels are plain `numba.njit(cache=True)` with their own slab test, so they share no
+compiled code with the other kernel modules (numba caches a kernel on its own file alone).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from collections.abc import Callable
+
+import numba
+import numpy as np
+from scipy.sparse.csgraph import dijkstra  # loaded with the module, not on a planner's clock
+
+from core.collision import BoxChecker
+from core.geometry import path_length
+from core.interfaces import Progress
+from core.scenario import PlannerConfig
+
+# Points placed along each free piece of a box edge, its two ends included (the visibility graph's
+# nodes); the taut stage then slides each bend to its optimum along the edge, so this sets which
+# corridor is picked, not how short it is. 4 finds the optimum's corridor on every shipped scene.
+EDGE_SAMPLES = 4
+# How far above an edge the graph's nodes sit (metres): out of the touch tolerance (1e-9 m).
+NODE_LIFT = 1e-6
+# The room the final path's rounded corners use (metres; ESACO's is 1 % of the grid spacing):
+# fixed, so the excess over the optimum it costs (about 0.02 %) does not grow with the spacing.
+FINAL_MARGIN = 5e-5
+# The largest visibility graph the default builds (nodes); beyond it, A* + taut.
+MAX_NODES = 20000
+
+
+@numba.njit(cache=True, inline="always")
+def _seg_free(p0, p1, p2, q0, q1, q2, boxes, tol):
+    """Segment p -> q misses every closed box grown by tol (slab test, as core.geometry's)."""
+    for b in range(boxes.shape[0]):
+        t0 = 0.0
+        t1 = 1.0
+        hit = True
+        for a in range(3):
+            pa = p0 if a == 0 else (p1 if a == 1 else p2)
+            qa = q0 if a == 0 else (q1 if a == 1 else q2)
+            lo = boxes[b, a] - tol
+            hi = boxes[b, 3 + a] + tol
+            d = qa - pa
+            if abs(d) < 1e-300:
+                if pa < lo or pa > hi:
+                    hit = False
+                    break
+            else:
+                ta = (lo - pa) / d
+                tb = (hi - pa) / d
+                if ta > tb:
+                    ta, tb = tb, ta
+                if ta > t0:
+                    t0 = ta
+                if tb < t1:
+                    t1 = tb
+                if t0 > t1:
+                    hit = False
+                    break
+        if hit:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _free(pts, i, j, boxes, tol):
+    return _seg_free(pts[i, 0], pts[i, 1], pts[i, 2], pts[j, 0], pts[j, 1], pts[j, 2], boxes, tol)
+
+
+@numba.njit(cache=True)
+def _dist(pts, i, j):
+    x = pts[i, 0] - pts[j, 0]
+    y = pts[i, 1] - pts[j, 1]
+    z = pts[i, 2] - pts[j, 2]
+    return math.sqrt(x * x + y * y + z * z)
+
+
+@numba.njit(cache=True)
+def visibility_search(nodes, boxes, tol):
+    """Shortest path from nodes[0] to nodes[1] on the complete graph of `nodes` whose edges are the
+    clear segments: lazy A* (each segment assumed clear when relaxed, tested when its end is taken
+    from the queue; a blocked one is replaced by the best clear one from a closed node, and the
+    node goes back in the queue if that costs more). Exact for this graph with the straight-line
+    heuristic. Returns (parent, g): parent[1] < 0 when the goal is not reached."""
+    n = nodes.shape[0]
+    g = np.full(n, np.inf)
+    h = np.empty(n)
+    for i in range(n):
+        h[i] = _dist(nodes, i, 1)
+    parent = np.full(n, -1, np.int64)
+    closed = np.zeros(n, np.bool_)
+    order = np.empty(n, np.int64)
+    n_closed = 0
+    g[0] = 0.0
+    heap = [(h[0], np.int64(0))]
+    cost = np.empty(n)
+    while len(heap) > 0:
+        f, u = heapq.heappop(heap)
+        if closed[u] or f != g[u] + h[u]:
+            continue  # stale entry
+        if u != 0 and not _free(nodes, parent[u], u, boxes, tol):
+            # Repair: the cheapest clear segment from a closed node (tested cheapest first).
+            for k in range(n_closed):
+                w = order[k]
+                cost[k] = g[w] + _dist(nodes, w, u)
+            idx = np.argsort(cost[:n_closed])
+            best = np.inf
+            bp = -1
+            for k in idx:
+                w = order[k]
+                if _free(nodes, w, u, boxes, tol):
+                    best = cost[k]
+                    bp = w
+                    break
+            g[u] = best
+            parent[u] = bp
+            if bp < 0:
+                continue  # unreachable from the closed set; a later node may relax it again
+            if best + h[u] > f:
+                heapq.heappush(heap, (best + h[u], u))
+                continue
+        closed[u] = True
+        order[n_closed] = u
+        n_closed += 1
+        if u == 1:
+            break
+        gu = g[u]
+        for v in range(n):
+            if closed[v]:
+                continue
+            c = gu + _dist(nodes, u, v)
+            if c < g[v]:
+                g[v] = c
+                parent[v] = u
+                heapq.heappush(heap, (c + h[v], v))
+    if not closed[1]:
+        parent[1] = -1
+    return parent, g
+
+
+@numba.njit(cache=True)
+def lazy_theta(neighbors, step_length, coords, start, goal, boxes, tol):
+    """3D Lazy Theta* on the grid (its free cells and moves), line of sight the exact segment test
+    against `boxes` grown by `tol`. Returns parent (N,): follow it from `goal` to `start`
+    (parent[goal] < 0 when not reached)."""
+    n = coords.shape[0]
+    g = np.full(n, np.inf)
+    h = np.empty(n)
+    for i in range(n):
+        x = coords[i, 0] - coords[goal, 0]
+        y = coords[i, 1] - coords[goal, 1]
+        z = coords[i, 2] - coords[goal, 2]
+        h[i] = math.sqrt(x * x + y * y + z * z)
+    parent = np.full(n, -1, np.int64)
+    closed = np.zeros(n, np.bool_)
+    g[start] = 0.0
+    parent[start] = start
+    heap = [(h[start], np.int64(start))]
+    m = neighbors.shape[1]
+    while len(heap) > 0:
+        f, s = heapq.heappop(heap)
+        if closed[s] or f != g[s] + h[s]:
+            continue
+        p = parent[s]
+        if p != s and not _free(coords, p, s, boxes, tol):
+            # SetVertex: no line of sight to the assumed parent; the best closed neighbour.
+            best = np.inf
+            bp = -1
+            for d in range(m):
+                w = np.int64(neighbors[s, d])
+                if w >= 0 and closed[w]:
+                    c = g[w] + step_length[d]
+                    if c < best:
+                        best = c
+                        bp = w
+            g[s] = best
+            parent[s] = bp
+            if bp < 0:
+                continue
+            if best + h[s] > f:
+                heapq.heappush(heap, (best + h[s], s))
+                continue
+        closed[s] = True
+        if s == goal:
+            break
+        ps = parent[s]
+        for d in range(m):
+            v = np.int64(neighbors[s, d])
+            if v < 0 or closed[v]:
+                continue
+            # Path 2 (assumed: line of sight from the parent, checked when v is expanded).
+            c = g[ps] + _dist(coords, ps, v)
+            if c < g[v]:
+                g[v] = c
+                parent[v] = ps
+                heapq.heappush(heap, (c + h[v], v))
+    if not closed[goal]:
+        parent[goal] = -1
+    return parent
+
+
+def visibility_nodes(start, goal, boxes: np.ndarray, tol: float, bounds) -> np.ndarray:
+    """The visibility graph's nodes: start, goal, then EDGE_SAMPLES points along every free piece
+    of every box edge inside `bounds` (core.taut's pieces: cut where they run inside another box
+    or leave the workspace), lifted NODE_LIFT off the box, those clear of every box."""
+    from core import taut
+
+    edges = taut._edges_of(boxes, NODE_LIFT, bounds)
+    s = np.linspace(0.0, 1.0, EDGE_SAMPLES)
+    pts = (edges.a[:, None, :] + s[None, :, None] * edges.d[:, None, :]).reshape(-1, 3)
+    if pts.shape[0]:
+        pts = np.unique(np.round(pts, 12), axis=0)
+        pts = pts[BoxChecker(boxes, (), tol).points_free(pts)]
+    return np.vstack([np.asarray(start, float), np.asarray(goal, float), pts])
+
+
+def visibility_path(start, goal, checker: BoxChecker, bounds) -> np.ndarray | None:
+    """The shortest clear polyline from start to goal through the visibility graph's nodes, or
+    None (no path, or the graph would exceed MAX_NODES)."""
+    boxes = np.ascontiguousarray(checker.boxes, np.float64)
+    nodes = visibility_nodes(start, goal, boxes, checker.tol, bounds)
+    if nodes.shape[0] > MAX_NODES:
+        return None
+    parent, _ = visibility_search(np.ascontiguousarray(nodes), boxes, float(checker.tol))
+    if parent[1] < 0:
+        return None
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(parent[chain[-1]]))
+    return nodes[chain[::-1]]
+
+
+# ------------------------------------------------------------------------------------------
+# Planners
+
+
+def _grid_search(problem):
+    """The grid's shortest path (cells), by scipy's Dijkstra from the start, as `astar` gets it."""
+    grid = problem.grid
+    _, pred = dijkstra(
+        grid.graph, directed=True, indices=problem.start_cell, return_predecessors=True
+    )
+    cells = [problem.goal_cell]
+    while cells[-1] != problem.start_cell:
+        cells.append(int(pred[cells[-1]]))
+    return np.array(cells[::-1], dtype=np.int64)
+
+
+def _final(problem, candidates: list[np.ndarray], cfg: PlannerConfig) -> tuple[np.ndarray, dict]:
+    """ESACO's final stage on these clear polylines: taut (box obstacles) or the paper's."""
+    from core import smoothing
+
+    grid = problem.grid
+    if isinstance(problem.checker, BoxChecker):
+        ws = problem.scenario.workspace
+        path, info = smoothing.taut_final(
+            candidates,
+            problem.checker,
+            grid.resolution,
+            cfg.clearance_weight,
+            bounds=(ws.min, ws.max),
+            margin=FINAL_MARGIN,
+        )
+        return path, dict(final="taut", **info)
+    return smoothing.smooth_path(candidates[0], problem.checker, grid.resolution), {
+        "final": "paper"
+    }
+
+
+def _prepare(problem, graph: bool) -> float:
+    """Per-grid work off the clock, as the colony's (`Grid.reachable`): the reachable set and, for
+    the grid searches, the grid's sparse graph; the kernels loaded. Returns its seconds."""
+    t = time.perf_counter()
+    warm_up()
+    problem.grid.reachable(problem.start_cell, compiled=True)
+    if graph:
+        problem.grid.graph  # noqa: B018 (a cached property: built once per grid)
+    return time.perf_counter() - t
+
+
+def _no_path(name, seed, t0):
+    from core.planners import failure
+
+    return failure(
+        name,
+        seed,
+        "no path: the goal cannot be reached from the start on the grid",
+        time.perf_counter() - t0,
+    )
+
+
+class AStarTautPlanner:
+    """`astar-taut`: the grid's shortest path, pulled taut by ESACO's final stage."""
+
+    name = "astar-taut"
+
+    def solve(
+        self,
+        problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ):
+        from core.planners import finish
+
+        cfg = config or problem.scenario.planner
+        prep = _prepare(problem, graph=True)
+        t0 = time.perf_counter()
+        if not problem.grid.connected(problem.start_cell, problem.goal_cell):
+            return _no_path(self.name, seed, t0)
+        waypoints = problem.attach_ends(_grid_search(problem))
+        path, info = _final(problem, [waypoints], cfg)
+        runtime = time.perf_counter() - t0
+        if progress is not None:
+            progress(1, 1, path_length(path))
+        info["prepare_s"] = round(prep, 6)
+        return finish(
+            problem,
+            self.name,
+            seed,
+            waypoints,
+            path,
+            runtime,
+            1,
+            np.array([path_length(path)]),
+            info,
+        )
+
+
+class LazyThetaPlanner:
+    """`lazy-theta`: 3D Lazy Theta* on the grid; its path as found (no smoothing)."""
+
+    name = "lazy-theta"
+
+    def solve(
+        self,
+        problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ):
+        from core import smoothing
+        from core.planners import failure, finish
+
+        prep = _prepare(problem, graph=False)
+        t0 = time.perf_counter()
+        grid = problem.grid
+        if not grid.connected(problem.start_cell, problem.goal_cell):
+            return _no_path(self.name, seed, t0)
+        if not isinstance(problem.checker, BoxChecker):
+            return failure(
+                self.name,
+                seed,
+                "lazy-theta needs box obstacles (its line of sight is the box test)",
+                time.perf_counter() - t0,
+            )
+        parent = lazy_theta(
+            grid.neighbors,
+            np.ascontiguousarray(grid.step_length, np.float64),
+            grid.coords,
+            problem.start_cell,
+            problem.goal_cell,
+            np.ascontiguousarray(problem.checker.boxes, np.float64),
+            float(problem.checker.tol),
+        )
+        cells = [problem.goal_cell]
+        while cells[-1] != problem.start_cell:
+            cells.append(int(parent[cells[-1]]))
+        waypoints = problem.attach_ends(np.array(cells[::-1], dtype=np.int64))
+        path = smoothing.densify(waypoints, grid.resolution / 4)
+        runtime = time.perf_counter() - t0
+        if progress is not None:
+            progress(1, 1, path_length(path))
+        return finish(
+            problem,
+            self.name,
+            seed,
+            waypoints,
+            path,
+            runtime,
+            1,
+            np.array([path_length(path)]),
+            {"prepare_s": round(prep, 6)},
+        )
+
+
+class FastPlanner:
+    """`esaco-fast`, the default planner: the visibility graph's corridor pulled taut (box
+    obstacles), else A* + the paper's smoothing; with a budget, the ESACO colony after it."""
+
+    name = "esaco-fast"
+
+    def solve(
+        self,
+        problem,
+        seed: int,
+        config: PlannerConfig | None = None,
+        progress: Progress | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ):
+        cfg = config or problem.scenario.planner
+        if cfg.budget_s > 0:
+            from core.planners import AntColonyPlanner
+
+            colony = AntColonyPlanner("esaco")
+            result = colony.solve(problem, seed, cfg, progress, cancel)
+            return _renamed(result, self.name)
+        return first_answer(problem, seed, cfg, self.name, progress)
+
+
+def _renamed(result, name: str):
+    from dataclasses import replace
+
+    return replace(result, algorithm=name)
+
+
+def first_answer(problem, seed: int, cfg: PlannerConfig, name: str, progress=None):
+    """The default's answer (`esaco-fast` without a budget; the anytime colony's first one)."""
+    from core.planners import finish
+
+    box = isinstance(problem.checker, BoxChecker)
+    prep = _prepare(problem, graph=not box)
+    t0 = time.perf_counter()
+    grid = problem.grid
+    if not grid.connected(problem.start_cell, problem.goal_cell):
+        return _no_path(name, seed, t0)
+    waypoints = None
+    how = "visibility"
+    if box:
+        ws = problem.scenario.workspace
+        waypoints = visibility_path(problem.start, problem.goal, problem.checker, (ws.min, ws.max))
+    if waypoints is None:
+        how = "astar"  # (the grid's graph is built here when the scene has boxes: rare)
+        waypoints = problem.attach_ends(_grid_search(problem))
+    path, info = _final(problem, [waypoints], cfg)
+    runtime = time.perf_counter() - t0
+    if progress is not None:
+        progress(1, 1, path_length(path))
+    info.update(corridor_from=how, prepare_s=round(prep, 6))
+    return finish(
+        problem, name, seed, waypoints, path, runtime, 1, np.array([path_length(path)]), info
+    )
+
+
+_WARM = False
+
+
+def warm_up() -> None:
+    """Load this module's kernels and the final stage's (numba's disk cache) before any clock
+    starts: a first run in a process costs what the next ones do."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    from core import planners, smoothing
+
+    planners.warm_up()  # the colony's, the taut stage's and the slab test's kernels
+    boxes = np.array([[0.4, 0.4, 0.4, 0.6, 0.6, 0.6]])
+    nodes = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.39, 0.39, 0.61]])
+    visibility_search(nodes, boxes, 1e-9)
+    nb = np.array([[1, -1], [0, 2], [1, -1]], dtype=np.int32)
+    lazy_theta(nb, np.ones(2), nodes[[0, 2, 1]], 0, 2, boxes, 1e-9)
+    smoothing.densify(nodes, 0.5)
