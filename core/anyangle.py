@@ -216,35 +216,67 @@ def lazy_theta(neighbors, step_length, coords, start, goal, boxes, tol):
     return parent
 
 
-def visibility_nodes(start, goal, boxes: np.ndarray, tol: float, bounds) -> np.ndarray:
-    """The visibility graph's nodes: start, goal, then EDGE_SAMPLES points along every free piece
-    of every box edge inside `bounds` (core.taut's pieces: cut where they run inside another box
-    or leave the workspace), lifted NODE_LIFT off the box, those clear of every box."""
+_NODES: dict = {}
+
+
+def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple[np.ndarray, np.ndarray]:
+    """The visibility graph's nodes on the boxes: EDGE_SAMPLES points along every free piece of
+    every box edge inside `bounds` (core.taut's pieces, lifted taut.LIFT off the box, cut where
+    they run inside another box or leave the workspace), those clear of every box; and the piece
+    each lies on. They depend on the boxes and the workspace alone: kept for a few scenes."""
     from core import taut
 
-    edges = taut._edges_of(boxes, NODE_LIFT, bounds)
+    key = (np.ascontiguousarray(boxes, np.float64).tobytes(), float(tol), repr(bounds))
+    hit = _NODES.get(key)
+    if hit is not None:
+        return hit
+    edges = taut._edges_of(boxes, taut.LIFT, bounds)
     s = np.linspace(0.0, 1.0, EDGE_SAMPLES)
     pts = (edges.a[:, None, :] + s[None, :, None] * edges.d[:, None, :]).reshape(-1, 3)
-    if pts.shape[0]:
-        pts = np.unique(np.round(pts, 12), axis=0)
-        pts = pts[BoxChecker(boxes, (), tol).points_free(pts)]
-    return np.vstack([np.asarray(start, float), np.asarray(goal, float), pts])
+    piece = np.repeat(np.arange(edges.a.shape[0]), EDGE_SAMPLES)
+    keep = BoxChecker(boxes, (), tol).points_free(pts) if pts.shape[0] else np.zeros(0, bool)
+    out = (np.ascontiguousarray(pts[keep]), piece[keep])
+    for a in out:
+        a.setflags(write=False)
+    if len(_NODES) >= 8:
+        _NODES.pop(next(iter(_NODES)))
+    _NODES[key] = out
+    return out
 
 
-def visibility_path(start, goal, checker: BoxChecker, bounds) -> np.ndarray | None:
-    """The shortest clear polyline from start to goal through the visibility graph's nodes, or
-    None (no path, or the graph would exceed MAX_NODES)."""
+def visibility_path(start, goal, checker: BoxChecker, bounds):
+    """The shortest clear polyline from start to goal through the visibility graph's nodes and the
+    edge pieces its bends lie on: (points, pieces), or None (no path, or more than MAX_NODES)."""
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
-    nodes = visibility_nodes(start, goal, boxes, checker.tol, bounds)
-    if nodes.shape[0] > MAX_NODES:
+    pts, piece = edge_nodes(boxes, checker.tol, bounds)
+    if pts.shape[0] + 2 > MAX_NODES:
         return None
-    parent, _ = visibility_search(np.ascontiguousarray(nodes), boxes, float(checker.tol))
+    nodes = np.vstack([np.asarray(start, float), np.asarray(goal, float), pts])
+    parent, _ = visibility_search(nodes, boxes, float(checker.tol))
     if parent[1] < 0:
         return None
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(parent[chain[-1]]))
-    return nodes[chain[::-1]]
+    chain = chain[::-1]
+    return nodes[chain], [int(piece[c - 2]) for c in chain[1:-1]]
+
+
+def pulled(start, goal, pieces: list[int], checker: BoxChecker, bounds):
+    """The taut path on this sequence of edge pieces (core.taut's exact solve and local moves;
+    the visibility graph's bends are on the pieces already, so no slide is needed), or None."""
+    from core import taut
+
+    edges = taut._edges_of(checker.boxes, taut.LIFT, bounds)
+    seq: list[int] = []
+    for e in pieces:
+        if not seq or seq[-1] != e:
+            seq.append(e)
+    if not seq:
+        line = np.vstack([start, goal])
+        return taut.Taut(line, (), path_length(line), True)
+    seq, pts, length, ok = taut._refine(start, goal, edges, seq, checker)
+    return taut.Taut(pts, tuple(seq), length, True) if ok else None
 
 
 # ------------------------------------------------------------------------------------------
@@ -447,11 +479,17 @@ def first_answer(problem, seed: int, cfg: PlannerConfig, name: str, progress=Non
     how = "visibility"
     if box:
         ws = problem.scenario.workspace
-        waypoints = visibility_path(problem.start, problem.goal, problem.checker, (ws.min, ws.max))
+        bounds = (ws.min, ws.max)
+        found = visibility_path(problem.start, problem.goal, problem.checker, bounds)
+        if found is not None:
+            waypoints, pieces = found
+            taut = pulled(problem.start, problem.goal, pieces, problem.checker, bounds)
+            candidate = waypoints if taut is None else taut
     if waypoints is None:
         how = "astar"  # (the grid's graph is built here when the scene has boxes: rare)
         waypoints = problem.attach_ends(_grid_search(problem))
-    path, info = _final(problem, [waypoints], cfg)
+        candidate = waypoints
+    path, info = _final(problem, [candidate], cfg)
     runtime = time.perf_counter() - t0
     if progress is not None:
         progress(1, 1, path_length(path))

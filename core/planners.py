@@ -386,6 +386,14 @@ class AntColonyPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
+        # Anytime (`[planner] budget_s`, `--budget`): the default's answer first, then the colony
+        # until the budget ends; the shorter of the two verified paths (core.anyangle).
+        budget = float(cfg.budget_s)
+        first = None
+        if budget > 0:
+            from core import anyangle
+
+            first = anyangle.first_answer(problem, seed, cfg, self.name)
         n = grid.n_cells
         # eta^beta of every move of every cell: a function of the problem, kept with the grid.
         heur = heuristic_table(
@@ -441,7 +449,7 @@ class AntColonyPlanner:
             while done < cfg.iterations:
                 if cancel is not None and cancel():
                     raise Cancelled()
-                upto = min(cfg.iterations, done + BLOCK)
+                upto = min(cfg.iterations, done + (1 if first is not None else BLOCK))
                 run_iterations(
                     done,
                     upto,
@@ -489,8 +497,13 @@ class AntColonyPlanner:
                     corridors.offer(ant_len, ant_moves, ant_dirs)
                 if progress is not None:
                     for it in range(done, upto):
-                        progress(it + 1, cfg.iterations, conv_u[it] * unit)
+                        best = conv_u[it] * unit
+                        if first is not None and first.success:
+                            best = min(best, first.path_length)
+                        progress(it + 1, cfg.iterations, best)
                 done = upto
+                if first is not None and time.perf_counter() - t0 >= budget:
+                    break  # the budget is spent: the best so far
         convergence = conv_u * unit
         # The iteration that first reached the final best length (1-based).
         it_best = int(np.argmax(conv_u == state[2])) + 1 if math.isfinite(state[2]) else 0
@@ -500,6 +513,8 @@ class AntColonyPlanner:
             grid.neighbors, problem.start_cell, recent_dirs, recent_moves, recent_len
         )
         if not math.isfinite(state[2]):
+            if first is not None and first.success:
+                return _anytime(first, None, done, time.perf_counter() - t0)
             return failure(
                 self.name,
                 seed,
@@ -533,7 +548,7 @@ class AntColonyPlanner:
         else:
             path = smoothing.densify(waypoints, grid.resolution / 4)
         runtime = time.perf_counter() - t0
-        return finish(
+        result = finish(
             problem,
             self.name,
             seed,
@@ -544,6 +559,33 @@ class AntColonyPlanner:
             convergence,
             extra,
         )
+        if first is None:
+            return result
+        return _anytime(first, result, done, time.perf_counter() - t0)
+
+
+def _anytime(first: PlanResult, colony: PlanResult | None, done: int, runtime: float):
+    """The budgeted run's answer: the colony's verified path when it is shorter than the first
+    answer (the default's), else the first answer; `runtime` the whole budgeted run."""
+    from dataclasses import replace
+
+    keep = first
+    if colony is not None and colony.success and colony.path_length < first.path_length:
+        keep = colony
+    extra = dict(keep.extra)
+    extra.update(
+        budget_iterations=done,
+        anytime_from="colony" if keep is colony else "first answer",
+        first_answer_cm=round(first.path_length * 100, 6),
+    )
+    conv = colony.convergence if colony is not None else first.convergence
+    return replace(
+        keep,
+        algorithm=(colony or first).algorithm,
+        runtime_s=runtime,
+        extra=extra,
+        convergence=conv,
+    )
 
 
 class GridOptimumPlanner:

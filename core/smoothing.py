@@ -313,7 +313,7 @@ CLEARANCE_STEPS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2
 
 
 def taut_final(
-    candidates: list[np.ndarray],
+    candidates: list,
     checker: BoxChecker,
     resolution: float,
     clearance_weight: float = 0.0,
@@ -333,14 +333,18 @@ def taut_final(
     from core import taut
 
     # One candidate per side signature (which side of each box it passes), in the given order.
-    distinct: list[np.ndarray] = []
+    # (A candidate may come pulled taut already: a core.taut.Taut.)
+    distinct: list = []
     seen: set[bytes] = set()
     for c in candidates:
-        sig = taut.side_signature(c, checker.boxes)
+        sig = taut.side_signature(c.points if isinstance(c, taut.Taut) else c, checker.boxes)
         if sig not in seen and len(distinct) < CORRIDORS:
             seen.add(sig)
             distinct.append(c)
-    pulled = [taut.pull_taut(c, checker, resolution, bounds) for c in distinct]
+    pulled = [
+        c if isinstance(c, taut.Taut) else taut.pull_taut(c, checker, resolution, bounds)
+        for c in distinct
+    ]
     shortest = min(range(len(pulled)), key=lambda i: pulled[i].length)
     margins = [TAUT_MARGIN * resolution if margin is None else margin]
     if clearance_weight > 0:

@@ -49,6 +49,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=1, help="first seed (default 1)")
     p.add_argument("--no-plots", action="store_true", help="tables only")
     p.add_argument(
+        "--planners",
+        metavar="A,B,...",
+        help="only these planners' runs (e.g. astar,astar-taut,lazy-theta,esaco-fast,esaco)",
+    )
+    p.add_argument(
         "--from-runs",
         metavar="FILE",
         help="remake tables, plots and report from an earlier run's runs.jsonl (same options)",
@@ -77,6 +82,14 @@ def run(args: argparse.Namespace) -> int:
     from core.experiments.runner import ProgressBar
 
     cfg = BenchConfig.make(scenarios, runs=args.runs, seed=args.seed, quick=args.quick)
+    if args.planners:
+        from core.planners import planner_names
+
+        chosen = tuple(a.strip() for a in args.planners.split(",") if a.strip())
+        unknown = [a for a in chosen if a not in planner_names()]
+        if unknown or not chosen:
+            raise CliError(f"esaco bench: --planners: unknown planner {(unknown or [''])[0]!r}")
+        cfg.algorithms = chosen
     command = "esaco bench " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     n_tasks = len(build_tasks(cfg))
     shown = ProgressBar(n_tasks)

@@ -34,6 +34,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ants", type=int, help="override the number of ants m")
     p.add_argument("--iterations", type=int, help="override the number of iterations N")
     p.add_argument(
+        "--budget",
+        type=float,
+        metavar="SECONDS",
+        help="anytime colony (esaco, esaco-fast): search until SECONDS, keep the best verified path",
+    )
+    p.add_argument(
         "--json", action="store_true", help="print one JSON object per run, one per line"
     )
     p.add_argument(
@@ -70,6 +76,12 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.algorithm:
         overrides["algorithm"] = args.algorithm
+    if args.budget is not None:
+        if not (0 < args.budget <= 3600):
+            raise CliError(
+                f"esaco plan: --budget must be in (0, 3600] seconds, got {args.budget:g}"
+            )
+        overrides["budget_s"] = float(args.budget)
     if overrides:
         s = s.with_planner(**overrides)
     first = s.planner.seed if args.seed is None else args.seed

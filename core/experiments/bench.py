@@ -31,6 +31,9 @@ LABELS = {
     "eaco": "EACO",
     "esaco": "ESACO",
     "astar": "A*",
+    "astar-taut": "A* + taut",
+    "lazy-theta": "Lazy Theta*",
+    "esaco-fast": "esaco-fast (default)",
     "ga": "GA",
     "pso": "PSO",
     "gwo": "GWO",
@@ -40,6 +43,9 @@ LABELS = {
     "ompl-bitstar": "BIT*",
 }
 HEURISTICS = ("goal", "paper")
+# The any-angle comparison (docs/results.md, "Distance to the limit"): every seed of each, beside
+# ESACO (heuristic goal) and A*, with the exact optimum (core.experiments.optimum).
+ANYANGLE = ("astar", "astar-taut", "lazy-theta", "esaco-fast")
 # The sensitivity sweep (paper scene, ESACO, heuristic "goal"): PlannerConfig field -> values.
 SWEEP_FULL = {
     "omega": (0.0, 0.1, 0.3, 0.5, 0.7, 0.9),
@@ -133,6 +139,11 @@ def build_tasks(cfg: BenchConfig) -> list[Task]:
             if cfg.wants(alg):
                 for i, seed in enumerate(seeds, 1):
                     tasks.append(Task("table8", s.name, s, alg, LABELS[alg], seed, i))
+    for s in cfg.scenarios:
+        for alg in ANYANGLE:
+            if cfg.wants(alg):
+                for i, seed in enumerate(seeds, 1):
+                    tasks.append(Task("anyangle", s.name, s, alg, LABELS[alg], seed, i))
     for s in peer:
         if cfg.wants("astar"):
             tasks.append(Task("peers", s.name, s, "astar", "A*", cfg.seed, 1))
@@ -478,6 +489,7 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
     for s in cfg.scenarios:
         group_c = "paper" if s is cfg.paper_scene else "scenes"
         entries = [("astar", "peers", None, "-")]
+        entries += [(a, "anyangle", None, "-") for a in ANYANGLE[1:]]
         entries += [(a, group_c, "goal", "goal") for a in COLONY]
         entries += [(a, group_c, "paper", "paper") for a in COLONY]
         entries += [(a, "table8", None, "-") for a in METAHEURISTICS]
@@ -514,6 +526,7 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
             ("mean time/s",),
         )
     )
+    tables.append(anyangle_table(cfg, records))
     # Eq. 2: length against least clearance.
     rows = []
     for w in cfg.clearance_weights:
@@ -602,6 +615,76 @@ def make_tables(cfg: BenchConfig, records: list[dict]) -> list[Table]:
         )
     )
     return tables
+
+
+def anyangle_table(cfg: BenchConfig, records: list[dict]) -> Table:
+    """The any-angle planners, A* and ESACO on every scene: median length, its ratio to the exact
+    optimum of the problem they solve (the inflated boxes and the arm's tool boxes), median time
+    and its ratio to A*'s in the same run."""
+    from core.experiments.optimum import exact_optimum
+    from core.planners import make_problem
+
+    rows = []
+    for s in cfg.scenarios:
+        group_c = "paper" if s is cfg.paper_scene else "scenes"
+        entries = [(a, "anyangle", None) for a in ANYANGLE]
+        entries.insert(3, ("esaco", group_c, "goal"))
+        found = []
+        for alg, group, h in entries:
+            kw = dict(group=group, scene=s.name, algorithm=alg)
+            if h:
+                kw["heuristic"] = h
+            recs = _select(records, **kw)
+            if recs:
+                found.append((alg, recs))
+        if not found:
+            continue
+        checker = make_problem(s).checker
+        best = min((r["length_cm"] for _, recs in found for r in _ok(recs)), default=math.inf)
+        opt = math.nan
+        if hasattr(checker, "boxes") and not getattr(s, "meshes", ()) and math.isfinite(best):
+            ws = s.workspace
+            length, _ = exact_optimum(
+                s.start.position, s.goal.position, checker.boxes, (ws.min, ws.max), best / 100
+            )
+            opt = length * 100
+        t_astar = _median([r["runtime_s"] for alg, recs in found if alg == "astar" for r in recs])
+        for alg, recs in found:
+            ok = _ok(recs)
+            L = _median([r["length_cm"] for r in ok])
+            t = _median([r["runtime_s"] for r in recs])
+            rows.append(
+                [
+                    s.name,
+                    LABELS[alg],
+                    f"{len(ok)}/{len(recs)}",
+                    L,
+                    opt,
+                    L / opt if opt == opt and opt > 0 else math.nan,
+                    t,
+                    t / t_astar if t_astar > 0 else math.nan,
+                ]
+            )
+    return Table(
+        "anyangle",
+        "Any-angle planners beside ESACO: length against the exact optimum, time against A*",
+        [
+            "scene",
+            "planner",
+            "successes",
+            "median length/cm",
+            "exact optimum/cm",
+            "length / optimum",
+            "median time/s",
+            "time / A*",
+        ],
+        rows,
+        "Exact optimum: the edge-visibility graph of the inflated boxes (and the arm's tool "
+        "boxes) with sliding bends, inside the workspace (core.experiments.optimum); a clear "
+        "path is never shorter. Times: the planner's runtime_s, medians over the seeds, A* "
+        "of the same run. ESACO: heuristic goal, its runs of Tables 4/7.",
+        ("median time/s", "time / A*"),
+    )
 
 
 def _peer_row(scene: str, label: str, h: str, budget, recs: list[dict]) -> list:

@@ -260,6 +260,25 @@ def make_plots(cfg, records: list[dict], out: Path) -> tuple[list[tuple[str, Pat
         fig.tight_layout()
         images.append(("Sensitivity sweep", _save(fig, out / "sensitivity.png")))
 
+    # The any-angle comparison: length / exact optimum against time, a panel per scene.
+    from core.experiments.bench import anyangle_table
+
+    rows = anyangle_table(cfg, records).rows
+    scenes = list(dict.fromkeys(r[0] for r in rows))
+    if scenes:
+        fig, axes = plt.subplots(1, len(scenes), figsize=(4.5 * len(scenes), 3.4), squeeze=False)
+        for ax, sc in zip(axes[0], scenes):
+            for r in (r for r in rows if r[0] == sc):
+                ax.plot(r[6] * 1000, r[5], "o", ms=6, label=r[1])
+            ax.set_xscale("log")
+            ax.set_title(sc)
+            ax.set_xlabel("median time / ms")
+            ax.set_ylabel("median length / exact optimum")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        images.append(("Any-angle planners", _save(fig, out / "anyangle.png")))
+
     # Fig. 9 and Fig. 10: the arm along the best ACO/EACO/ESACO paths.
     best = {}
     for alg in COLONY:
