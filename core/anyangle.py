@@ -34,8 +34,9 @@ from core.scenario import PlannerConfig
 
 # Points placed along each free piece of a box edge, its two ends included (the visibility graph's
 # nodes); the taut stage then slides each bend to its optimum along the edge, so this sets which
-# corridor is picked, not how short it is. 4 finds the optimum's corridor on every shipped scene.
-EDGE_SAMPLES = 4
+# corridor is picked, not how short it is. 4 found the optimum's corridor on the shipped scenes
+# but not on 6 of 300 random two-box scenes (the property test); 10 on all of them.
+EDGE_SAMPLES = 6
 # How far above an edge the graph's nodes sit (metres): out of the touch tolerance (1e-9 m).
 NODE_LIFT = 1e-6
 # The room the final path's rounded corners use (metres; ESACO's is 1 % of the grid spacing):
@@ -484,7 +485,9 @@ def first_answer(problem, seed: int, cfg: PlannerConfig, name: str, progress=Non
         if found is not None:
             waypoints, pieces = found
             taut = pulled(problem.start, problem.goal, pieces, problem.checker, bounds)
-            candidate = waypoints if taut is None else taut
+            # (the local moves can stop in a longer sequence than the graph's: then the slide)
+            ok = taut is not None and taut.length <= path_length(waypoints)
+            candidate = taut if ok else waypoints
     if waypoints is None:
         how = "astar"  # (the grid's graph is built here when the scene has boxes: rare)
         waypoints = problem.attach_ends(_grid_search(problem))

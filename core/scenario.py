@@ -108,11 +108,16 @@ class Pose:
     orientation_rpy: Vec3 | None = None
 
 
+# The planner a scenario without `[planner] algorithm` gets (docs/algorithm.md, "Any-angle
+# planners and the default"): at the exact optimum at a fraction of the colony's time.
+DEFAULT_ALGORITHM = "esaco-fast"
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Planner parameters; the defaults are the paper's section 4.1 values."""
+    """Planner parameters; the colony's defaults are the paper's section 4.1 values."""
 
-    algorithm: str = "esaco"
+    algorithm: str = DEFAULT_ALGORITHM
     ants: int = 30
     iterations: int = 50
     alpha: float = 1.0

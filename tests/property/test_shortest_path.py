@@ -212,3 +212,70 @@ def test_esaco_final_path_is_within_half_a_percent_of_the_shortest_and_never_sho
     ratios = np.array(ratios)
     within = np.mean(ratios <= 0.005)
     assert within >= 0.9, f"only {within:.0%} within 0.5 %: excess {np.round(ratios * 100, 3)} %"
+
+
+# ------------------------------------------------------------------------------------------
+# The default planner (esaco-fast) against A* + taut and the exact optimum, on random scenes.
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_default_planner_is_clear_never_below_the_optimum_and_within_half_a_percent(seed):
+    """On a random scene of one or two boxes, the default planner's path is clear (independent
+    check), never shorter than the independent optimum (less its own sampling error, 1e-4) and
+    within 0.5 % of it (the optimum ignores the walls: a scene whose optimum leaves the
+    workspace is skipped)."""
+    from hypothesis import assume
+
+    from core.scenario import DEFAULT_ALGORITHM
+
+    scene = random_scene(np.random.default_rng(seed))
+    assume(scene is not None)
+    problem = make_problem(scene, arm=False)
+    assume(problem.grid.connected(problem.start_cell, problem.goal_cell))
+    fast = get_planner(DEFAULT_ALGORITHM).solve(problem, 1, scene.planner)
+    assert fast.success, fast.message
+    path_cm = fast.path / CM
+    boxes_cm = [(np.array(b.min) / CM, np.array(b.max) / CM) for b in scene.obstacles]
+    assert min_clearance_cm(path_cm, boxes_cm) > scene.workspace.clearance / CM - 1e-9
+    c = scene.workspace.clearance
+    inflated = [(np.array(b.min) - c, np.array(b.max) + c) for b in scene.obstacles]
+    best, pts = shortest_path(problem.start, problem.goal, inflated)
+    lo, hi = np.array(scene.workspace.min), np.array(scene.workspace.max)
+    assume(np.all(pts >= lo - 1e-12) and np.all(pts <= hi + 1e-12))  # the optimum stays inside
+    assert fast.path_length >= best * (1 - 1e-4)
+    assert fast.path_length <= 1.005 * best, (fast.path_length / best, scene)
+
+
+def test_default_planner_mostly_within_a_tenth_of_a_percent_and_no_longer_than_astar_taut():
+    """On 40 seeded random scenes: at least 90 % within 0.1 % of the optimum and at least 90 %
+    no longer than A* + taut (measured: 97 % and 98 % over 200 scenes; the rest is the
+    visibility graph's sampling picking a slightly longer corridor, up to 0.45 %)."""
+    from core.scenario import DEFAULT_ALGORITHM
+
+    rng = np.random.default_rng(20261225)
+    within, no_longer, n = 0, 0, 0
+    while n < 40:
+        scene = random_scene(rng)
+        if scene is None:
+            continue
+        problem = make_problem(scene, arm=False)
+        if not problem.grid.connected(problem.start_cell, problem.goal_cell):
+            continue
+        c = scene.workspace.clearance
+        inflated = [(np.array(b.min) - c, np.array(b.max) + c) for b in scene.obstacles]
+        best, pts = shortest_path(problem.start, problem.goal, inflated)
+        lo, hi = np.array(scene.workspace.min), np.array(scene.workspace.max)
+        if not (np.all(pts >= lo - 1e-12) and np.all(pts <= hi + 1e-12)):
+            continue
+        fast = get_planner(DEFAULT_ALGORITHM).solve(problem, 1, scene.planner)
+        ref = get_planner("astar-taut").solve(problem, 1, scene.planner)
+        assert fast.success and ref.success
+        n += 1
+        within += fast.path_length <= 1.001 * best
+        no_longer += fast.path_length <= ref.path_length + 1e-9
+    assert within >= 0.9 * n, f"{within}/{n} within 0.1 %"
+    assert no_longer >= 0.9 * n, f"{no_longer}/{n} no longer than A* + taut"
