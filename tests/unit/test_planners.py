@@ -159,3 +159,47 @@ def test_progress_is_reported_and_cancel_stops_the_run(paper):
 
     with pytest.raises(planners.Cancelled):
         planners.plan(paper, "esaco", cancel=cancel)
+
+
+def test_budgeted_colony_is_never_longer_than_the_default_first_answer():
+    """`[planner] budget_s`: the anytime colony returns a verified path no longer than the
+    default planner's answer, stops within the budget's iteration, and reports it."""
+    from pathlib import Path
+
+    from core import scenario as sc
+    from core.planners import get_planner, make_problem
+
+    root = Path(__file__).resolve().parents[2]
+    s = sc.load(root / "scenarios" / "paper-3-obstacles.toml")
+    s = s.with_planner(budget_s=0.05, algorithm="esaco")
+    p = make_problem(s, arm=False)
+    fast = get_planner("esaco-fast").solve(p, 1, s.planner.__class__(algorithm="esaco-fast"))
+    seen = []
+    r = get_planner("esaco").solve(p, 1, s.planner, progress=lambda i, n, b: seen.append(b))
+    assert r.success and r.collision_free
+    assert r.path_length <= fast.path_length + 1e-12
+    assert r.extra["anytime_from"] in ("colony", "first answer")
+    assert r.extra["first_answer_cm"] == round(fast.path_length * 100, 6)
+    assert seen and min(seen) <= fast.path_length + 1e-12  # progress reports the best so far
+    assert 1 <= r.extra["budget_iterations"] <= s.planner.iterations
+
+
+def test_any_angle_planners_return_clear_paths_no_longer_than_astar():
+    """astar-taut, lazy-theta and esaco-fast on the paper scene: clear, no longer than A*'s
+    grid path, and the default no longer than A* + taut."""
+    from pathlib import Path
+
+    from core import scenario as sc
+    from core.planners import get_planner, make_problem
+
+    root = Path(__file__).resolve().parents[2]
+    s = sc.load(root / "scenarios" / "paper-3-obstacles.toml")
+    p = make_problem(s, arm=False)
+    out = {
+        a: get_planner(a).solve(p, 1, s.planner)
+        for a in ("astar", "astar-taut", "lazy-theta", "esaco-fast")
+    }
+    for a, r in out.items():
+        assert r.success and p.checker.path_free(r.path), a
+        assert r.path_length <= out["astar"].path_length + 1e-9, a
+    assert out["esaco-fast"].path_length <= out["astar-taut"].path_length + 1e-9
