@@ -591,7 +591,7 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
         if all(v is not None for v in values.values()):
             planner = PlannerConfig(**values)  # type: ignore[arg-type]
             deposit = (1 - planner.rho) * planner.q - planner.theta**2
-            if planner.algorithm in ("eaco", "esaco") and deposit <= 0:
+            if planner.algorithm in ("eaco", "esaco", "esaco-fast") and deposit <= 0:
                 c.add(
                     "planner.theta",
                     f"(1 - rho) * q - theta^2 = {deposit:g} <= 0: Eq. 15 would deposit no pheromone",

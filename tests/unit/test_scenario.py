@@ -39,7 +39,8 @@ def test_paper_scenes_load_with_published_sizes():
     assert s.start.position == pytest.approx((0.01, 0.10, 0.01))
     assert s.goal.position == pytest.approx((0.21, 0.08, 0.12))
     assert s.workspace.clearance == pytest.approx(0.005)
-    assert s.planner == sc.PlannerConfig()  # the paper's section 4.1 defaults
+    # the paper's section 4.1 defaults; the paper scene names its planner (esaco)
+    assert s.planner == sc.PlannerConfig(algorithm="esaco")
 
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
