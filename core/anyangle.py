@@ -44,6 +44,11 @@ NODE_LIFT = 1e-6
 FINAL_MARGIN = 5e-5
 # The largest visibility graph the default builds (nodes); beyond it, A* + taut.
 MAX_NODES = 20000
+# Other corridors: through nodes whose best path is within this fraction of the shortest, at
+# most CORRIDOR_CANDIDATES corridors in all, on at most MAX_VIA_NODES nodes (else the first).
+VIA_SLACK = 0.01
+CORRIDOR_CANDIDATES = 3
+MAX_VIA_NODES = 1500
 
 
 @numba.njit(cache=True, inline="always")
@@ -157,6 +162,55 @@ def visibility_search(nodes, boxes, tol):
 
 
 @numba.njit(cache=True)
+def visibility_matrix(nodes, boxes, tol, bound):
+    """(n, n) lengths of the clear segments between nodes, inf where blocked or where no path from
+    nodes[0] to nodes[1] through that segment can be as short as `bound` (the ellipse test)."""
+    n = nodes.shape[0]
+    w = np.full((n, n), np.inf)
+    ds = np.empty(n)
+    dg = np.empty(n)
+    for i in range(n):
+        ds[i] = _dist(nodes, i, 0)
+        dg[i] = _dist(nodes, i, 1)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = _dist(nodes, i, j)
+            if min(ds[i] + dg[j], ds[j] + dg[i]) + d > bound:
+                continue
+            if _free(nodes, i, j, boxes, tol):
+                w[i, j] = d
+                w[j, i] = d
+    return w
+
+
+@numba.njit(cache=True)
+def dense_dijkstra(w, src):
+    """Shortest distances and predecessors from `src` on the dense graph `w` (O(n^2), no heap:
+    the pruned graphs have a few hundred nodes)."""
+    n = w.shape[0]
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    dist[src] = 0.0
+    for _ in range(n):
+        u = -1
+        best = np.inf
+        for v in range(n):
+            if not done[v] and dist[v] < best:
+                best = dist[v]
+                u = v
+        if u < 0:
+            break
+        done[u] = True
+        for v in range(n):
+            c = best + w[u, v]
+            if c < dist[v]:
+                dist[v] = c
+                pred[v] = u
+    return dist, pred
+
+
+@numba.njit(cache=True)
 def lazy_theta(neighbors, step_length, coords, start, goal, boxes, tol):
     """3D Lazy Theta* on the grid (its free cells and moves), line of sight the exact segment test
     against `boxes` grown by `tol`. Returns parent (N,): follow it from `goal` to `start`
@@ -248,6 +302,19 @@ def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple[np.ndarray, np.nd
 def visibility_path(start, goal, checker: BoxChecker, bounds):
     """The shortest clear polyline from start to goal through the visibility graph's nodes and the
     edge pieces its bends lie on: (points, pieces), or None (no path, or more than MAX_NODES)."""
+    found = _graph(start, goal, checker, bounds)
+    if found is None:
+        return None
+    nodes, piece, parent = found
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(parent[chain[-1]]))
+    chain = chain[::-1]
+    return nodes[chain], [int(piece[c]) for c in chain[1:-1]]
+
+
+def _graph(start, goal, checker: BoxChecker, bounds):
+    """(nodes, piece of each node (-1 for the ends), the lazy search's parents) or None."""
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
     pts, piece = edge_nodes(boxes, checker.tol, bounds)
     if pts.shape[0] + 2 > MAX_NODES:
@@ -256,11 +323,58 @@ def visibility_path(start, goal, checker: BoxChecker, bounds):
     parent, _ = visibility_search(nodes, boxes, float(checker.tol))
     if parent[1] < 0:
         return None
+    return nodes, np.r_[-1, -1, piece], parent
+
+
+def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray, list[int]]]:
+    """Up to CORRIDOR_CANDIDATES polylines through the visibility graph in distinct corridors
+    (core.taut.side_signature), shortest first: the graph's shortest path, then the shortest
+    path through each node whose best path through it is within VIA_SLACK of the shortest (the
+    sampled graph ranks two corridors within its sampling error either way; pulled taut, the
+    shorter wins). Only nodes and segments that can lie on a path that short are tested."""
+    from core import taut
+
+    found = _graph(start, goal, checker, bounds)
+    if found is None:
+        return []
+    nodes, piece, parent = found
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(parent[chain[-1]]))
     chain = chain[::-1]
-    return nodes[chain], [int(piece[c - 2]) for c in chain[1:-1]]
+    first = nodes[chain]
+    out = [(first, [int(piece[c]) for c in chain[1:-1]])]
+    bound = path_length(first) * (1.0 + VIA_SLACK)
+    near = np.linalg.norm(nodes - nodes[0], axis=1) + np.linalg.norm(nodes - nodes[1], axis=1)
+    keep = np.flatnonzero(near <= bound)  # 0 and 1 are kept (their sum is the straight line)
+    if keep.shape[0] > MAX_VIA_NODES:
+        return out
+    sub = np.ascontiguousarray(nodes[keep])
+    boxes = np.ascontiguousarray(checker.boxes, np.float64)
+    w = visibility_matrix(sub, boxes, float(checker.tol), bound)
+    d0, p0 = dense_dijkstra(w, 0)
+    d1, p1 = dense_dijkstra(w, 1)
+    via = d0 + d1
+    seen = {taut.side_signature(first, boxes)}
+    for v in np.argsort(via, kind="stable"):
+        if len(out) >= CORRIDOR_CANDIDATES or not via[v] <= bound:
+            break
+        if v < 2:
+            continue
+        a = [int(v)]
+        while a[-1] != 0:
+            a.append(int(p0[a[-1]]))
+        b = [int(v)]
+        while b[-1] != 1:
+            b.append(int(p1[b[-1]]))
+        idx = a[::-1] + b[1:]
+        pts = sub[idx]
+        sig = taut.side_signature(pts, boxes)
+        if sig in seen:
+            continue
+        seen.add(sig)
+        out.append((pts, [int(piece[keep[i]]) for i in idx[1:-1]]))
+    return out
 
 
 def pulled(start, goal, pieces: list[int], checker: BoxChecker, bounds):
@@ -460,6 +574,10 @@ class FastPlanner:
         return first_answer(problem, seed, cfg, self.name, progress)
 
 
+def _length(c) -> float:
+    return c.length if hasattr(c, "length") else path_length(c)
+
+
 def _renamed(result, name: str):
     from dataclasses import replace
 
@@ -481,18 +599,22 @@ def first_answer(problem, seed: int, cfg: PlannerConfig, name: str, progress=Non
     if box:
         ws = problem.scenario.workspace
         bounds = (ws.min, ws.max)
-        found = visibility_path(problem.start, problem.goal, problem.checker, bounds)
-        if found is not None:
-            waypoints, pieces = found
+        found = corridors(problem.start, problem.goal, problem.checker, bounds)
+        candidates = []
+        for pts, pieces in found:
             taut = pulled(problem.start, problem.goal, pieces, problem.checker, bounds)
             # (the local moves can stop in a longer sequence than the graph's: then the slide)
-            ok = taut is not None and taut.length <= path_length(waypoints)
-            candidate = taut if ok else waypoints
+            ok = taut is not None and taut.length <= path_length(pts)
+            candidates.append(taut if ok else pts)
+        if found:
+            waypoints = found[0][0]
+            # the shortest first: taut_final keeps one per corridor and picks the shortest
+            candidate = sorted(candidates, key=_length)
     if waypoints is None:
         how = "astar"  # (the grid's graph is built here when the scene has boxes: rare)
         waypoints = problem.attach_ends(_grid_search(problem))
-        candidate = waypoints
-    path, info = _final(problem, [candidate], cfg)
+        candidate = [waypoints]
+    path, info = _final(problem, candidate, cfg)
     runtime = time.perf_counter() - t0
     if progress is not None:
         progress(1, 1, path_length(path))
@@ -518,6 +640,7 @@ def warm_up() -> None:
     boxes = np.array([[0.4, 0.4, 0.4, 0.6, 0.6, 0.6]])
     nodes = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.39, 0.39, 0.61]])
     visibility_search(nodes, boxes, 1e-9)
+    dense_dijkstra(visibility_matrix(nodes, boxes, 1e-9, 10.0), 0)
     nb = np.array([[1, -1], [0, 2], [1, -1]], dtype=np.int32)
     lazy_theta(nb, np.ones(2), nodes[[0, 2, 1]], 0, 2, boxes, 1e-9)
     smoothing.densify(nodes, 0.5)

@@ -606,8 +606,12 @@ class GridOptimumPlanner:
         progress: Progress | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> PlanResult:
-        from core import smoothing
+        from core import anyangle, smoothing
 
+        # Per-grid work off the clock, as every planner's (the reachable set, the sparse graph,
+        # scipy's import): the first run in a process costs what the next ones do.
+        prep = anyangle._prepare(problem, graph=True)
+        dijkstra = anyangle.dijkstra
         t0 = time.perf_counter()
         grid = problem.grid
         if not grid.connected(problem.start_cell, problem.goal_cell):
@@ -617,8 +621,6 @@ class GridOptimumPlanner:
                 "no path: the goal cannot be reached from the start on the grid",
                 time.perf_counter() - t0,
             )
-        from scipy.sparse.csgraph import dijkstra  # loaded by the grid optimum alone
-
         dist, pred = dijkstra(
             grid.graph, directed=True, indices=problem.start_cell, return_predecessors=True
         )
@@ -640,6 +642,7 @@ class GridOptimumPlanner:
             runtime,
             1,
             np.array([path_length(waypoints)]),
+            {"prepare_s": round(prep, 6)},
         )
 
 
