@@ -5,8 +5,8 @@
 - `lazy-theta`: 3D Lazy Theta* (Nash, Koenig and Tovey, AAAI 2010) on the same grid and moves,
   its line of sight the exact segment test against the same inflated boxes.
 - `esaco-fast`, the default: the shortest path of the box edges' visibility graph (the start, the
-  goal and points along every free piece of every inflated box's edges; searched lazily, each
-  segment tested when the search takes it), pulled taut by the same final stage. It sees every
+  goal and points along every free piece of every inflated box's edges; A*, each segment
+  tested when it would improve a node), pulled taut by the same final stage. It sees every
   corridor the boxes leave, which the grid's optimum (one corridor) and the colony (the corridors
   its ants happen to walk) do not. Where the obstacles are not boxes (meshes) it is A* + the
   paper's smoothing. With `[planner] budget_s` the ESACO colony searches on after it for the
@@ -101,10 +101,11 @@ def _dist(pts, i, j):
 @numba.njit(cache=True)
 def visibility_search(nodes, boxes, tol):
     """Shortest path from nodes[0] to nodes[1] on the complete graph of `nodes` whose edges are the
-    clear segments: lazy A* (each segment assumed clear when relaxed, tested when its end is taken
-    from the queue; a blocked one is replaced by the best clear one from a closed node, and the
-    node goes back in the queue if that costs more). Exact for this graph with the straight-line
-    heuristic. Returns (parent, g): parent[1] < 0 when the goal is not reached."""
+    clear segments: A* with the straight-line heuristic, a segment tested only when it would
+    improve its end's cost (a lazy variant, testing when the end leaves the queue and repairing,
+    was 3-12x slower on the paper scenes with the arm's tool boxes: most first guesses were
+    blocked; it was faster only on the large cell, 0.25 against 2.6 ms). Returns (parent, g):
+    parent[1] < 0 when the goal is not reached."""
     n = nodes.shape[0]
     g = np.full(n, np.inf)
     h = np.empty(n)
@@ -112,39 +113,13 @@ def visibility_search(nodes, boxes, tol):
         h[i] = _dist(nodes, i, 1)
     parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.bool_)
-    order = np.empty(n, np.int64)
-    n_closed = 0
     g[0] = 0.0
     heap = [(h[0], np.int64(0))]
-    cost = np.empty(n)
     while len(heap) > 0:
         f, u = heapq.heappop(heap)
         if closed[u] or f != g[u] + h[u]:
             continue  # stale entry
-        if u != 0 and not _free(nodes, parent[u], u, boxes, tol):
-            # Repair: the cheapest clear segment from a closed node (tested cheapest first).
-            for k in range(n_closed):
-                w = order[k]
-                cost[k] = g[w] + _dist(nodes, w, u)
-            idx = np.argsort(cost[:n_closed])
-            best = np.inf
-            bp = -1
-            for k in idx:
-                w = order[k]
-                if _free(nodes, w, u, boxes, tol):
-                    best = cost[k]
-                    bp = w
-                    break
-            g[u] = best
-            parent[u] = bp
-            if bp < 0:
-                continue  # unreachable from the closed set; a later node may relax it again
-            if best + h[u] > f:
-                heapq.heappush(heap, (best + h[u], u))
-                continue
         closed[u] = True
-        order[n_closed] = u
-        n_closed += 1
         if u == 1:
             break
         gu = g[u]
@@ -152,7 +127,7 @@ def visibility_search(nodes, boxes, tol):
             if closed[v]:
                 continue
             c = gu + _dist(nodes, u, v)
-            if c < g[v]:
+            if c < g[v] and _free(nodes, u, v, boxes, tol):
                 g[v] = c
                 parent[v] = u
                 heapq.heappush(heap, (c + h[v], v))
@@ -162,32 +137,13 @@ def visibility_search(nodes, boxes, tol):
 
 
 @numba.njit(cache=True)
-def visibility_matrix(nodes, boxes, tol, bound):
-    """(n, n) lengths of the clear segments between nodes, inf where blocked or where no path from
-    nodes[0] to nodes[1] through that segment can be as short as `bound` (the ellipse test)."""
+def _dijkstra_from(nodes, src, boxes, tol, bound, ds, dg, seen):
+    """Dijkstra from `src` on the complete graph of clear segments (O(n^2), no heap: the pruned
+    graphs have a few hundred nodes). A segment is tested only when it would improve its end and
+    the path through it could be no longer than `bound` (its cost so far plus the straight line
+    on, ds and dg being the distances to the start and the goal); `seen` (n, n) int8 keeps the answers between the two searches (0 not
+    tested, 1 clear, 2 blocked)."""
     n = nodes.shape[0]
-    w = np.full((n, n), np.inf)
-    ds = np.empty(n)
-    dg = np.empty(n)
-    for i in range(n):
-        ds[i] = _dist(nodes, i, 0)
-        dg[i] = _dist(nodes, i, 1)
-    for i in range(n):
-        for j in range(i + 1, n):
-            d = _dist(nodes, i, j)
-            if min(ds[i] + dg[j], ds[j] + dg[i]) + d > bound:
-                continue
-            if _free(nodes, i, j, boxes, tol):
-                w[i, j] = d
-                w[j, i] = d
-    return w
-
-
-@numba.njit(cache=True)
-def dense_dijkstra(w, src):
-    """Shortest distances and predecessors from `src` on the dense graph `w` (O(n^2), no heap:
-    the pruned graphs have a few hundred nodes)."""
-    n = w.shape[0]
     dist = np.full(n, np.inf)
     pred = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
@@ -203,11 +159,37 @@ def dense_dijkstra(w, src):
             break
         done[u] = True
         for v in range(n):
-            c = best + w[u, v]
-            if c < dist[v]:
+            if done[v]:
+                continue
+            d = _dist(nodes, u, v)
+            c = best + d
+            # (the rest of a path through v is at least the straight line from v to the other end)
+            if c >= dist[v] or c + (dg[v] if src == 0 else ds[v]) > bound:
+                continue
+            if seen[u, v] == 0:
+                ok = _free(nodes, u, v, boxes, tol)
+                seen[u, v] = 1 if ok else 2
+                seen[v, u] = seen[u, v]
+            if seen[u, v] == 1:
                 dist[v] = c
                 pred[v] = u
     return dist, pred
+
+
+@numba.njit(cache=True)
+def via_distances(nodes, boxes, tol, bound):
+    """The shortest distances (and predecessors) from nodes[0] and from nodes[1] to every node,
+    over clear segments that can lie on a path no longer than `bound`."""
+    n = nodes.shape[0]
+    ds = np.empty(n)
+    dg = np.empty(n)
+    for i in range(n):
+        ds[i] = _dist(nodes, i, 0)
+        dg[i] = _dist(nodes, i, 1)
+    seen = np.zeros((n, n), np.int8)
+    d0, p0 = _dijkstra_from(nodes, 0, boxes, tol, bound, ds, dg, seen)
+    d1, p1 = _dijkstra_from(nodes, 1, boxes, tol, bound, ds, dg, seen)
+    return d0, p0, d1, p1
 
 
 @numba.njit(cache=True)
@@ -351,9 +333,7 @@ def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray
         return out
     sub = np.ascontiguousarray(nodes[keep])
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
-    w = visibility_matrix(sub, boxes, float(checker.tol), bound)
-    d0, p0 = dense_dijkstra(w, 0)
-    d1, p1 = dense_dijkstra(w, 1)
+    d0, p0, d1, p1 = via_distances(sub, boxes, float(checker.tol), bound)
     via = d0 + d1
     seen = {taut.side_signature(first, boxes)}
     for v in np.argsort(via, kind="stable"):
@@ -432,13 +412,18 @@ def _final(problem, candidates: list[np.ndarray], cfg: PlannerConfig) -> tuple[n
 
 
 def _prepare(problem, graph: bool) -> float:
-    """Per-grid work off the clock, as the colony's (`Grid.reachable`): the reachable set and, for
-    the grid searches, the grid's sparse graph; the kernels loaded. Returns its seconds."""
+    """Per-scene work off the clock, as the colony's (`Grid.reachable`): the reachable set and,
+    for the grid searches, the grid's sparse graph, for the visibility graph the boxes' edge
+    pieces and nodes; the kernels loaded. Returns its seconds (`prepare_s` in the JSON)."""
     t = time.perf_counter()
     warm_up()
     problem.grid.reachable(problem.start_cell, compiled=True)
     if graph:
         problem.grid.graph  # noqa: B018 (a cached property: built once per grid)
+    elif isinstance(problem.checker, BoxChecker):
+        # The scene's edge pieces and their nodes (kept per boxes and workspace, like the grid)
+        ws = problem.scenario.workspace
+        edge_nodes(problem.checker.boxes, problem.checker.tol, (ws.min, ws.max))
     return time.perf_counter() - t
 
 
@@ -640,7 +625,7 @@ def warm_up() -> None:
     boxes = np.array([[0.4, 0.4, 0.4, 0.6, 0.6, 0.6]])
     nodes = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.39, 0.39, 0.61]])
     visibility_search(nodes, boxes, 1e-9)
-    dense_dijkstra(visibility_matrix(nodes, boxes, 1e-9, 10.0), 0)
+    via_distances(nodes, boxes, 1e-9, 10.0)
     nb = np.array([[1, -1], [0, 2], [1, -1]], dtype=np.int32)
     lazy_theta(nb, np.ones(2), nodes[[0, 2, 1]], 0, 2, boxes, 1e-9)
     smoothing.densify(nodes, 0.5)
