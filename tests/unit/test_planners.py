@@ -203,3 +203,33 @@ def test_any_angle_planners_return_clear_paths_no_longer_than_astar():
         assert r.success and p.checker.path_free(r.path), a
         assert r.path_length <= out["astar"].path_length + 1e-9, a
     assert out["esaco-fast"].path_length <= out["astar-taut"].path_length + 1e-9
+
+
+def test_plan_budget_flag_runs_the_anytime_colony_and_refuses_a_bad_budget():
+    """`esaco plan --budget S`: the JSON says which answer was kept; a budget <= 0 is a one-line
+    error, exit 2."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    paper = root / "scenarios" / "paper-3-obstacles.toml"
+
+    def esaco(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "esaco_tui.cli", *map(str, args)],
+            capture_output=True,
+            text=True,
+            cwd=root,
+            timeout=300,
+        )
+
+    p = esaco("plan", paper, "-a", "esaco", "--budget", "0.05", "--json")
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout.splitlines()[0])
+    assert r["success"] and r["anytime_from"] in ("colony", "first answer")
+    assert r["path_length_cm"] <= r["first_answer_cm"] + 1e-9
+    bad = esaco("plan", paper, "--budget", "-1")
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and "--budget" in bad.stderr
