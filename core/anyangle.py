@@ -39,6 +39,8 @@ from core.scenario import PlannerConfig
 EDGE_SAMPLES = 6
 # How far above an edge the graph's nodes sit (metres): out of the touch tolerance (1e-9 m).
 NODE_LIFT = 1e-6
+# ... and no two nearer than the workspace's diagonal over this.
+NODE_SPACING = 60.0
 # The room the final path's rounded corners use (metres; ESACO's is 1 % of the grid spacing):
 # fixed, so the excess over the optimum it costs (about 0.02 %) does not grow with the spacing.
 FINAL_MARGIN = 5e-5
@@ -127,7 +129,8 @@ def visibility_search(nodes, boxes, tol):
             if closed[v]:
                 continue
             c = gu + _dist(nodes, u, v)
-            if c < g[v] and _free(nodes, u, v, boxes, tol):
+            # (and only when it could still lead to a path shorter than the goal's best so far)
+            if c < g[v] and c + h[v] < g[1] and _free(nodes, u, v, boxes, tol):
                 g[v] = c
                 parent[v] = u
                 heapq.heappush(heap, (c + h[v], v))
@@ -268,9 +271,17 @@ def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple[np.ndarray, np.nd
     if hit is not None:
         return hit
     edges = taut._edges_of(boxes, taut.LIFT, bounds)
-    s = np.linspace(0.0, 1.0, EDGE_SAMPLES)
-    pts = (edges.a[:, None, :] + s[None, :, None] * edges.d[:, None, :]).reshape(-1, 3)
-    piece = np.repeat(np.arange(edges.a.shape[0]), EDGE_SAMPLES)
+    # Per piece: EDGE_SAMPLES points, fewer on a short piece (at least its two ends), so that no
+    # two are nearer than 1/NODE_SPACING of the workspace's diagonal.
+    lo, hi = (np.zeros(3), np.ones(3)) if bounds is None else map(np.asarray, bounds)
+    spacing = float(np.linalg.norm(np.asarray(hi, float) - np.asarray(lo, float))) / NODE_SPACING
+    lengths = np.linalg.norm(edges.d, axis=1)
+    counts = np.clip(np.ceil(lengths / spacing).astype(np.int64) + 1, 2, EDGE_SAMPLES)
+    piece = np.repeat(np.arange(edges.a.shape[0]), counts)
+    start = np.cumsum(counts) - counts
+    k = np.arange(piece.shape[0]) - np.repeat(start, counts)
+    s = k / (counts[piece] - 1.0) if piece.shape[0] else np.zeros(0)
+    pts = edges.a[piece] + s[:, None] * edges.d[piece]
     keep = BoxChecker(boxes, (), tol).points_free(pts) if pts.shape[0] else np.zeros(0, bool)
     out = (np.ascontiguousarray(pts[keep]), piece[keep])
     for a in out:
