@@ -48,7 +48,7 @@ FINAL_MARGIN = 5e-5
 MAX_NODES = 20000
 # Other corridors: through nodes whose best path is within this fraction of the shortest, at
 # most CORRIDOR_CANDIDATES corridors in all, on at most MAX_VIA_NODES nodes (else the first).
-VIA_SLACK = 0.01
+VIA_SLACK = 0.005
 CORRIDOR_CANDIDATES = 3
 MAX_VIA_NODES = 1500
 
@@ -100,8 +100,24 @@ def _dist(pts, i, j):
     return math.sqrt(x * x + y * y + z * z)
 
 
+@numba.njit(cache=True, inline="always")
+def _tangent(nodes, nrm, u, v):
+    """Can a shortest path bend at node u (on a box edge) and go on to v? Only if the segment's
+    line touches the box at u without entering it (taut): not when it leaves into the quadrant
+    beyond both faces that meet at the edge (d . n1 > 0 and d . n2 > 0), where a path would be
+    shorter cutting past the edge. nrm[u] holds the two faces' outward normals; zeros (the start,
+    the goal, the ends of a piece) allow every segment."""
+    a = 0.0
+    b = 0.0
+    for k in range(3):
+        d = nodes[v, k] - nodes[u, k]
+        a += d * nrm[u, k]
+        b += d * nrm[u, 3 + k]
+    return not (a > 1e-12 and b > 1e-12)
+
+
 @numba.njit(cache=True)
-def visibility_search(nodes, boxes, tol):
+def visibility_search(nodes, nrm, boxes, tol):
     """Shortest path from nodes[0] to nodes[1] on the complete graph of `nodes` whose edges are the
     clear segments: A* with the straight-line heuristic, a segment tested only when it would
     improve its end's cost (a lazy variant, testing when the end leaves the queue and repairing,
@@ -130,7 +146,13 @@ def visibility_search(nodes, boxes, tol):
                 continue
             c = gu + _dist(nodes, u, v)
             # (and only when it could still lead to a path shorter than the goal's best so far)
-            if c < g[v] and c + h[v] < g[1] and _free(nodes, u, v, boxes, tol):
+            if (
+                c < g[v]
+                and c + h[v] < g[1]
+                and _tangent(nodes, nrm, u, v)
+                and _tangent(nodes, nrm, v, u)
+                and _free(nodes, u, v, boxes, tol)
+            ):
                 g[v] = c
                 parent[v] = u
                 heapq.heappush(heap, (c + h[v], v))
@@ -140,7 +162,7 @@ def visibility_search(nodes, boxes, tol):
 
 
 @numba.njit(cache=True)
-def _dijkstra_from(nodes, src, boxes, tol, bound, ds, dg, seen):
+def _dijkstra_from(nodes, nrm, src, boxes, tol, bound, ds, dg, seen):
     """Dijkstra from `src` on the complete graph of clear segments (O(n^2), no heap: the pruned
     graphs have a few hundred nodes). A segment is tested only when it would improve its end and
     the path through it could be no longer than `bound` (its cost so far plus the straight line
@@ -170,7 +192,11 @@ def _dijkstra_from(nodes, src, boxes, tol, bound, ds, dg, seen):
             if c >= dist[v] or c + (dg[v] if src == 0 else ds[v]) > bound:
                 continue
             if seen[u, v] == 0:
-                ok = _free(nodes, u, v, boxes, tol)
+                ok = (
+                    _tangent(nodes, nrm, u, v)
+                    and _tangent(nodes, nrm, v, u)
+                    and _free(nodes, u, v, boxes, tol)
+                )
                 seen[u, v] = 1 if ok else 2
                 seen[v, u] = seen[u, v]
             if seen[u, v] == 1:
@@ -180,7 +206,7 @@ def _dijkstra_from(nodes, src, boxes, tol, bound, ds, dg, seen):
 
 
 @numba.njit(cache=True)
-def via_distances(nodes, boxes, tol, bound):
+def via_distances(nodes, nrm, boxes, tol, bound):
     """The shortest distances (and predecessors) from nodes[0] and from nodes[1] to every node,
     over clear segments that can lie on a path no longer than `bound`."""
     n = nodes.shape[0]
@@ -190,8 +216,8 @@ def via_distances(nodes, boxes, tol, bound):
         ds[i] = _dist(nodes, i, 0)
         dg[i] = _dist(nodes, i, 1)
     seen = np.zeros((n, n), np.int8)
-    d0, p0 = _dijkstra_from(nodes, 0, boxes, tol, bound, ds, dg, seen)
-    d1, p1 = _dijkstra_from(nodes, 1, boxes, tol, bound, ds, dg, seen)
+    d0, p0 = _dijkstra_from(nodes, nrm, 0, boxes, tol, bound, ds, dg, seen)
+    d1, p1 = _dijkstra_from(nodes, nrm, 1, boxes, tol, bound, ds, dg, seen)
     return d0, p0, d1, p1
 
 
@@ -259,11 +285,11 @@ def lazy_theta(neighbors, step_length, coords, start, goal, boxes, tol):
 _NODES: dict = {}
 
 
-def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple[np.ndarray, np.ndarray]:
+def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple:
     """The visibility graph's nodes on the boxes: EDGE_SAMPLES points along every free piece of
     every box edge inside `bounds` (core.taut's pieces, lifted taut.LIFT off the box, cut where
     they run inside another box or leave the workspace), those clear of every box; and the piece
-    each lies on. They depend on the boxes and the workspace alone: kept for a few scenes."""
+    each lies on, and its edge's two face normals (zeros at a piece's ends). They depend on the boxes and the workspace alone: kept for a few scenes."""
     from core import taut
 
     key = (np.ascontiguousarray(boxes, np.float64).tobytes(), float(tol), repr(bounds))
@@ -282,8 +308,15 @@ def edge_nodes(boxes: np.ndarray, tol: float, bounds) -> tuple[np.ndarray, np.nd
     k = np.arange(piece.shape[0]) - np.repeat(start, counts)
     s = k / (counts[piece] - 1.0) if piece.shape[0] else np.zeros(0)
     pts = edges.a[piece] + s[:, None] * edges.d[piece]
+    # The outward normals of the two faces meeting at each interior sample's edge (_tangent).
+    nrm = np.zeros((pts.shape[0], 6))
+    inner = (k > 0) & (k < counts[piece] - 1) if piece.shape[0] else np.zeros(0, bool)
+    for i in np.flatnonzero(inner):
+        _, axis, code = edges.ids[piece[i]]
+        nrm[i, (axis + 1) % 3] = 1.0 if code & 1 else -1.0
+        nrm[i, 3 + (axis + 2) % 3] = 1.0 if code & 2 else -1.0
     keep = BoxChecker(boxes, (), tol).points_free(pts) if pts.shape[0] else np.zeros(0, bool)
-    out = (np.ascontiguousarray(pts[keep]), piece[keep])
+    out = (np.ascontiguousarray(pts[keep]), piece[keep], np.ascontiguousarray(nrm[keep]))
     for a in out:
         a.setflags(write=False)
     if len(_NODES) >= 8:
@@ -298,7 +331,7 @@ def visibility_path(start, goal, checker: BoxChecker, bounds):
     found = _graph(start, goal, checker, bounds)
     if found is None:
         return None
-    nodes, piece, parent = found
+    nodes, piece, parent, _ = found
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(parent[chain[-1]]))
@@ -309,14 +342,15 @@ def visibility_path(start, goal, checker: BoxChecker, bounds):
 def _graph(start, goal, checker: BoxChecker, bounds):
     """(nodes, piece of each node (-1 for the ends), the lazy search's parents) or None."""
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
-    pts, piece = edge_nodes(boxes, checker.tol, bounds)
+    pts, piece, nrm = edge_nodes(boxes, checker.tol, bounds)
     if pts.shape[0] + 2 > MAX_NODES:
         return None
     nodes = np.vstack([np.asarray(start, float), np.asarray(goal, float), pts])
-    parent, _ = visibility_search(nodes, boxes, float(checker.tol))
+    nrm = np.vstack([np.zeros((2, 6)), nrm])
+    parent, _ = visibility_search(nodes, nrm, boxes, float(checker.tol))
     if parent[1] < 0:
         return None
-    return nodes, np.r_[-1, -1, piece], parent
+    return nodes, np.r_[-1, -1, piece], parent, nrm
 
 
 def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray, list[int]]]:
@@ -330,7 +364,7 @@ def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray
     found = _graph(start, goal, checker, bounds)
     if found is None:
         return []
-    nodes, piece, parent = found
+    nodes, piece, parent, nrm = found
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(parent[chain[-1]]))
@@ -344,7 +378,9 @@ def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray
         return out
     sub = np.ascontiguousarray(nodes[keep])
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
-    d0, p0, d1, p1 = via_distances(sub, boxes, float(checker.tol), bound)
+    d0, p0, d1, p1 = via_distances(
+        sub, np.ascontiguousarray(nrm[keep]), boxes, float(checker.tol), bound
+    )
     via = d0 + d1
     seen = {taut.side_signature(first, boxes)}
     for v in np.argsort(via, kind="stable"):
@@ -635,8 +671,9 @@ def warm_up() -> None:
     planners.warm_up()  # the colony's, the taut stage's and the slab test's kernels
     boxes = np.array([[0.4, 0.4, 0.4, 0.6, 0.6, 0.6]])
     nodes = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.39, 0.39, 0.61]])
-    visibility_search(nodes, boxes, 1e-9)
-    via_distances(nodes, boxes, 1e-9, 10.0)
+    nrm = np.zeros((3, 6))
+    visibility_search(nodes, nrm, boxes, 1e-9)
+    via_distances(nodes, nrm, boxes, 1e-9, 10.0)
     nb = np.array([[1, -1], [0, 2], [1, -1]], dtype=np.int32)
     lazy_theta(nb, np.ones(2), nodes[[0, 2, 1]], 0, 2, boxes, 1e-9)
     smoothing.densify(nodes, 0.5)
