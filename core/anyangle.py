@@ -47,10 +47,9 @@ FINAL_MARGIN = 5e-5
 # The largest visibility graph the default builds (nodes); beyond it, A* + taut.
 MAX_NODES = 20000
 # Other corridors: through nodes whose best path is within this fraction of the shortest, at
-# most CORRIDOR_CANDIDATES corridors in all, on at most MAX_VIA_NODES nodes (else the first).
+# most CORRIDOR_CANDIDATES corridors in all.
 VIA_SLACK = 0.005
 CORRIDOR_CANDIDATES = 3
-MAX_VIA_NODES = 1500
 
 
 @numba.njit(cache=True, inline="always")
@@ -117,38 +116,41 @@ def _tangent(nodes, nrm, u, v):
 
 
 @numba.njit(cache=True)
-def visibility_search(nodes, nrm, boxes, tol):
-    """Shortest path from nodes[0] to nodes[1] on the complete graph of `nodes` whose edges are the
-    clear segments: A* with the straight-line heuristic, a segment tested only when it would
-    improve its end's cost (a lazy variant, testing when the end leaves the queue and repairing,
-    was 3-12x slower on the paper scenes with the arm's tool boxes: most first guesses were
-    blocked; it was faster only on the large cell, 0.25 against 2.6 ms). Returns (parent, g):
-    parent[1] < 0 when the goal is not reached."""
+def visibility_search(nodes, nrm, boxes, tol, src, dst, slack):
+    """Shortest paths from nodes[src] on the complete graph of `nodes` whose edges are the clear,
+    taut segments (`_tangent`): A* toward nodes[dst] with the straight-line heuristic, a segment
+    tested only when it would improve its end's cost and could still lead to a path within
+    (1 + slack) of the best to dst so far; after dst it goes on until the queue's least cost
+    passes (1 + slack) times dst's, so the distance of every node whose best path src -> node ->
+    dst is that short is exact. (A lazy variant, testing a segment when its end leaves the
+    queue and repairing, was 3-12x slower on the paper scenes with the arm's tool boxes: most
+    first guesses were blocked.) Returns (parent, dist): dist inf where not settled, parent[dst]
+    < 0 when dst is not reached."""
     n = nodes.shape[0]
     g = np.full(n, np.inf)
     h = np.empty(n)
     for i in range(n):
-        h[i] = _dist(nodes, i, 1)
+        h[i] = _dist(nodes, i, dst)
     parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.bool_)
-    g[0] = 0.0
-    heap = [(h[0], np.int64(0))]
+    g[src] = 0.0
+    heap = [(h[src], np.int64(src))]
+    grow = 1.0 + slack
     while len(heap) > 0:
         f, u = heapq.heappop(heap)
         if closed[u] or f != g[u] + h[u]:
             continue  # stale entry
+        if f > g[dst] * grow:
+            break  # every node that can lie on a path this short is settled
         closed[u] = True
-        if u == 1:
-            break
         gu = g[u]
         for v in range(n):
             if closed[v]:
                 continue
             c = gu + _dist(nodes, u, v)
-            # (and only when it could still lead to a path shorter than the goal's best so far)
             if (
                 c < g[v]
-                and c + h[v] < g[1]
+                and c + h[v] <= g[dst] * grow
                 and _tangent(nodes, nrm, u, v)
                 and _tangent(nodes, nrm, v, u)
                 and _free(nodes, u, v, boxes, tol)
@@ -156,69 +158,12 @@ def visibility_search(nodes, nrm, boxes, tol):
                 g[v] = c
                 parent[v] = u
                 heapq.heappush(heap, (c + h[v], v))
-    if not closed[1]:
-        parent[1] = -1
-    return parent, g
-
-
-@numba.njit(cache=True)
-def _dijkstra_from(nodes, nrm, src, boxes, tol, bound, ds, dg, seen):
-    """Dijkstra from `src` on the complete graph of clear segments (O(n^2), no heap: the pruned
-    graphs have a few hundred nodes). A segment is tested only when it would improve its end and
-    the path through it could be no longer than `bound` (its cost so far plus the straight line
-    on, ds and dg being the distances to the start and the goal); `seen` (n, n) int8 keeps the answers between the two searches (0 not
-    tested, 1 clear, 2 blocked)."""
-    n = nodes.shape[0]
-    dist = np.full(n, np.inf)
-    pred = np.full(n, -1, np.int64)
-    done = np.zeros(n, np.bool_)
-    dist[src] = 0.0
-    for _ in range(n):
-        u = -1
-        best = np.inf
-        for v in range(n):
-            if not done[v] and dist[v] < best:
-                best = dist[v]
-                u = v
-        if u < 0:
-            break
-        done[u] = True
-        for v in range(n):
-            if done[v]:
-                continue
-            d = _dist(nodes, u, v)
-            c = best + d
-            # (the rest of a path through v is at least the straight line from v to the other end)
-            if c >= dist[v] or c + (dg[v] if src == 0 else ds[v]) > bound:
-                continue
-            if seen[u, v] == 0:
-                ok = (
-                    _tangent(nodes, nrm, u, v)
-                    and _tangent(nodes, nrm, v, u)
-                    and _free(nodes, u, v, boxes, tol)
-                )
-                seen[u, v] = 1 if ok else 2
-                seen[v, u] = seen[u, v]
-            if seen[u, v] == 1:
-                dist[v] = c
-                pred[v] = u
-    return dist, pred
-
-
-@numba.njit(cache=True)
-def via_distances(nodes, nrm, boxes, tol, bound):
-    """The shortest distances (and predecessors) from nodes[0] and from nodes[1] to every node,
-    over clear segments that can lie on a path no longer than `bound`."""
-    n = nodes.shape[0]
-    ds = np.empty(n)
-    dg = np.empty(n)
     for i in range(n):
-        ds[i] = _dist(nodes, i, 0)
-        dg[i] = _dist(nodes, i, 1)
-    seen = np.zeros((n, n), np.int8)
-    d0, p0 = _dijkstra_from(nodes, nrm, 0, boxes, tol, bound, ds, dg, seen)
-    d1, p1 = _dijkstra_from(nodes, nrm, 1, boxes, tol, bound, ds, dg, seen)
-    return d0, p0, d1, p1
+        if not closed[i]:
+            g[i] = np.inf
+    if not closed[dst]:
+        parent[dst] = -1
+    return parent, g
 
 
 @numba.njit(cache=True)
@@ -331,7 +276,7 @@ def visibility_path(start, goal, checker: BoxChecker, bounds):
     found = _graph(start, goal, checker, bounds)
     if found is None:
         return None
-    nodes, piece, parent, _ = found
+    nodes, piece, parent, _, _ = found
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(parent[chain[-1]]))
@@ -339,18 +284,19 @@ def visibility_path(start, goal, checker: BoxChecker, bounds):
     return nodes[chain], [int(piece[c]) for c in chain[1:-1]]
 
 
-def _graph(start, goal, checker: BoxChecker, bounds):
-    """(nodes, piece of each node (-1 for the ends), the lazy search's parents) or None."""
+def _graph(start, goal, checker: BoxChecker, bounds, slack: float = 0.0):
+    """(nodes, piece of each node (-1 for the ends), parents and distances from the start, the
+    nodes' face normals) or None."""
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
     pts, piece, nrm = edge_nodes(boxes, checker.tol, bounds)
     if pts.shape[0] + 2 > MAX_NODES:
         return None
     nodes = np.vstack([np.asarray(start, float), np.asarray(goal, float), pts])
     nrm = np.vstack([np.zeros((2, 6)), nrm])
-    parent, _ = visibility_search(nodes, nrm, boxes, float(checker.tol))
+    parent, dist = visibility_search(nodes, nrm, boxes, float(checker.tol), 0, 1, slack)
     if parent[1] < 0:
         return None
-    return nodes, np.r_[-1, -1, piece], parent, nrm
+    return nodes, np.r_[-1, -1, piece], parent, dist, nrm
 
 
 def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray, list[int]]]:
@@ -358,29 +304,25 @@ def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray
     (core.taut.side_signature), shortest first: the graph's shortest path, then the shortest
     path through each node whose best path through it is within VIA_SLACK of the shortest (the
     sampled graph ranks two corridors within its sampling error either way; pulled taut, the
-    shorter wins). Only nodes and segments that can lie on a path that short are tested."""
+    shorter wins): the distances from the start (the first search, gone on past the goal) and
+    from the goal (the same search the other way). Only segments that can lie on a path that
+    short are tested."""
     from core import taut
 
-    found = _graph(start, goal, checker, bounds)
+    found = _graph(start, goal, checker, bounds, VIA_SLACK)
     if found is None:
         return []
-    nodes, piece, parent, nrm = found
+    nodes, piece, p0, d0, nrm = found
     chain = [1]
     while chain[-1] != 0:
-        chain.append(int(parent[chain[-1]]))
+        chain.append(int(p0[chain[-1]]))
     chain = chain[::-1]
     first = nodes[chain]
     out = [(first, [int(piece[c]) for c in chain[1:-1]])]
-    bound = path_length(first) * (1.0 + VIA_SLACK)
-    near = np.linalg.norm(nodes - nodes[0], axis=1) + np.linalg.norm(nodes - nodes[1], axis=1)
-    keep = np.flatnonzero(near <= bound)  # 0 and 1 are kept (their sum is the straight line)
-    if keep.shape[0] > MAX_VIA_NODES:
-        return out
-    sub = np.ascontiguousarray(nodes[keep])
+    bound = d0[1] * (1.0 + VIA_SLACK)
     boxes = np.ascontiguousarray(checker.boxes, np.float64)
-    d0, p0, d1, p1 = via_distances(
-        sub, np.ascontiguousarray(nrm[keep]), boxes, float(checker.tol), bound
-    )
+    # The same search from the goal: p1 leads each node on toward the goal.
+    p1, d1 = visibility_search(nodes, nrm, boxes, float(checker.tol), 1, 0, VIA_SLACK)
     via = d0 + d1
     seen = {taut.side_signature(first, boxes)}
     for v in np.argsort(via, kind="stable"):
@@ -395,12 +337,12 @@ def corridors(start, goal, checker: BoxChecker, bounds) -> list[tuple[np.ndarray
         while b[-1] != 1:
             b.append(int(p1[b[-1]]))
         idx = a[::-1] + b[1:]
-        pts = sub[idx]
+        pts = nodes[idx]
         sig = taut.side_signature(pts, boxes)
         if sig in seen:
             continue
         seen.add(sig)
-        out.append((pts, [int(piece[keep[i]]) for i in idx[1:-1]]))
+        out.append((pts, [int(piece[i]) for i in idx[1:-1]]))
     return out
 
 
@@ -671,9 +613,7 @@ def warm_up() -> None:
     planners.warm_up()  # the colony's, the taut stage's and the slab test's kernels
     boxes = np.array([[0.4, 0.4, 0.4, 0.6, 0.6, 0.6]])
     nodes = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.39, 0.39, 0.61]])
-    nrm = np.zeros((3, 6))
-    visibility_search(nodes, nrm, boxes, 1e-9)
-    via_distances(nodes, nrm, boxes, 1e-9, 10.0)
+    visibility_search(nodes, np.zeros((3, 6)), boxes, 1e-9, 0, 1, 0.01)
     nb = np.array([[1, -1], [0, 2], [1, -1]], dtype=np.int32)
     lazy_theta(nb, np.ones(2), nodes[[0, 2, 1]], 0, 2, boxes, 1e-9)
     smoothing.densify(nodes, 0.5)
