@@ -252,8 +252,8 @@ def test_default_planner_is_clear_never_below_the_optimum_and_within_half_a_perc
 
 def test_default_planner_mostly_within_a_tenth_of_a_percent_and_no_longer_than_astar_taut():
     """On 40 seeded random scenes: at least 90 % within 0.1 % of the optimum and at least 90 %
-    no longer than A* + taut (measured: 97 % and 98 % over 200 scenes; the rest is the
-    visibility graph's sampling picking a slightly longer corridor, up to 0.45 %)."""
+    no longer than A* + taut (measured on the first 300 seeds' 200 scenes: all but 2 and all but 1;
+    those pass through the crease where two boxes overlap, docs/algorithm.md, "Known limits")."""
     from core.scenario import DEFAULT_ALGORITHM
 
     rng = np.random.default_rng(20261225)
