@@ -49,6 +49,7 @@ MAX_ANTS = 10_000
 MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations
 MAX_SEED = 2**63 - 1  # seeds are 0..2^63-1 (a numpy/numba int64)
+MAX_BUDGET_S = 3600.0  # [planner] budget_s: an hour at most
 MAX_COORD_M = 1000.0  # |any coordinate|, the clearance and the part's size, in metres
 MAX_PART_MASS_KG = 1e4  # the part's mass (the paper arm carries 3 kg; the energy stays finite)
 MIN_RESOLUTION_M = 1e-5  # the grid spacing, in metres (0.001 cm)
@@ -108,11 +109,16 @@ class Pose:
     orientation_rpy: Vec3 | None = None
 
 
+# The planner a scenario without `[planner] algorithm` gets (docs/algorithm.md, "Any-angle
+# planners and the default"): at the exact optimum at a fraction of the colony's time.
+DEFAULT_ALGORITHM = "esaco-fast"
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Planner parameters; the defaults are the paper's section 4.1 values."""
+    """Planner parameters; the colony's defaults are the paper's section 4.1 values."""
 
-    algorithm: str = "esaco"
+    algorithm: str = DEFAULT_ALGORITHM
     ants: int = 30
     iterations: int = 50
     alpha: float = 1.0
@@ -130,6 +136,9 @@ class PlannerConfig:
     final: str = "taut"
     # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
     clearance_weight: float = 0.0
+    # Anytime: seconds the colony may search (0: its iterations, as the paper); the best verified
+    # path when it ends, never longer than the default's first answer (core.anyangle).
+    budget_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -590,11 +599,12 @@ def parse(data: dict, source: str | os.PathLike | None = None) -> Scenario:
             clearance_weight=c.number(
                 pt, "clearance_weight", "planner", d.clearance_weight, lo=0.0
             ),
+            budget_s=c.number(pt, "budget_s", "planner", d.budget_s, lo=0.0, hi=MAX_BUDGET_S),
         )
         if all(v is not None for v in values.values()):
             planner = PlannerConfig(**values)  # type: ignore[arg-type]
             deposit = (1 - planner.rho) * planner.q - planner.theta**2
-            if planner.algorithm in ("eaco", "esaco") and deposit <= 0:
+            if planner.algorithm in ("eaco", "esaco", "esaco-fast") and deposit <= 0:
                 c.add(
                     "planner.theta",
                     f"(1 - rho) * q - theta^2 = {deposit:g} <= 0: Eq. 15 would deposit no pheromone",

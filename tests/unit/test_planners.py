@@ -159,3 +159,77 @@ def test_progress_is_reported_and_cancel_stops_the_run(paper):
 
     with pytest.raises(planners.Cancelled):
         planners.plan(paper, "esaco", cancel=cancel)
+
+
+def test_budgeted_colony_is_never_longer_than_the_default_first_answer():
+    """`[planner] budget_s`: the anytime colony returns a verified path no longer than the
+    default planner's answer, stops within the budget's iteration, and reports it."""
+    from pathlib import Path
+
+    from core import scenario as sc
+    from core.planners import get_planner, make_problem
+
+    root = Path(__file__).resolve().parents[2]
+    s = sc.load(root / "scenarios" / "paper-3-obstacles.toml")
+    s = s.with_planner(budget_s=0.05, algorithm="esaco")
+    p = make_problem(s, arm=False)
+    fast = get_planner("esaco-fast").solve(p, 1, s.planner.__class__(algorithm="esaco-fast"))
+    seen = []
+    r = get_planner("esaco").solve(p, 1, s.planner, progress=lambda i, n, b: seen.append(b))
+    assert r.success and r.collision_free
+    assert r.path_length <= fast.path_length + 1e-12
+    assert r.extra["anytime_from"] in ("colony", "first answer")
+    assert r.extra["first_answer_cm"] == round(fast.path_length * 100, 6)
+    assert seen and min(seen) <= fast.path_length + 1e-12  # progress reports the best so far
+    assert 1 <= r.extra["budget_iterations"] <= s.planner.iterations
+
+
+def test_any_angle_planners_return_clear_paths_no_longer_than_astar():
+    """astar-taut, lazy-theta and esaco-fast on the paper scene: clear, no longer than A*'s
+    grid path, and the default no longer than A* + taut."""
+    from pathlib import Path
+
+    from core import scenario as sc
+    from core.planners import get_planner, make_problem
+
+    root = Path(__file__).resolve().parents[2]
+    s = sc.load(root / "scenarios" / "paper-3-obstacles.toml")
+    p = make_problem(s, arm=False)
+    out = {
+        a: get_planner(a).solve(p, 1, s.planner)
+        for a in ("astar", "astar-taut", "lazy-theta", "esaco-fast")
+    }
+    for a, r in out.items():
+        assert r.success and p.checker.path_free(r.path), a
+        assert r.path_length <= out["astar"].path_length + 1e-9, a
+    assert out["esaco-fast"].path_length <= out["astar-taut"].path_length + 1e-9
+
+
+def test_plan_budget_flag_runs_the_anytime_colony_and_refuses_a_bad_budget():
+    """`esaco plan --budget S`: the JSON says which answer was kept; a budget <= 0 is a one-line
+    error, exit 2."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    paper = root / "scenarios" / "paper-3-obstacles.toml"
+
+    def esaco(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "esaco_tui.cli", *map(str, args)],
+            capture_output=True,
+            text=True,
+            cwd=root,
+            timeout=300,
+        )
+
+    p = esaco("plan", paper, "-a", "esaco", "--budget", "0.05", "--json")
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout.splitlines()[0])
+    assert r["success"] and r["anytime_from"] in ("colony", "first answer")
+    assert r["path_length_cm"] <= r["first_answer_cm"] + 1e-9
+    bad = esaco("plan", paper, "--budget", "-1")
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and "--budget" in bad.stderr
