@@ -77,6 +77,9 @@ class DrivenApp(EsacoApp):
         await self._until(
             lambda: board.telemetry is not None and board.telemetry.state == "MOVING", 30, "move"
         )
+        # A second of motion (the whole is about 3 s) before the test ends the app, so the board
+        # recording holds several STATUS readings beside the commanded samples on a busy machine.
+        await asyncio.sleep(1.0)
         self.note("moving")
         await self._until(lambda: not board.session.connected, 60, "fault")
         if self.board_session.board is None and board.telemetry is None:
