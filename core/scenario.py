@@ -29,6 +29,7 @@ from core.schema import (  # noqa: F401 (the declaration; its names are this mod
     BAD,
     BETA_SCALES,
     DEAD_ENDS,
+    DEFAULT_ALGORITHM,
     FINALS,
     FORMAT,
     HEURISTICS,
@@ -123,8 +124,8 @@ _PLANNER = {k.name: k.default for k in keys_of("planner")}  # the declared defau
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Planner parameters; the defaults (declared in core.schema) are the paper's section 4.1
-    values."""
+    """Planner parameters, with the defaults declared in core.schema: the colony's are the
+    paper's section 4.1 values."""
 
     algorithm: str = _PLANNER["algorithm"]
     ants: int = _PLANNER["ants"]
@@ -144,7 +145,8 @@ class PlannerConfig:
     final: str = _PLANNER["final"]
     # Eq. 2: minimise length - clearance_weight * least clearance (0: length alone).
     clearance_weight: float = _PLANNER["clearance_weight"]
-    # Anytime: seconds the colony may search (0: its iterations, as the paper).
+    # Anytime: seconds the colony may search (0: its iterations, as the paper); the best verified
+    # path when it ends, never longer than the default's first answer (core.anyangle).
     budget_s: float = _PLANNER["budget_s"]
 
 

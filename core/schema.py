@@ -54,7 +54,9 @@ MAX_THETA = 1e3
 MAX_ANGLE_DEG = 3600.0  # an orientation's roll, pitch, yaw (ten turns: any typed angle)
 MAX_JOINTS = 7  # a URDF chain's joints (core.arm.urdf.MAX_JOINTS)
 
-DEFAULT_ALGORITHM = "esaco"  # a scenario without `[planner] algorithm`
+# The planner a scenario without `[planner] algorithm` gets (docs/algorithm.md, "Any-angle
+# planners and the default"): at the exact optimum at a fraction of the colony's time.
+DEFAULT_ALGORITHM = "esaco-fast"
 REQUIRED = object()  # a key's default when the file must give it
 BAD = object()  # the value of a key that had a problem (its issue is recorded)
 

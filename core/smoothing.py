@@ -196,8 +196,8 @@ def clamped_spline(ctrl: np.ndarray, x: np.ndarray) -> np.ndarray:
 
     Written out so that the planner needs no scipy: importing scipy.interpolate (with the
     scipy.special, linalg, optimize and sparse it brings) costs 0.3-0.6 s of a cold `esaco plan`,
-    for one cubic segment per corner, and without it the arm stage's libraries load in a second
-    process while the planner runs (esaco_tui/overlap.py). It is scipy's own arithmetic, step
+    for one cubic segment per corner, which a plan without an arm stage then never pays. It is
+    scipy's own arithmetic, step
     for step: de Boor's recursion as scipy's `_deBoor_D` runs it on this knot vector (every
     knot difference is 1.0, the interval is always t[k] <= x <= t[k + 1]), then the sum of
     `evaluate_spline` from 0.0, control point by control point;
@@ -313,34 +313,40 @@ CLEARANCE_STEPS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2
 
 
 def taut_final(
-    candidates: list[np.ndarray],
+    candidates: list,
     checker: BoxChecker,
     resolution: float,
     clearance_weight: float = 0.0,
     degree: int = 3,
     bounds=None,
+    margin: float | None = None,
 ) -> tuple[np.ndarray, dict]:
     """ESACO's final path with `final = "taut"`: each candidate (clear polylines, the colony's
     best first) is pulled taut (core.taut), the shortest corridor is kept, widened by the margin
     the Eq. 2 objective chooses (minimise length - clearance_weight * margin; with weight 0 the
     smallest margin, TAUT_MARGIN), and its corners are rounded within that margin.
 
-    Bends stay inside `bounds` ((lo, hi) of the workspace). Returns (dense path, info) with
+    Bends stay inside `bounds` ((lo, hi) of the workspace); `margin` (metres) replaces the
+    smallest margin, TAUT_MARGIN grid spacings (core.anyangle's planners: a fixed one). Returns (dense path, info) with
     info's keys for the run's JSON. Never returns a path that touches `checker`'s boxes when the
     first candidate is clear."""
     from core import taut
 
     # One candidate per side signature (which side of each box it passes), in the given order.
-    distinct: list[np.ndarray] = []
+    # (A candidate may come pulled taut already: a core.taut.Taut.)
+    distinct: list = []
     seen: set[bytes] = set()
     for c in candidates:
-        sig = taut.side_signature(c, checker.boxes)
+        sig = taut.side_signature(c.points if isinstance(c, taut.Taut) else c, checker.boxes)
         if sig not in seen and len(distinct) < CORRIDORS:
             seen.add(sig)
             distinct.append(c)
-    pulled = [taut.pull_taut(c, checker, resolution, bounds) for c in distinct]
+    pulled = [
+        c if isinstance(c, taut.Taut) else taut.pull_taut(c, checker, resolution, bounds)
+        for c in distinct
+    ]
     shortest = min(range(len(pulled)), key=lambda i: pulled[i].length)
-    margins = [TAUT_MARGIN * resolution]
+    margins = [TAUT_MARGIN * resolution if margin is None else margin]
     if clearance_weight > 0:
         margins += [s * resolution for s in CLEARANCE_STEPS]
     # Eq. 2 as a weighted objective: length - weight * margin over every corridor and margin
