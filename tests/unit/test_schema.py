@@ -242,3 +242,43 @@ def test_every_scenario_the_loader_takes_is_valid_for_the_json_schema():
 
     check()
     assert taken  # the strategy does make valid scenes
+
+
+URDF_SCENE = ROOT / "scenarios" / "so100-desk.toml"
+HOSTILE = st.one_of(
+    st.sampled_from([None, "", "x", True, 0, -1, 1e308, -1e308, 5e-324, math.inf, math.nan,
+                     2**63, -(2**63) - 1, [], [1, 2], [1, 2, 3], ["a", "b", "c"], [math.nan] * 3,
+                     [1e308] * 7, [0] * 8, {}, {"a": 1}, [[1, 2, 3]]]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(),
+    st.text(max_size=8),
+    st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=8),
+)  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from([k for k in schema.KEYS if k.kind != "const"]), value=HOSTILE)
+def test_a_hostile_value_at_any_declared_key_gets_one_line_issues_never_a_crash(key, value):
+    """Every key of the declaration (the URDF arm's and its gripper's in a scene with a URDF
+    arm), given any value: a scenario, or ScenarioError issues of one line each under the keys of
+    the file; nothing else is ever raised."""
+    urdf = key.table.startswith("arm") and key.variant == "urdf"
+    base = URDF_SCENE if urdf else ROOT / "scenarios" / "paper-3-obstacles.toml"
+    doc = tomllib.loads(base.read_text())
+    *tables, name = key.path.replace("obstacles[]", "obstacles").split(".")
+    t = doc
+    for part in tables:
+        t = t.setdefault(part, {}) if part != "obstacles" else t[part][0]
+    if key.table == "obstacles" and key.variant == "mesh":
+        t.clear()
+        t.update({"mesh": "meshes/fixture.stl", "position": [12, 12, 0]})
+    if value is None:
+        t.pop(name, None)
+    else:
+        t[name] = value
+    try:
+        sc.parse(doc, base)
+    except sc.ScenarioError as e:
+        assert e.issues
+        for line in e.lines():
+            assert "\n" not in line and line.startswith(f"{base}: ")
