@@ -82,7 +82,12 @@ def _serve(jobs, out, cancel, plugins: Sequence[str]) -> None:
     while True:
         job = jobs.get()
         if job is None:
-            return
+            # Anything still queued reaches the app, then the child ends without the
+            # interpreter's teardown (about 0.9 s with numba and pinocchio loaded), which the
+            # app's quit would otherwise wait for (PlanningProcess._close_process).
+            out.close()
+            out.join_thread()
+            os._exit(0)
         kind, ident, args = job
         if kind == "warm":
             # the cancel flag, set while warming, means a plan is waiting (PlanningProcess._call)
