@@ -69,6 +69,122 @@ class Planner(Protocol):
     ) -> PlanResult: ...
 
 
+@runtime_checkable
+class ArmCollider(Protocol):
+    """The whole arm against one scene's obstacles (base frame, metres), made by
+    `Arm.collision`. A distance the collision library answers that is negative or not finite is
+    a contact (fail closed), never a clearance."""
+
+    def sweep(self, q: np.ndarray, stop: bool = True, delta: np.ndarray | None = None) -> tuple:
+        """Clearances of the configurations q (K, n), in order: (clearances (K,), the index of
+        the first that touches or None, its hit or None); with `stop`, the clearances stop
+        before the first that touches. `delta` (K - 1,), how far any point of the arm can move
+        between neighbours, lets a checker leave a clearance as a lower bound where it cannot
+        change which intervals `core.arm.pipeline.check_path` halves nor the least clearance."""
+        ...
+
+    def hits(self, q: np.ndarray, todo: np.ndarray) -> np.ndarray:
+        """Whether the arm touches at each configuration of q (K, n) where `todo` (K,) (False
+        elsewhere); the allowed-cell mask's query."""
+        ...
+
+    def probe(self, q: np.ndarray) -> tuple:
+        """(hit or None, clearance) at one configuration (clearance 0 with a hit)."""
+        ...
+
+    def check(self, q: np.ndarray):
+        """The hit at one configuration, or None."""
+        ...
+
+
+@runtime_checkable
+class Arm(Protocol):
+    """One arm: a kinematic chain with its limits, IK, motion bound, collision geometry and
+    dynamics (MoveIt's RobotModel with a kinematics plug-in). Base frame, SI units; n joints.
+
+    Every stage takes an `Arm` and nothing else of it: the allowed-cell mask (`ik_batch`,
+    `collision` with a margin), the tool boxes (`tool_bodies`), the arm stage (`solve_path`,
+    `fk`, `collision`, `torques`), the grasp check (`jaws`, `max_load`), the board motion
+    (`actuators`, the limits). `core.arm.preset.ArmPreset` (a D-H table, its analytic
+    spherical-wrist IK and capsule envelopes) and `core.arm.urdf.UrdfArm` (pinocchio's model of
+    a URDF, its numerical IK, the URDF's collision elements) implement it."""
+
+    name: str
+    source: str
+    joint_names: tuple[str, ...]
+    lower: np.ndarray  # (n,) rad
+    upper: np.ndarray
+    max_speed: np.ndarray  # (n,) rad/s
+    max_accel: np.ndarray  # (n,) rad/s^2
+    home: tuple[float, ...]  # rad
+    working_radius: float  # m: no TCP farther from the base origin (Eqs. 7-8)
+    max_tcp_speed: float
+    max_tcp_accel: float
+    max_energy: float  # J, E_max of Eq. 5
+    max_load: float  # kg
+    actuators: str  # the board's actuator profile (a path), "" for none
+
+    @property
+    def dof(self) -> int: ...
+
+    @property
+    def jaws(self):
+        """The gripper's jaws for the grasp check (jaw_min, jaw_max, grip_force, friction,
+        mass...), or None when the arm's file gives none."""
+        ...
+
+    def fk(self, q) -> np.ndarray:
+        """TCP poses (..., 4, 4) for q (..., n)."""
+        ...
+
+    def within_limits(self, q) -> np.ndarray: ...
+
+    def ik_nearest(self, T: np.ndarray, ref) -> np.ndarray | None:
+        """A solution within the limits for the TCP pose T (4x4), the one nearest `ref`."""
+        ...
+
+    def ik_batch(self, R: np.ndarray, p: np.ndarray, ref) -> tuple[np.ndarray, np.ndarray]:
+        """`ik_nearest` for K poses (rotations (K, 3, 3), positions (K, 3)): (q (K, n), ok (K,))."""
+        ...
+
+    def solve_path(self, points: np.ndarray, rots) -> tuple:
+        """Joint configurations along TCP points with orientations `rots` on one continuous
+        branch: (u (M,) positions along the points' index, q (M, n), index of the first point
+        it cannot follow or None)."""
+        ...
+
+    def motion_bound(self) -> np.ndarray:
+        """rho (n,): a change dq moves no point of the arm by more than sum_i |dq_i| rho_i."""
+        ...
+
+    def reach_at(self, q) -> np.ndarray:
+        """r (n,): no point of the arm is farther than r_j from joint j's axis at any of the
+        configurations q (F, n) (the executed-motion check's tolerance)."""
+        ...
+
+    def collision(self, scene, margin: float = 0.0) -> ArmCollider:
+        """The arm against `scene`'s obstacles; `margin` grows the links (not the parts fixed to
+        the tool, which the tool boxes keep clear) for the allowed-cell mask."""
+        ...
+
+    def tool_bodies(self) -> dict[str, np.ndarray]:
+        """Corners (8, 3) of each part rigidly fixed to the tool, in the TCP frame (the tool
+        boxes of core.arm.mask)."""
+        ...
+
+    def torques(self, q, qd, qdd, payload_kg: float = 0.0) -> np.ndarray:
+        """Joint torques (K, n) by inverse dynamics, the payload a point mass at the TCP."""
+        ...
+
+    def with_limits(self, lower, upper, max_speed) -> Arm:
+        """The same arm with these joint ranges and speed limits (the board's, when tighter)."""
+        ...
+
+    def cache_inputs(self) -> tuple:
+        """Everything the arm is made from, for core.cache keys."""
+        ...
+
+
 def _frozen_array(a, dtype=np.float64) -> np.ndarray:
     out = np.array(a, dtype=dtype, copy=True)
     out.setflags(write=False)
@@ -84,11 +200,13 @@ class ArmTrajectory:
 
     t: np.ndarray  # (N,) s
     q: np.ndarray  # (N, n_joints) rad
-    joint_names: tuple[str, ...] = JOINT_NAMES
+    joint_names: tuple[str, ...] = ()  # default: q1, q2, ... one per column of q
 
     def __post_init__(self) -> None:
         t = _frozen_array(self.t)
         q = _frozen_array(self.q)
+        if not self.joint_names and q.ndim == 2:
+            object.__setattr__(self, "joint_names", tuple(f"q{i + 1}" for i in range(q.shape[1])))
         if t.ndim != 1 or len(t) < 2:
             raise ValueError(f"ArmTrajectory: t must be (N,) with N >= 2, got shape {t.shape}")
         if q.ndim != 2 or q.shape != (len(t), len(self.joint_names)):
@@ -116,7 +234,8 @@ class ArmTrajectory:
         return np.degrees(self.q)
 
     def to_json(self) -> dict:
-        """The CLI's `joint_trajectory` (docs/cli.md): `t_s` and `q_deg` (six angles per sample)."""
+        """The CLI's `joint_trajectory` (docs/cli.md): `t_s` and `q_deg` (one angle per joint
+        per sample)."""
         return {
             "t_s": [round(float(v), 9) for v in self.t],
             "q_deg": [[round(math.degrees(float(a)), 6) for a in row] for row in self.q],
@@ -153,6 +272,7 @@ class Motion:
     stretch: float  # time scale the board's limits needed beyond the plan's timing (1 = none)
     profile: str  # the actuator profile whose limits were applied (a file path)
     home: tuple[float, ...]  # rad: where the approach starts and the return ends
+    hold: tuple[float, ...] = ()  # rad: the board's joint channels beyond the arm's, at rest
     _token: object = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -164,6 +284,14 @@ class Motion:
     @property
     def duration(self) -> float:
         return self.trajectory.duration
+
+    def board_q(self) -> np.ndarray:
+        """(N, board joints) rad: the arm's joints on the board's first channels, the others
+        held (`hold`): the angles the board is sent."""
+        q = self.trajectory.q
+        if not self.hold:
+            return q
+        return np.hstack([q, np.broadcast_to(np.asarray(self.hold), (len(q), len(self.hold)))])
 
     @property
     def path_duration(self) -> float:

@@ -116,14 +116,18 @@ class Planned:
     result: object  # core.planners.PlanResult
     ended: PipelineResult | None = None
     problem: object = None  # core.planners.Problem
-    arm_model: object = None
+    scene: object = None  # core.arm.scene.Scene: the arm and the obstacles in its base frame
+
+    @property
+    def arm_model(self):
+        return None if self.scene is None else self.scene.arm
 
     def portable(self) -> Planned:
-        """This without the grid and the arm model: small, and picklable for any arm."""
+        """This without the grid and the scene: small, and picklable for any arm."""
         return Planned(self.scenario, self.result, self.ended)
 
-    def with_arm(self, problem, arm_model) -> Planned:
-        return Planned(self.scenario, self.result, self.ended, problem, arm_model)
+    def with_arm(self, problem, scene) -> Planned:
+        return Planned(self.scenario, self.result, self.ended, problem, scene)
 
 
 def plan_half(
@@ -146,23 +150,25 @@ def plan_half(
     algorithm = algorithm or (planner.name if planner is not None else scenario.planner.algorithm)
     seed = scenario.planner.seed if seed is None else seed
     planner = planner or planners.get_planner(algorithm)
-    arm_model = None
-    if arm:
-        from core.arm import pipeline as arm_pipeline
+    from core.arm import pipeline as arm_pipeline
+    from core.arm.scene import scene_of
 
-        arm_model = arm_pipeline.arm_of(scenario)
+    # The scene, once: the arm (its file, limited by its board) and the obstacles in its base
+    # frame; every stage below takes it (the mask, the tool boxes, the arm stage, the motion).
+    scene = scene_of(scenario, with_arm=arm)
+    arm_model = scene.arm
     if arm_model is not None and arm_stage:
-        blocked = arm_pipeline.ends_blocked(scenario, arm_model)
+        blocked = arm_pipeline.ends_blocked(scene)
         if blocked is not None:
             r = planners.failure(algorithm, seed, blocked, 0.0)
-            r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
+            r = arm_pipeline.null_arm_keys(scene, r)
             return Planned(scenario, r, PipelineResult(r, None, None, no_motion_reason(r, True)))
     try:
-        problem = planners.make_problem(scenario, arm=arm)
+        problem = planners.make_problem(scenario, arm=arm, scene=scene)
     except NoPathError as e:
         r = planners.failure(algorithm, seed, f"no path: {e}", 0.0)
         if arm_model is not None and arm_stage:
-            r = arm_pipeline.null_arm_keys(scenario, r, arm_model)
+            r = arm_pipeline.null_arm_keys(scene, r)
         ended = PipelineResult(r, None, None, no_motion_reason(r, arm_model is not None))
         return Planned(scenario, r, ended)
     # Start and goal nearer than a grid step: one answer whatever the planner (core.planners).
@@ -172,7 +178,7 @@ def plan_half(
     if arm_model is None or not arm_stage:
         ended = PipelineResult(result, None, None, no_motion_reason(result, False))
         return Planned(scenario, result, ended)
-    return Planned(scenario, result, None, problem, arm_model)
+    return Planned(scenario, result, None, problem, scene)
 
 
 def arm_half(planned: Planned, *, motion: bool = True, current=None) -> PipelineResult:
@@ -182,41 +188,42 @@ def arm_half(planned: Planned, *, motion: bool = True, current=None) -> Pipeline
         return planned.ended
     from core.arm import pipeline as arm_pipeline
 
-    result = arm_pipeline.follow_result(planned.problem, planned.result, planned.arm_model)
-    return finish(planned.scenario, result, planned.arm_model, motion=motion, current=current)
+    result = arm_pipeline.follow_result(planned.problem, planned.result, planned.scene)
+    return finish(planned.scene, result, motion=motion, current=current)
 
 
-def finish(scenario, result, arm_model, *, motion: bool = True, current=None):
-    """The motion stage for a result the arm stage has timed with `arm_model`."""
+def finish(scene, result, *, motion: bool = True, current=None):
+    """The motion stage for a result the arm stage has timed in `scene` (its arm)."""
     traj = result.trajectory
-    why = no_motion_reason(result, arm_model is not None)
+    why = no_motion_reason(result, scene is not None and scene.arm is not None)
     if why or not motion:
         return PipelineResult(result, traj, None, why or "the motion stage was not asked for")
-    m, why, spent = _motion(scenario, arm_model, traj, current)
+    m, why, spent = _motion(scene, traj, current)
     return PipelineResult(result, traj, m, why, spent)
 
 
-def motion_for(scenario, trajectory: ArmTrajectory, *, current=None):
+def motion_for(scenario, trajectory: ArmTrajectory, *, current=None, scene=None):
     """(Motion or None, why not, seconds): the verified board motion of a planned trajectory
-    (e.g. one read back from `esaco plan --json`), for the scenario's arm."""
-    from core.arm import pipeline as arm_pipeline
+    (e.g. one read back from `esaco plan --json`), for the scenario's arm (its scene built here
+    unless the caller has it)."""
+    from core.arm.scene import scene_of
 
-    arm_model = arm_pipeline.arm_of(scenario)
-    if arm_model is None:
+    scene = scene or scene_of(scenario)
+    if scene.arm is None:
         return None, no_motion_reason(None, False), 0.0
-    return _motion(scenario, arm_model, trajectory, current)
+    return _motion(scene, trajectory, current)
 
 
-def _motion(scenario, arm_model, trajectory: ArmTrajectory, current):
+def _motion(scene, trajectory: ArmTrajectory, current):
     from core.arm import actuators
     from core.arm import motion as board_motion
 
     t0 = time.perf_counter()
-    profile = actuators.profile_of(arm_model)
+    profile = actuators.profile_of(scene.arm)
     if current is not None:
         current = np.asarray(current, dtype=float)
     try:
-        m = board_motion.verify(scenario, arm_model, profile, trajectory, home=current)
+        m = board_motion.verify(scene, profile, trajectory, home=current)
     except board_motion.MotionRefused as e:
         return None, f"the motion is refused: {e}", time.perf_counter() - t0
     return m, "", time.perf_counter() - t0

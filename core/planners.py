@@ -611,33 +611,29 @@ __all__ = ["PLANNERS", "get_planner", "planner_names", "register", "Problem", "P
 GRID_VERSION = 2
 
 
-def _grid_key(s: Scenario, arm: bool = True) -> str:
-    """The grid's cache key: the scene's geometry, and with `arm` the arm itself (core.cache)."""
-    preset = None
-    if arm:
-        from core.arm.pipeline import arm_of
-
-        preset = arm_of(s)
-    return cache.key("grid", GRID_VERSION, cache.scene_inputs(s, preset))
+def _grid_key(s: Scenario, scene=None) -> str:
+    """The grid's cache key: the scene's geometry, and with an arm the arm itself (core.cache)."""
+    arm = None if scene is None else scene.arm
+    return cache.key("grid", GRID_VERSION, cache.scene_inputs(s, arm))
 
 
 _GRIDS = cache.Memo(4)
 
 
-def _cached_grid(key: str, scenario: Scenario, arm: bool = True):
+def _cached_grid(key: str, scenario: Scenario, scene=None):
     """The grid of a scenario's geometry, built once per process (a few recent ones are kept).
-    With `arm`, only the cells the scenario's arm can take are free (core.arm.mask)."""
+    With the scene's arm, only the cells it can take are free (core.arm.mask)."""
     if key in _GRIDS:
         return _GRIDS.get(key)
     from core.mesh import checker_for
 
     checker = checker_for(scenario)  # a BoxChecker, or a MeshChecker with the scene's meshes
     allowed, mask_s = None, 0.0
-    if arm:
+    if scene is not None and scene.arm is not None:
         from core.arm.mask import arm_checker, grid_mask
 
-        allowed, mask_s = grid_mask(scenario, checker)
-        checker = arm_checker(scenario, checker)
+        allowed, mask_s = grid_mask(scene, checker)
+        checker = arm_checker(scene, checker)
     t0 = time.perf_counter()
     grid = build_grid(
         scenario.workspace.min,
@@ -684,19 +680,26 @@ def warm_up() -> None:
     p.checker.segment_free(p.start, p.goal)
 
 
-def make_problem(scenario: Scenario, warm: bool = False, arm: bool = True) -> Problem:
+def make_problem(scenario: Scenario, warm: bool = False, arm: bool = True, scene=None) -> Problem:
     """Build (or reuse) the grid of a scenario and attach its start and goal.
 
     Needs numpy alone (`esaco check` uses it): the colony loads its compiled kernels itself,
     before its clock starts (`warm_up`); `warm=True` loads them here already.
 
     With `arm` (and unless the scenario says `[arm] preset = "none"`), cells the arm cannot take
-    are not free (`allowed_k`: docs/algorithm.md). Raises `NoPathError` when the start
-    or goal cannot be joined to the grid.
+    are not free (`allowed_k`: docs/algorithm.md). `scene` is the run's (core.arm.scene: the
+    arm and its obstacles, built once by core.pipeline); without one it is built here. Raises
+    `NoPathError` when the start or goal cannot be joined to the grid.
     """
     if warm:
         warm_up()
-    grid, checker, grid_s, mask_s = _cached_grid(_grid_key(scenario, arm), scenario, arm)
+    if arm and scene is None:
+        from core.arm.scene import scene_of
+
+        scene = scene_of(scenario)
+    if not arm:
+        scene = None
+    grid, checker, grid_s, mask_s = _cached_grid(_grid_key(scenario, scene), scenario, scene)
     start = grid.attach(np.asarray(scenario.start.position), "start")
     goal = grid.attach(np.asarray(scenario.goal.position), "goal")
     return Problem(scenario, grid, checker, start, goal, grid_s, mask_s, arm)

@@ -174,7 +174,7 @@ def motion_samples(motion) -> tuple[np.ndarray, np.ndarray]:
 
     if not isinstance(motion, Motion):
         raise BoardError(f"only a verified Motion is sent from a plan, not {type(motion).__name__}")
-    return np.asarray(motion.trajectory.t, float), np.degrees(motion.trajectory.q)
+    return np.asarray(motion.trajectory.t, float), np.degrees(motion.board_q())
 
 
 STATUS_POSE_KNOWN = 0x04  # STATUS flags bit 2 (PROTOCOL.md section 4): the board knows its pose

@@ -17,7 +17,7 @@ check), each scene planned once and warmed once, then `--runs` times, as the med
 
 `--urdf` times the arm stage of the URDF arms' scenes (UR5, Panda, SO-100) the same way, with
 the whole-arm check as it runs (exact mesh distances only where their box lower bounds leave the
-answer open, `core.arm.urdf_stage.check_path`) and with every sample measured exactly
+answer open, `core.arm.urdf.UrdfCollision.sweep`) and with every sample measured exactly
 (`check_path_exact`), run alternately; the path, the hit and the least clearance must be the
 same both ways (the script says so, or stops).
 """
@@ -55,6 +55,7 @@ def main() -> int:
     from core import planners
     from core import scenario as sc
     from core.arm import mask
+    from core.arm.scene import scene_of
 
     planners.warm_up()
     t0 = time.perf_counter()
@@ -78,7 +79,7 @@ def main() -> int:
         first = p.arm_mask_s
         mask._MEMORY.clear()
         t1 = time.perf_counter()
-        allowed, _ = mask.grid_mask(s, p.checker)
+        allowed, _ = mask.grid_mask(scene_of(s), p.checker)
         disk = time.perf_counter() - t1
         point = planners.make_problem(s, arm=False)
         print(
@@ -116,6 +117,7 @@ def arm_stage(runs: int, algorithm: str) -> int:
     from core import pipeline, planners
     from core import scenario as sc
     from core.arm import pipeline as arm_pipeline
+    from core.arm.scene import scene_of
 
     load = os.getloadavg()
     print(
@@ -130,14 +132,14 @@ def arm_stage(runs: int, algorithm: str) -> int:
     print("|---|---:|---:|---:|---:|---|")
     for name in SCENES:
         s = sc.load(ROOT / "scenarios" / f"{name}.toml")
-        arm = arm_pipeline.arm_of(s)
-        problem = planners.make_problem(s)
+        scene = scene_of(s)
+        problem = planners.make_problem(s, scene=scene)
         result = planners.get_planner(algorithm).solve(problem, s.planner.seed, s.planner)
-        pipeline.finish(s, arm_pipeline.follow_result(problem, result, arm), arm)  # warm
+        pipeline.finish(scene, arm_pipeline.follow_result(problem, result, scene))  # warm
         cpu, wall, motion = [], [], []
         for _ in range(runs):
             c0, w0 = time.process_time(), time.perf_counter()
-            pr = pipeline.finish(s, arm_pipeline.follow_result(problem, result, arm), arm)
+            pr = pipeline.finish(scene, arm_pipeline.follow_result(problem, result, scene))
             cpu.append(time.process_time() - c0)
             wall.append(time.perf_counter() - w0)
             motion.append(pr.motion_s)
@@ -159,7 +161,7 @@ def urdf_stage_ab(runs: int) -> int:
 
     from core import pipeline
     from core import scenario as sc
-    from core.arm import urdf_stage
+    from core.arm import urdf as urdf_stage
 
     load = os.getloadavg()
     print(

@@ -312,8 +312,9 @@ def grid_times(s, runs: int, arm: bool = False) -> dict:
     allowed = None
     if arm:
         from core.arm.mask import grid_mask
+        from core.arm.scene import scene_of
 
-        allowed, _ = grid_mask(s, planners.BoxChecker.for_scenario(s))
+        allowed, _ = grid_mask(scene_of(s), planners.BoxChecker.for_scenario(s))
     ts, cpu = [], []
     for _ in range(runs):
         t0, c0 = time.perf_counter(), time.process_time()

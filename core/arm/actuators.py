@@ -14,7 +14,6 @@ what the pipeline times with, so the plan's `duration_s` and `energy_j` are the 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 import sys
 from dataclasses import dataclass
@@ -135,17 +134,26 @@ def profile_of(arm) -> ActuatorProfile | None:
 
 
 def mismatches(arm, profile: ActuatorProfile) -> list[str]:
-    """Why the profile does not fit the arm (empty: it fits). The board may be stricter than the
-    arm, never looser: a range outside the arm's would let the board drive a joint past its stop."""
+    """Why the profile does not fit the arm (empty: it fits). The arm's joints drive the board's
+    first channels, in order (an arm with fewer joints than the board leaves the others at rest,
+    `hold`). The board may be stricter than the arm, never looser: a range outside the arm's
+    would let the board drive a joint past its stop."""
     out = []
-    for i, (lk, c) in enumerate(zip(arm.links, profile.joints)):
+    if arm.dof > len(profile.joints):
+        return [
+            f"{profile.source}: the arm has {arm.dof} joints, the board drives "
+            f"{len(profile.joints)}"
+        ]
+    for i, c in enumerate(profile.joints[: arm.dof]):
+        lo, hi = float(arm.lower[i]), float(arm.upper[i])
         where = f"{profile.source}: {c.joint}"
         if c.joint != f"q{i + 1}":
             out.append(f"{where}: row {i} must be joint q{i + 1}")
-        if not (c.lo >= lk.lo - 1e-9 and c.hi <= lk.hi + 1e-9):  # fail closed on NaN
+        if not (c.lo >= lo - 1e-9 and c.hi <= hi + 1e-9):  # fail closed on NaN
             out.append(
                 f"{where}: range [{math.degrees(c.lo):g}, {math.degrees(c.hi):g}] deg is wider "
-                f"than the arm's [{math.degrees(lk.lo):g}, {math.degrees(lk.hi):g}] ({arm.source})"
+                f"than the arm's {arm.joint_names[i]} [{math.degrees(lo):g}, "
+                f"{math.degrees(hi):g}] ({arm.source})"
             )
         for end in (c.lo, c.hi):
             us = c.centre_us + end * c.us_per_rad
@@ -156,7 +164,16 @@ def mismatches(arm, profile: ActuatorProfile) -> list[str]:
                 )
         if not c.max_speed > ROUNDING_SPEED:
             out.append(f"{where}: max_speed_deg_s must exceed {math.degrees(ROUNDING_SPEED):g}")
+    for c in profile.joints[arm.dof :]:
+        if not c.lo <= 0.0 <= c.hi:
+            out.append(f"{profile.source}: {c.joint}: a channel the arm leaves at rest (at 0 deg) "
+                       "must have 0 in its range")  # fmt: skip
     return out
+
+
+def hold(arm, profile: ActuatorProfile) -> tuple[float, ...]:
+    """The angles (rad) of the board's joint channels beyond the arm's joints: at rest, 0."""
+    return tuple(0.0 for _ in profile.joints[arm.dof :])
 
 
 def limited(arm, profile: ActuatorProfile | None):
@@ -167,16 +184,12 @@ def limited(arm, profile: ActuatorProfile | None):
     bad = mismatches(arm, profile)
     if bad:
         raise ProfileError(bad[0])
-    links = tuple(
-        dataclasses.replace(
-            lk,
-            lo=max(lk.lo, c.lo),
-            hi=min(lk.hi, c.hi),
-            max_speed=min(lk.max_speed, c.max_speed - ROUNDING_SPEED),
-        )
-        for lk, c in zip(arm.links, profile.joints)
+    ch = profile.joints[: arm.dof]
+    return arm.with_limits(
+        [max(float(lo), c.lo) for lo, c in zip(arm.lower, ch)],
+        [min(float(hi), c.hi) for hi, c in zip(arm.upper, ch)],
+        [min(float(v), c.max_speed - ROUNDING_SPEED) for v, c in zip(arm.max_speed, ch)],
     )
-    return dataclasses.replace(arm, links=links)
 
 
 # -- the firmware's compiled table ------------------------------------------------------------

@@ -20,12 +20,14 @@ import numpy as np
 
 from core.arm import kinematics
 from core.arm.preset import ArmPreset
+from core.arm.scene import DEFAULT_ORIGIN_IN_BASE, origin_in_base  # noqa: F401 (their old home)
 
 
 @dataclass(frozen=True)
 class Hit:
     body: str
     obstacle: str
+    why: str = ""  # when set: the collision library's failure, counted as a hit
 
 
 class ArmCollision:
@@ -157,11 +159,12 @@ class ArmCollision:
         """Move the envelopes to the frames F (8, 4, 4) of one configuration."""
         self.set_poses(self.poses(F))
 
-    def sweep(self, q, stop: bool = True) -> tuple[np.ndarray, int | None, Hit | None]:
+    def sweep(self, q, stop: bool = True, delta=None) -> tuple[np.ndarray, int | None, Hit | None]:
         """The clearance at each configuration of q (K, 6), in order, as `clearance` gives it
         (0 where an envelope touches or enters an obstacle): (clearances (K,), the index of the
         first that touches or None, its `Hit` or None). With `stop` it ends at the first that
         touches and the clearances stop before it.
+        (`delta` is the interface's, core.interfaces.ArmCollider: every clearance here is exact.)
 
         The frames and placements of all K are computed at once (`kinematics.frames`,
         `_placement`); the loop only moves the fcl objects and queries them (collision, then
@@ -254,6 +257,26 @@ class ArmCollision:
         self.place(kinematics.frames(self.arm, q))
         return self.hit()
 
+    def hits(self, q, todo) -> np.ndarray:
+        """Whether an envelope touches at each configuration of q (K, 6) where `todo` (False
+        elsewhere): every configuration placed at once (`poses`), then one query each."""
+        q = np.asarray(q, dtype=np.float64)
+        out = np.zeros(len(q), dtype=bool)
+        poses = self.poses(kinematics.frames(self.arm, q))
+        for k in np.nonzero(todo)[0]:
+            self.set_poses(poses[k])
+            out[k] = self.hit() is not None
+        return out
+
+    def probe(self, q) -> tuple[Hit | None, float]:
+        """(hit or None, clearance) at one configuration: the queries of `place`, `hit` and
+        `distance`."""
+        self.place(kinematics.frames(self.arm, q))
+        h = self.hit()
+        if h is not None:
+            return h, 0.0
+        return None, self.distance()[0]
+
     def clearance(self, q) -> float:
         """Clearance at q; 0 when some envelope touches or enters an obstacle (or fcl gives a
         negative or non-finite distance: fail closed)."""
@@ -265,23 +288,8 @@ class ArmCollision:
 
 
 def obstacles_in_base(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """The scenario's real boxes in the arm's base frame, and each mesh obstacle's bounding box
-    (core.mesh: the envelope model checks meshes conservatively; URDF arms check them exactly)."""
-    o = np.asarray(origin_in_base(scenario))
-    out = [(b.name, np.asarray(b.min) + o, np.asarray(b.max) + o) for b in scenario.obstacles]
-    for mo in getattr(scenario, "meshes", ()):
-        lo, hi = mo.bounds
-        out.append((mo.name, lo + o, hi + o))
-    return out
+    """The scenario's boxes (and each mesh obstacle's bounding box) in the arm's base frame:
+    `core.arm.scene.Scene.boxes`, for tests and scripts (the stages take the run's Scene)."""
+    from core.arm.scene import scene_of
 
-
-# The default placement of the workspace origin in the base frame: in front of
-# the arm on the floor it stands on, centred on the base's x axis for the paper's 30 cm-wide
-# scenes. Chosen so that every free cell of the three paper scenes is reachable with the gripper
-# pointing down (tests/arm/test_placement.py); docs/arm.md shows the search.
-DEFAULT_ORIGIN_IN_BASE = (0.20, -0.15, 0.0)
-
-
-def origin_in_base(scenario) -> tuple[float, float, float]:
-    o = scenario.workspace.origin_in_base
-    return DEFAULT_ORIGIN_IN_BASE if o is None else o
+    return list(scene_of(scenario, with_arm=False).boxes)

@@ -83,23 +83,9 @@ class Executed:
 
 
 def reach(arm, q: np.ndarray) -> np.ndarray:
-    """r_j (6,): no point of the arm's envelopes is farther than r_j from joint j's axis at any of
-    the configurations q (F, 6). The distance to a line is convex along a segment, so the frame
-    origins (and the TCP) beyond joint j bound every link segment; the envelopes' own size is
-    added."""
-    from core.arm import kinematics
-
-    F = kinematics.frames(arm, np.asarray(q, float))  # (F, 8, 4, 4)
-    g = arm.gripper
-    size = max(max(lk.radius for lk in arm.links), float(np.hypot(*g.body_size)) / 2)
-    out = np.zeros(6)
-    for j in range(6):
-        o = F[:, j, :3, 3][:, None, :]
-        z = F[:, j, :3, 2][:, None, :]
-        d = F[:, j + 1 :, :3, 3] - o
-        perp = d - np.sum(d * z, axis=-1, keepdims=True) * z
-        out[j] = float(np.linalg.norm(perp, axis=-1).max()) + size
-    return out
+    """r_j (n,): no point of the arm is farther than r_j from joint j's axis at any of the
+    configurations q (F, n) (`Arm.reach_at`)."""
+    return arm.reach_at(np.asarray(q, float))
 
 
 def clearance_tolerance(arm, profile, q: np.ndarray, motion_q: np.ndarray | None = None) -> float:
@@ -108,7 +94,7 @@ def clearance_tolerance(arm, profile, q: np.ndarray, motion_q: np.ndarray | None
     given, the corner a straight line between two executed samples may cut off the verified
     polyline (a quarter of the largest second difference)."""
     r = reach(arm, q)
-    err = np.array([0.5 * TICK_US / c.us_per_rad for c in profile.joints])
+    err = np.array([0.5 * TICK_US / c.us_per_rad for c in profile.joints[: arm.dof]])
     corner = 0.0
     if motion_q is not None and len(motion_q) >= 3:
         corner = float(np.max(np.abs(np.diff(motion_q, 2, axis=0)) @ r)) / 4
@@ -116,7 +102,8 @@ def clearance_tolerance(arm, profile, q: np.ndarray, motion_q: np.ndarray | None
 
 
 def angles_from_pulses(profile, width_us: np.ndarray) -> np.ndarray:
-    """(F, >= 6) measured pulse widths (us) -> (F, 6) joint angles (rad), same calibration."""
+    """(F, >= 6) measured pulse widths (us) -> (F, 6) board joint angles (rad), same
+    calibration (an arm with fewer joints reads its own first: `check_executed`)."""
     return profile.angles_of(np.asarray(width_us, float)[:, :6])
 
 
@@ -148,7 +135,9 @@ def _lag(t_x, q_x, t_c, q_c, t0: float, window: tuple[float, float]) -> float:
     tx, qx = t_x[sel], q_x[sel]
     best, best_lag = np.inf, 0.0
     for lag in np.arange(-LAG_RANGE_S, LAG_RANGE_S + 1e-12, LAG_STEP_S):
-        ref = np.column_stack([np.interp(tx - t0 - lag, t_c, q_c[:, j]) for j in range(6)])
+        ref = np.column_stack(
+            [np.interp(tx - t0 - lag, t_c, q_c[:, j]) for j in range(q_c.shape[1])]
+        )
         err = float(np.sum((qx - ref) ** 2))
         if err < best - 1e-15:
             best, best_lag = err, float(lag)
@@ -176,23 +165,27 @@ def check_executed(
     paused: bool = True,
     starts: list[float] | None = None,
 ) -> Executed:
-    """Check executed joint samples q (F, 6) rad at times t_s (F,) against `motion` (a verified
-    `core.interfaces.Motion` of `scenario`), streamed part by part with a rest between (`paused`)
-    or in one go. The samples start at rest at the motion's first pose. `starts` (same clock as
-    t_s) are the times each part was handed to the board, if known: they split the samples into
-    parts; otherwise the rests between the parts do."""
+    """Check executed joint samples q (F, board joints) rad at times t_s (F,) against `motion` (a
+    verified `core.interfaces.Motion` of `scenario`), streamed part by part with a rest between
+    (`paused`) or in one go. The samples start at rest at the motion's first pose. `starts` (same
+    clock as t_s) are the times each part was handed to the board, if known: they split the
+    samples into parts; otherwise the rests between the parts do. An entry point beside
+    core.pipeline.run: it builds the scenario's scene once (core.arm.scene)."""
     from core.arm import actuators
-    from core.arm.collision import ArmCollision, obstacles_in_base
-    from core.arm.pipeline import _check_path, arm_of, motion_bound
+    from core.arm.pipeline import check_path
+    from core.arm.scene import scene_of
 
-    arm = arm_of(scenario)
+    scene = scene_of(scenario)
+    arm = scene.arm
     profile = actuators.profile_of(arm)
     t_s = np.asarray(t_s, float)
     q = np.asarray(q, float)
-    if q.ndim != 2 or q.shape[1] != 6 or len(q) != len(t_s) or len(q) < 2:
-        raise ValueError(f"executed samples must be t (F,) and q (F, 6), got {q.shape}")
+    n = arm.dof
+    if q.ndim != 2 or q.shape[1] < n or len(q) != len(t_s) or len(q) < 2:
+        raise ValueError(f"executed samples must be t (F,) and q (F, {n}), got {q.shape}")
+    q = q[:, :n]  # the arm's channels (the board's others are held)
     # a joint has moved when its pulse changed by more than the timer's tick
-    tol = np.array([TICK_US / c.us_per_rad for c in profile.joints])
+    tol = np.array([TICK_US / c.us_per_rad for c in profile.joints[:n]])
     parts = motion.parts() if paused else (("motion", slice(0, len(motion.trajectory))),)
     if starts is not None and paused and len(starts) == len(parts):
         seen = []
@@ -211,18 +204,17 @@ def check_executed(
             (name, part_duration(t_s, q, tt[sl], tq[sl], span), float(tt[sl][-1] - tt[sl][0]))
             for (name, sl), span in zip(parts, seen)
         )
-    col = ArmCollision(arm, obstacles_in_base(scenario))
 
     def line(s):
         s = np.asarray(s, float)
-        out = np.column_stack([np.interp(np.atleast_1d(s), t_s, q[:, j]) for j in range(6)])
+        out = np.column_stack([np.interp(np.atleast_1d(s), t_s, q[:, j]) for j in range(n)])
         return out if s.ndim else out[0]
 
-    hit, clearance = _check_path(col, arm, line, t_s, motion_bound(arm))
+    hit, clearance = check_path(scene.collider(), arm, line, t_s)
     what = None
     if hit is not None:
-        body, obstacle, at = hit
-        what = f"the arm's {body} hits obstacle {obstacle} at t = {at:.3f} s"
+        h, at = hit
+        what = f"the arm's {h.body} hits obstacle {h.obstacle} at t = {at:.3f} s"
     return Executed(
         collision_free=hit is None,
         hit=what,

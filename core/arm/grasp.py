@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from core.arm.preset import ArmPreset
-
 G = 9.81
 SLIP_TOL = 1e-3  # m
 HOLD_S = 0.5  # s of simulated hold under the peak load
@@ -80,9 +78,21 @@ def simulate_slip(
     return abs(part_body.position.y - y0) / mm
 
 
-def check_size_and_mass(arm: ArmPreset, size: float, mass: float) -> GraspResult | None:
+@dataclass(frozen=True)
+class Jaws:
+    """What the grasp check needs of a gripper (SI): its jaw range (Eqs. 3, 4), the force each
+    jaw presses with, the Coulomb friction of its pads. A D-H preset's gripper has these; a URDF
+    arm file gives them in its [grasp] table."""
+
+    jaw_min: float
+    jaw_max: float
+    grip_force: float  # N, each jaw
+    friction: float
+
+
+def check_size_and_mass(arm, size: float, mass: float) -> GraspResult | None:
     """Eqs. 3, 4 and 6: the failure, or None when the part fits the jaws and the load."""
-    g = arm.gripper
+    g = arm.jaws
     if not (math.isfinite(size) and math.isfinite(mass)):  # fail closed
         return GraspResult(False, f"the part's size {size!r} m or mass {mass!r} kg is not finite")
     if size > g.jaw_max:
@@ -102,12 +112,13 @@ def check_size_and_mass(arm: ArmPreset, size: float, mass: float) -> GraspResult
     return None
 
 
-def check_grasp(arm: ArmPreset, size: float, mass: float, peak_accel: float) -> GraspResult:
-    """The three checks, in order; the message names the first that fails."""
+def check_grasp(arm, size: float, mass: float, peak_accel: float) -> GraspResult:
+    """The three checks, in order, for any arm with jaws (`Arm.jaws`); the message names the
+    first that fails."""
     bad = check_size_and_mass(arm, size, mass)
     if bad is not None:
         return bad
-    g = arm.gripper
+    g = arm.jaws
     if not math.isfinite(peak_accel):
         return GraspResult(False, f"the peak gripper acceleration {peak_accel!r} is not finite")
     slip = simulate_slip(size, mass, g.grip_force, g.friction, peak_accel)

@@ -109,8 +109,6 @@ def frames(arm: ArmPreset, q) -> np.ndarray:
 
 def fk(arm: ArmPreset, q) -> np.ndarray:
     """The TCP pose (..., 4, 4) in the base frame (Eq. 10 times the tool offset)."""
-    if not isinstance(arm, ArmPreset):  # a URDF arm (core.arm.urdf) has its own FK
-        return arm.fk(q)
     return frames(arm, q)[..., 7, :, :]
 
 
@@ -367,6 +365,10 @@ def solve_path(
     """
     mats = rots.as_matrix()
     ref = np.asarray(arm.home if q_start is None else q_start, dtype=np.float64)
+
+    def solve(T, seed):
+        return ik_nearest(arm, T, seed)
+
     # All closed-form candidates at once; the pass along the path only picks among them.
     cand, valid = _candidates(arm, mats, np.asarray(points, dtype=np.float64), ref[3])
     us: list[float] = []
@@ -406,7 +408,7 @@ def solve_path(
         j = i + r  # no solution within the ranges, or a jump: refined as before
         if j == 0:
             return np.zeros(0), np.zeros((0, 6)), 0
-        if not _advance(arm, points, rots, j - 1.0, float(j), qs, us, max_jump, max_depth):
+        if not refine(solve, points, rots, j - 1.0, float(j), qs, us, max_jump, max_depth):
             return np.array(us), np.array(qs), j
         i, prev, guess = j + 1, qs[-1], np.zeros((0, 6))
     return np.array(us), np.array(qs), None
@@ -435,8 +437,10 @@ def _nearest(arm: ArmPreset, cand, valid, before) -> tuple[np.ndarray, np.ndarra
     return np.clip(q, arm.lower, arm.upper), ok.any(axis=1)
 
 
-def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
-    """Append the configuration at u1 (fractional index), refining from u0 where it jumps."""
+def refine(solve, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
+    """Append the configuration at u1 (fractional index along `points`), halving from u0 where
+    a joint would jump more than `max_jump` or there is no solution (up to `depth` halvings).
+    `solve(T, seed)` is the arm's IK near a seed (every arm's `solve_path` refines with this)."""
     i = int(np.floor(u1)) if u1 < len(points) - 1 else len(points) - 2
     i = max(0, min(i, len(points) - 2))
     t = u1 - i
@@ -444,7 +448,7 @@ def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
     from scipy.spatial.transform import Rotation, Slerp
 
     R = Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[i + 1]]))([t])[0]
-    q = ik_nearest(arm, pose(p, R), qs[-1])
+    q = solve(pose(p, R), qs[-1])
     if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
         qs.append(q)
         us.append(u1)
@@ -452,6 +456,6 @@ def _advance(arm, points, rots, u0, u1, qs, us, max_jump, depth) -> bool:
     if depth == 0:
         return False
     mid = 0.5 * (u0 + u1)
-    return _advance(arm, points, rots, u0, mid, qs, us, max_jump, depth - 1) and _advance(
-        arm, points, rots, mid, u1, qs, us, max_jump, depth - 1
+    return refine(solve, points, rots, u0, mid, qs, us, max_jump, depth - 1) and refine(
+        solve, points, rots, mid, u1, qs, us, max_jump, depth - 1
     )

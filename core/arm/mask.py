@@ -25,7 +25,6 @@ import numpy as np
 
 from core import cache
 from core.arm import kinematics
-from core.arm.preset import ArmPreset
 from core.scenario import grid_shape
 
 ORIENTATION_WINDOW = 0.15  # see tool_boxes
@@ -54,10 +53,11 @@ def cache_dir() -> Path:
     return cache.cache_dir()
 
 
-def _key(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> str:
+def _key(scene, coords: np.ndarray, free: np.ndarray) -> str:
     """Everything the mask is computed from: the scene's geometry with the arm (core.cache), the
     lattice and its free cells."""
-    return cache.key("arm-mask", MASK_VERSION, cache.scene_inputs(scenario, arm), coords, free)
+    inputs = cache.scene_inputs(scene.scenario, scene.arm)
+    return cache.key("arm-mask", MASK_VERSION, inputs, coords, free)
 
 
 def cell_orientations(scenario, coords: np.ndarray):
@@ -74,45 +74,40 @@ def cell_orientations(scenario, coords: np.ndarray):
 MASK_CHUNK = 16384  # cells solved at once: bounds the mask's memory (docs/limits.md)
 
 
-def compute(scenario, arm: ArmPreset, coords: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+def compute(scene, coords: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Reason codes (see REASONS) for the cells `candidates` (indices into coords)."""
-    from core.arm.collision import ArmCollision, obstacles_in_base
-
     reason = np.full(len(coords), 4, np.int8)
     # The links are grown by half the longest move (a space diagonal), so that they stay clear
     # between two allowed cells too (the parts fixed to the tool are the tool boxes' business).
-    margin = scenario.workspace.resolution * np.sqrt(3) / 2
-    col = ArmCollision(arm, obstacles_in_base(scenario), margin=margin)
+    margin = scene.workspace.resolution * np.sqrt(3) / 2
+    col = scene.arm.collision(scene, margin=margin)
     for i in range(0, len(candidates), MASK_CHUNK):
         chunk = candidates[i : i + MASK_CHUNK]
-        reason[chunk] = _reasons(scenario, arm, col, coords[chunk])
+        reason[chunk] = _reasons(scene, col, coords[chunk])
     return reason
 
 
-def _reasons(scenario, arm: ArmPreset, col, cells: np.ndarray) -> np.ndarray:
-    from core.arm.collision import origin_in_base
-
+def _reasons(scene, col, cells: np.ndarray) -> np.ndarray:
+    arm = scene.arm
     out = np.zeros(len(cells), np.int8)
-    pts = cells + np.asarray(origin_in_base(scenario))
-    rots = cell_orientations(scenario, cells).as_matrix()
+    pts = scene.to_base(cells)
+    rots = cell_orientations(scene.scenario, cells).as_matrix()
     far = np.linalg.norm(pts, axis=1) > arm.working_radius
-    q, ok = kinematics.ik_batch(arm, rots, pts, np.asarray(arm.home))
-    poses = col.poses(kinematics.frames(arm, q))
+    q, ok = arm.ik_batch(rots, pts, np.asarray(arm.home))
+    hit = col.hits(q, ok & ~far)
     for k in range(len(cells)):
         if far[k]:
             out[k] = 1
         elif not ok[k]:
             out[k] = 2
-        else:
-            col.set_poses(poses[k])
-            if col.hit() is not None:
-                out[k] = 3
+        elif hit[k]:
+            out[k] = 3
     return out
 
 
-def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> ArmMask:
+def arm_mask(scene, coords: np.ndarray, free: np.ndarray) -> ArmMask:
     """The allowed cells of a grid with lattice `coords` (N, 3) whose free cells are `free`."""
-    key = _key(scenario, arm, coords, free)
+    key = _key(scene, coords, free)
     if key in _MEMORY:
         return _MEMORY.get(key)
     path = cache_dir() / f"{key}.npy"
@@ -128,7 +123,7 @@ def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> 
         m = ArmMask(reason == 0, reason, 0.0, True)
     else:
         t0 = time.perf_counter()
-        reason = compute(scenario, arm, coords, np.nonzero(free)[0])
+        reason = compute(scene, coords, np.nonzero(free)[0])
         m = ArmMask(reason == 0, reason, time.perf_counter() - t0, False)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -141,27 +136,23 @@ def arm_mask(scenario, arm: ArmPreset, coords: np.ndarray, free: np.ndarray) -> 
     return _MEMORY.put(key, m)
 
 
-def grid_mask(scenario, checker) -> tuple[np.ndarray | None, float]:
-    """(allowed mask over the scenario's grid lattice, seconds spent); (None, 0) without an arm."""
-    from core.arm.pipeline import arm_of
-
-    arm = arm_of(scenario)
-    if arm is None or not isinstance(arm, ArmPreset):  # URDF arms: checked by the arm stage
+def grid_mask(scene, checker) -> tuple[np.ndarray | None, float]:
+    """(allowed mask over the scene's grid lattice, seconds spent); (None, 0) without an arm."""
+    if scene.arm is None:
         return None, 0.0
-    ws = scenario.workspace
+    ws = scene.workspace
     lo = np.asarray(ws.min)
     shape = grid_shape(ws.min, ws.max, ws.resolution)
     ii, jj, kk = np.meshgrid(*(np.arange(n) for n in shape), indexing="ij")
     coords = lo + ws.resolution * np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
-    m = arm_mask(scenario, arm, coords, checker.points_free(coords))
+    m = arm_mask(scene, coords, checker.points_free(coords))
     return m.allowed, m.seconds
 
 
-def tool_boxes(
-    scenario, arm: ArmPreset, samples: int = 5
-) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def tool_boxes(scene, samples: int = 5) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """Configuration-space boxes of the tool: where the gripper point must not go so that the
-    parts rigidly fixed to it (gripper body, flange, wrist housing) miss an obstacle.
+    parts rigidly fixed to it (`Arm.tool_bodies`: the gripper body, flange, wrist housing of the
+    paper's arm; the last joint's elements and the gripper body of a URDF arm) miss an obstacle.
 
     For a tool that only translates, the set of TCP positions where a body hits box B is the
     Minkowski sum of B and the body reflected through the TCP; its axis-aligned hull is B grown
@@ -169,22 +160,8 @@ def tool_boxes(
     start-to-goal slerp (exact for the paper's scenes, where both ends point down), then inflated
     by the workspace clearance like every obstacle. Workspace frame, metres.
     """
-    g = arm.gripper
-    d6 = arm.links[5].d
-    r_fl, r_wr = arm.links[5].radius, arm.links[4].radius
-    bx, by = g.body_size[0] / 2, g.body_size[1] / 2
-    # Corners of each body's box in the tool frame (TCP at the origin, z6 towards the flange = -z).
-    bodies = {
-        "gripper": np.array(
-            [(x, y, -z) for x in (-bx, bx) for y in (-by, by) for z in (g.finger_length, g.length)]
-        ),
-        "flange": np.array(
-            [(x, y, -z) for x in (-r_fl, r_fl) for y in (-r_fl, r_fl) for z in (g.length, g.length + d6)]
-        ),
-        "wrist": np.array(
-            [(x, y, -(g.length + d6) + z) for x in (-r_wr, r_wr) for y in (-r_wr, r_wr) for z in (-r_wr, r_wr)]
-        ),
-    }  # fmt: skip
+    scenario = scene.scenario
+    bodies = scene.arm.tool_bodies()
     c = scenario.workspace.clearance
     s_pos = np.asarray(scenario.start.position)
     g_pos = np.asarray(scenario.goal.position)
@@ -217,16 +194,15 @@ def tool_boxes(
     return out
 
 
-def arm_checker(scenario, checker):
+def arm_checker(scene, checker):
     """The planner's checker with the tool's configuration-space boxes added (see `tool_boxes`);
-    `checker` unchanged when the scenario has no arm."""
-    from core.arm.pipeline import arm_of
+    `checker` unchanged when the scene has no arm."""
     from core.collision import BoxChecker
 
-    arm = arm_of(scenario)
-    if arm is None or not isinstance(arm, ArmPreset):
+    if scene.arm is None:
         return checker
-    extra = tool_boxes(scenario, arm)
+    scenario = scene.scenario
+    extra = tool_boxes(scene)
     ws_lo, ws_hi = np.asarray(scenario.workspace.min), np.asarray(scenario.workspace.max)
     extra = [e for e in extra if np.all(e[1] <= ws_hi) and np.all(e[2] >= ws_lo)]
     if not extra:

@@ -89,16 +89,14 @@ class _Free:
     once (the tree's nodes are the ends of many candidate moves) and kept by its bytes."""
 
     def __init__(self, col, arm):
-        from core.arm.pipeline import motion_bound
-
         self.col, self.arm = col, arm
-        self.rho = motion_bound(arm)
+        self.rho = arm.motion_bound()
         self.margin = 0.002  # m kept clear at every sample
         self._seen: dict[bytes, float] = {}
 
     def clearances(self, qs: np.ndarray) -> np.ndarray:
-        """`ArmCollision.clearance` of each row of qs (K, 6); the new ones placed and queried
-        together (`ArmCollision.sweep`)."""
+        """The clearance of each row of qs (K, n); the new ones placed and queried together
+        (the collider's `sweep`)."""
         keys = [q.tobytes() for q in qs]
         new = [i for i, k in enumerate(keys) if k not in self._seen]
         if new:
@@ -144,11 +142,12 @@ def joint_path(arm, col, q0, q1, seed: int = APPROACH_SEED) -> list[np.ndarray] 
     if free.edge(q0, q1):
         return [q0, q1]
     rng = np.random.default_rng(seed)
-    lo, hi = arm.lower, arm.upper
-    # q6 turns the gripper about its own axis: sample it within a turn of both ends only
-    lo6, hi6 = min(q0[5], q1[5]) - math.pi, max(q0[5], q1[5]) + math.pi
-    lo = np.r_[lo[:5], max(lo[5], lo6)]
-    hi = np.r_[hi[:5], min(hi[5], hi6)]
+    lo, hi = np.array(arm.lower, float), np.array(arm.upper, float)
+    # A joint with more than a turn of range (the paper arm's q6 turns the gripper about its own
+    # axis): sample it within a turn of both ends only.
+    for j in np.nonzero(hi - lo > 2 * math.pi)[0]:
+        lo[j] = max(lo[j], min(q0[j], q1[j]) - math.pi)
+        hi[j] = min(hi[j], max(q0[j], q1[j]) + math.pi)
     trees = [([q0], [-1]), ([q1], [-1])]
     from_start = trees[0]
 
@@ -196,29 +195,24 @@ LEG_VERSION = 1  # bump when joint_path's search or _Free's check changes what a
 _LEGS = None  # core.cache.Memo of legs, made on first use
 
 
-def leg(arm, obstacles, q0, q1, col=None) -> list[np.ndarray] | None:
-    """`joint_path(arm, ArmCollision(arm, obstacles), q0, q1)`, kept in this process.
+def leg(scene, q0, q1) -> list[np.ndarray] | None:
+    """`joint_path(scene.arm, scene.collider(), q0, q1)`, kept in this process.
 
-    `obstacles` is `obstacles_in_base(scenario)`. The key covers every input of the search: the
-    arm (every number of it), the obstacles, both ends bit for bit, the seed, the iterations and
-    the step (and LEG_VERSION for the code). A run's approach starts at the same pose and ends at
-    the start's IK, the same bit for bit from run to run (`esaco plan --runs`, a served plan, the
-    app). `col` is the caller's ArmCollision of the same arm and obstacles, if it has one. A
-    cached and an uncached leg are the same waypoints (tests/arm/test_legs.py)."""
-    (way,) = _kept_leg(arm, obstacles, q0, q1, col)[1]
+    The key covers every input of the search: the arm (every number of it), the scene's
+    obstacles, both ends bit for bit, the seed, the iterations and the step (and LEG_VERSION for
+    the code). A run's approach starts at the same pose and ends at the start's IK, the same bit
+    for bit from run to run (`esaco plan --runs`, a served plan, the app). A cached and an
+    uncached leg are the same waypoints (tests/arm/test_legs.py)."""
+    (way,) = _kept_leg(scene, q0, q1)[1]
     return None if way is None else [w.copy() for w in way]
 
 
-def _kept_leg(arm, obstacles, q0, q1, col=None):
+def _kept_leg(scene, q0, q1):
     """`leg`'s memo entry (key, value), found first if it is not kept yet."""
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    k = _leg_key(arm, obstacles, q0, q1)
+    k = _leg_key(scene, q0, q1)
     if k not in _legs():
-        if col is None:
-            from core.arm.collision import ArmCollision
-
-            col = ArmCollision(arm, obstacles)
-        way = joint_path(arm, col, q0, q1)
+        way = joint_path(scene.arm, scene.collider(), q0, q1)
         _legs().put(k, (None if way is None else tuple(w.copy() for w in way),))
     return k, _legs().get(k)
 
@@ -232,27 +226,27 @@ def _legs():
     return _LEGS
 
 
-def _leg_key(arm, obstacles, q0, q1) -> str:
+def _leg_key(scene, q0, q1) -> str:
     from core import cache
 
     return cache.key(
-        "leg", LEG_VERSION, arm, obstacles, q0, q1, APPROACH_SEED, APPROACH_ITERATIONS, STEP
-    )
+        "leg", LEG_VERSION, scene.arm, scene.cache_inputs(), q0, q1, APPROACH_SEED,
+        APPROACH_ITERATIONS, STEP,
+    )  # fmt: skip
 
 
-def prepare_approach(scenario, arm, home=None):
-    """Find, ahead of the plan, the approach a run of `scenario` will start with: from `home`
+def prepare_approach(scene, home=None):
+    """Find, ahead of the plan, the approach a run in `scene` will start with: from `home`
     (default the arm's) to the start's IK, as the arm stage solves it (`leg`). For a process that
-    waits for a plan anyway (esaco_tui/overlap.py). Nothing is kept when the start has no IK.
-    Returns the kept entry, (key, value), for `keep_leg` in another process, or None."""
-    from core.arm.collision import obstacles_in_base, origin_in_base
-
+    waits for a plan anyway. Nothing is kept when the start has no IK. Returns the kept entry,
+    (key, value), for `keep_leg` in another process, or None."""
+    arm = scene.arm
     home_q = np.asarray(arm.home if home is None else home, float)
-    pb = np.asarray(scenario.start.position) + np.asarray(origin_in_base(scenario))
-    q = kinematics.ik_nearest(arm, kinematics.pose_rpy(pb, scenario.start.orientation_rpy), home_q)
+    pb = scene.to_base(scene.start.position)
+    q = arm.ik_nearest(kinematics.pose_rpy(pb, scene.start.orientation_rpy), home_q)
     if q is None:
         return None
-    return _kept_leg(arm, obstacles_in_base(scenario), home_q, q)
+    return _kept_leg(scene, home_q, q)
 
 
 def keep_leg(entry) -> None:
@@ -306,14 +300,15 @@ def speed_excess(profile, t: np.ndarray, q: np.ndarray) -> float:
     integers: the largest |delta ddeg| * 1000 / (max_speed_ddeg_s * dur_ms) (<= 1 passes)."""
     ddeg = np.round(np.degrees(q) * 10).astype(np.int64)
     ms = np.round(t / _MS).astype(np.int64)
-    vmax = np.array([round(math.degrees(c.max_speed) * 10) for c in profile.joints], np.int64)
+    chans = profile.joints[: q.shape[1]]
+    vmax = np.array([round(math.degrees(c.max_speed) * 10) for c in chans], np.int64)
     need = np.abs(np.diff(ddeg, axis=0)) * 1000
     return float(np.max(need / (vmax[None, :] * np.diff(ms)[:, None]), initial=0.0))
 
 
 def range_violation(profile, q: np.ndarray) -> str | None:
     ddeg = np.round(np.degrees(q) * 10).astype(np.int64)
-    for j, c in enumerate(profile.joints):
+    for j, c in enumerate(profile.joints[: q.shape[1]]):
         lo, hi = round(math.degrees(c.lo) * 10), round(math.degrees(c.hi) * 10)
         bad = np.nonzero((ddeg[:, j] < lo) | (ddeg[:, j] > hi))[0]
         if len(bad):
@@ -324,31 +319,32 @@ def range_violation(profile, q: np.ndarray) -> str | None:
     return None
 
 
-def verify(scenario, arm, profile, trajectory: ArmTrajectory, home=None) -> Motion:
-    """The board's motion for a planned trajectory, verified; raises `MotionRefused`.
+def verify(scene, profile, trajectory: ArmTrajectory, home=None) -> Motion:
+    """The board's motion for a planned trajectory in `scene`, verified; raises `MotionRefused`.
 
-    `arm` is the arm the trajectory was timed with (board-limited), `profile` its actuators,
-    `home` the current pose (rad; default the arm's home): the approach starts there and the
-    return ends there."""
+    `scene.arm` is the arm the trajectory was timed with (board-limited), `profile` its
+    actuators, `home` the current pose (rad, the arm's joints, or the board's channels of which
+    the arm's come first; default the arm's home): the approach starts there and the return
+    ends there. The arm's joints drive the board's first channels; the others stay at rest
+    (`Motion.hold`)."""
     from core.arm.pipeline import check_motion
 
+    arm = scene.arm
     if profile is None:
         raise MotionRefused("the arm has no actuator profile (`actuators` in its arm file)")
     home_q = np.asarray(arm.home if home is None else home, float)
-    if home_q.shape != (6,):
-        raise MotionRefused(f"the current pose must be six angles, got shape {home_q.shape}")
-    if not kinematics.within_limits(arm, home_q):
+    if home_q.ndim == 1 and len(home_q) == len(profile.joints) and arm.dof < len(home_q):
+        home_q = home_q[: arm.dof]  # a board's pose: the arm's channels
+    if home_q.shape != (arm.dof,):
+        raise MotionRefused(f"the current pose must be {arm.dof} angles, got shape {home_q.shape}")
+    if not arm.within_limits(home_q):
         raise MotionRefused("the current pose is outside the joint ranges")
-    from core.arm.collision import ArmCollision, obstacles_in_base
-
-    obstacles = obstacles_in_base(scenario)
-    col = ArmCollision(arm, obstacles)
     moves = []
     for what, a, b in (
         ("the approach from the current pose", home_q, trajectory.q[0]),
         ("the return to the current pose", trajectory.q[-1], home_q),
     ):
-        way = leg(arm, obstacles, a, b, col)
+        way = leg(scene, a, b)
         if way is None:
             raise MotionRefused(f"{what}: no collision-free joint-space move found")
         moves.append(timed_joint_path(arm, way))
@@ -386,8 +382,8 @@ def verify(scenario, arm, profile, trajectory: ArmTrajectory, home=None) -> Moti
         t = np.round(t * excess * 1.001 / _MS) * _MS
         excess = speed_excess(profile, t, q)
     stretch = float(t[-1] / planned_end)
-    traj = ArmTrajectory(t, q)
-    hit, clearance, path_clearance = check_motion(scenario, arm, traj, path)
+    traj = ArmTrajectory(t, q, tuple(arm.joint_names))
+    hit, clearance, path_clearance = check_motion(scene, traj, path)
     if hit is not None:
         raise MotionRefused(hit)
     return Motion(
@@ -398,5 +394,6 @@ def verify(scenario, arm, profile, trajectory: ArmTrajectory, home=None) -> Moti
         stretch,
         profile.source,
         tuple(float(v) for v in home_q),
+        hold=actuators.hold(arm, profile),
         _token=_VERIFIED,
     )

@@ -14,31 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.arm import energy as en
 from core.arm import kinematics
-from core.arm.preset import NONE, ArmPreset, load_preset
+from core.arm.collision import Hit
+from core.arm.grasp import check_grasp
+from core.arm.scene import arm_of, scene_of  # noqa: F401 (arm_of: the faces' entry to the arm)
 
 PATH_STEP = 0.002  # m: the gripper path is resampled at least this densely before IK
 CHECK_STEP = 0.001  # m of gripper path between collision samples (then certified or halved)
 MAX_REFINE = 12  # halvings allowed where the collision check cannot certify an interval
-
-
-def arm_of(scenario) -> ArmPreset | None:
-    """The scenario's arm (the default preset when it has no [arm] table); None for "none".
-
-    When the arm file names the board's actuator profile, this is the arm with the tighter of the
-    two sets of limits (core.arm.actuators.limited): everything downstream (the allowed-cell mask,
-    IK, timing, energy, the motion) sees the limits of the motion the board runs."""
-    from core.arm import actuators
-
-    if scenario.arm is not None and scenario.arm.urdf is not None:  # a URDF arm (core.arm.urdf)
-        from core.arm import urdf
-
-        return urdf.load(scenario.arm.urdf)
-    name = scenario.arm.preset if scenario.arm is not None else "paper-6dof"
-    if name == NONE:
-        return None
-    arm = load_preset(name, relative_to=scenario.source)
-    return actuators.limited(arm, actuators.profile_of(arm))
 
 
 def preload() -> None:
@@ -121,31 +105,23 @@ def resample(path: np.ndarray, step: float) -> np.ndarray:
     return pts[keep]
 
 
-def motion_bound(arm: ArmPreset) -> np.ndarray:
-    """rho_i (6,): no point of the arm's envelopes is farther than rho_i from joint i's axis, so
-    a change dq moves every point by at most sum_i |dq_i| rho_i."""
-    lk = arm.links
-    g = arm.gripper
-    rest = np.array([sum(abs(x.a) + abs(x.d) for x in lk[i:]) for i in range(6)])
-    size = g.length + max(g.body_size) + max(x.radius for x in lk) + arm.base_radius
-    return rest + size
+def motion_bound(arm) -> np.ndarray:
+    """rho (n,): a change dq moves no point of the arm by more than sum_i |dq_i| rho_i
+    (`Arm.motion_bound`)."""
+    return arm.motion_bound()
 
 
-def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResult:
-    """Run the whole arm stage on a gripper path (P, 3), workspace frame, metres."""
-    from core.arm import energy as en
+def follow(scene, path: np.ndarray) -> ArmResult:
+    """Run the whole arm stage on a gripper path (P, 3), workspace frame, metres, for the
+    scene's arm (`core.arm.scene.Scene`): the same steps for every arm (core.interfaces.Arm)."""
     from core.arm import timing
-    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
-    from core.arm.grasp import check_grasp
 
     t0 = time.perf_counter()
-    arm = arm or arm_of(scenario)
-    if not isinstance(arm, ArmPreset):  # a URDF arm: the same stage on its own model
-        from core.arm import urdf_stage
-
-        return urdf_stage.follow(scenario, path, arm)
-    origin = np.asarray(origin_in_base(scenario))
+    arm = scene.arm
+    origin = scene.origin
     res = ArmResult(False, "")
+    res.details["arm"] = arm.name
+    res.details["joint_names"] = list(arm.joint_names)
 
     def done(ok: bool, message: str) -> ArmResult:
         res.ok, res.message = ok, message
@@ -164,15 +140,21 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
         )
     seg = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
     rots = kinematics.orientations(
-        scenario.start.orientation_rpy, scenario.goal.orientation_rpy, seg / seg[-1]
+        scene.start.orientation_rpy, scene.goal.orientation_rpy, seg / seg[-1]
     )
-    u, q, bad = kinematics.solve_path(arm, pts, rots)
+    u, q, bad = arm.solve_path(pts, rots)
     if bad is not None:
         return done(
             False,
             f"the arm cannot follow the path at {_cm(pts_ws[bad])}: no joint solution within "
             "the ranges on a continuous branch",
         )
+    # FK(IK(p)) against p at every pose the IK solved (those on the path's samples and the
+    # poses inserted between them).
+    p_at_u = np.column_stack([np.interp(u, np.arange(len(pts)), pts[:, k]) for k in range(3)])
+    res.details["ik_max_error_m"] = float(
+        np.max(np.linalg.norm(arm.fk(q)[:, :3, 3] - p_at_u, axis=1))
+    )
     s = np.interp(u, np.arange(len(pts)), seg)
     try:
         tm, spline, grid = time_along(arm, s, q, res)
@@ -181,28 +163,34 @@ def follow(scenario, path: np.ndarray, arm: ArmPreset | None = None) -> ArmResul
 
     # Whole-arm collision along the executed path: the joint spline through the IK poses,
     # sampled densely; intervals the clearance cannot certify are halved (see docs/arm.md).
-    col = ArmCollision(arm, obstacles_in_base(scenario))
-    rho = motion_bound(arm)
-    hit, clearance = _check_path(col, arm, spline, grid, rho)
-    res.min_clearance = clearance
+    col = scene.collider()
+    hit, clearance = check_path(col, arm, spline, grid)
+    if hit is None:  # the executed samples themselves, checked too (the timed trajectory runs)
+        _, _, h = col.sweep(tm.q)
+        if h is not None:
+            hit = (h, None)
+    if hit is None and not (0.0 <= clearance):
+        hit = (Hit("?", "?", "the least clearance is not a number"), None)
+    res.min_clearance = clearance if hit is None else 0.0
     res.collision_free = hit is None
     if hit is not None:
-        body, obstacle, at = hit
-        tcp = kinematics.fk(arm, spline(at))[:3, 3] - origin
-        return done(
-            False,
-            f"the arm's {body} hits obstacle {obstacle} with the gripper at {_cm(tcp)}: not a success",
+        h, at = hit
+        if h.why:
+            return done(False, f"{h.why}: counted as a hit, not a success")
+        where = (
+            "" if at is None else f" with the gripper at {_cm(arm.fk(spline(at))[:3, 3] - origin)}"
         )
-    payload = scenario.part.mass_kg if scenario.part is not None else 0.0
-    tau = en.torques(arm, tm.q, tm.qd, tm.qdd, payload)
+        return done(False, f"the arm's {h.body} hits obstacle {h.obstacle}{where}: not a success")
+    payload = scene.part.mass_kg if scene.part is not None else 0.0
+    tau = arm.torques(tm.q, tm.qd, tm.qdd, payload)
     res.energy = en.energy(tm.t, tau, tm.qd)
     res.details["peak_torque_nm"] = [round(float(v), 3) for v in np.max(np.abs(tau), axis=0)]
-    if res.energy > arm.max_energy:
+    if not res.energy <= arm.max_energy:  # NaN fails too: E_max is never bypassed
         return done(
             False, f"energy {res.energy:.1f} J exceeds E_max = {arm.max_energy:g} J (Eq. 5)"
         )
-    if scenario.part is not None:
-        g = check_grasp(arm, scenario.part.size, scenario.part.mass_kg, res.peak_tcp_accel)
+    if scene.part is not None and arm.jaws is not None:
+        g = check_grasp(arm, scene.part.size, scene.part.mass_kg, res.peak_tcp_accel)
         res.grasp_ok = g.ok
         if not g.ok:
             return done(False, g.message)
@@ -227,25 +215,26 @@ def time_along(arm, s: np.ndarray, q: np.ndarray, res: ArmResult):
     return tm, spline, grid
 
 
-def _check_path(col, arm, spline, grid, rho):
-    """(None or (body, obstacle, s), min clearance) along the curve q(s) over `grid` (`spline`
-    is any callable that takes an array of s: toppra's spline for the plan, straight joint lines
-    for the board's motion).
+def check_path(col, arm, spline, grid, rho=None):
+    """(None or (Hit, s), min clearance) along the curve q(s) over `grid` (`spline` is any
+    callable that takes an array of s: toppra's spline for the plan, straight joint lines for
+    the board's motion), for any arm's collider (core.interfaces.ArmCollider).
 
     Each grid sample is checked; then every interval whose end clearances do not exceed how far
     any point of the arm can move across it (sum |dq_i| rho_i) is halved until they do (or
     MAX_REFINE halvings). The halving goes level by level: the midpoints of all the intervals at
-    one depth are placed at once and queried in one loop (`ArmCollision.sweep`). Which intervals
-    are halved depends only on each interval's ends, so the points checked, and the least
-    clearance, are those of halving one interval after another (`_refine_in_order`); where one
-    touches, that order is replayed to name the same contact."""
+    one depth are placed at once and queried in one loop (`sweep`). Which intervals are halved
+    depends only on each interval's ends, so the points checked, and the least clearance, are
+    those of halving one interval after another (`_refine_in_order`); where one touches, that
+    order is replayed to name the same contact."""
+    rho = arm.motion_bound() if rho is None else rho
     qs = spline(grid)
-    dist, k, h = col.sweep(qs)
-    if h is not None:
-        return (h.body, h.obstacle, grid[k]), 0.0
-    best = float(dist.min())
     # Certify each interval: every point moves at most delta between its ends.
     delta = np.abs(np.diff(qs, axis=0)) @ rho
+    dist, k, h = col.sweep(qs, delta=delta)
+    if h is not None:
+        return (h, grid[k]), 0.0
+    best = float(dist.min())
     first = np.nonzero(np.maximum(dist[:-1], dist[1:]) <= delta)[0]
     a, b, da, db = grid[first], grid[first + 1], dist[first], dist[first + 1]
     seen: dict[float, float] = {}  # midpoint s -> clearance, for the replay
@@ -257,7 +246,7 @@ def _check_path(col, arm, spline, grid, rho):
         seen.update(zip(m[: len(dm)].tolist(), dm.tolist()))
         if h is not None:
             todo = [(grid[j], grid[j + 1], dist[j], dist[j + 1], 0) for j in first]
-            return _refine_in_order(col, arm, spline, todo, rho, float(dist.min()), seen)
+            return _refine_in_order(col, spline, todo, rho, float(dist.min()), seen)
         best = min(best, float(dm.min()))
         if depth >= MAX_REFINE:
             break
@@ -268,6 +257,9 @@ def _check_path(col, arm, spline, grid, rho):
     return None, best
 
 
+_check_path = check_path  # its old name (scripts, tests)
+
+
 def _moves(dq: np.ndarray, rho: np.ndarray) -> np.ndarray:
     """|dq_k| @ rho for each row k, as one 1-D dot product per row: the stacked product
     (K, 6) @ (6,) rounds differently in the last bit, and a certification must not depend on
@@ -275,19 +267,17 @@ def _moves(dq: np.ndarray, rho: np.ndarray) -> np.ndarray:
     return np.array([row @ rho for row in np.abs(dq)])
 
 
-def _refine_in_order(col, arm, spline, todo, rho, best, seen):
-    """The halving of `_check_path` one interval at a time (last in, first out), its first
+def _refine_in_order(col, spline, todo, rho, best, seen):
+    """The halving of `check_path` one interval at a time (last in, first out), its first
     contact named; `seen` holds the clearances already measured (a contact is measured again)."""
     while todo:
         a, b, da, db, depth = todo.pop()
         m = 0.5 * (a + b)
         dm = seen.get(m)
         if dm is None:
-            col.place(kinematics.frames(arm, spline(m)))
-            h = col.hit()
+            h, dm = col.probe(spline(m))
             if h is not None:
-                return (h.body, h.obstacle, m), 0.0
-            dm = col.distance()[0]
+                return (h, m), 0.0
         best = min(best, dm)
         if depth >= MAX_REFINE:
             continue
@@ -298,15 +288,13 @@ def _refine_in_order(col, arm, spline, todo, rho, best, seen):
     return None, best
 
 
-def check_motion(scenario, arm, traj, path: slice):
+def check_motion(scene, traj, path: slice):
     """The whole-arm check of a board motion (straight joint-space lines between its samples,
     as the board moves): (why not, or None; least clearance overall; over `path` only), metres.
-    The same certified check as the planned path's (`_check_path`)."""
-    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
-
-    col = ArmCollision(arm, obstacles_in_base(scenario))
-    origin = np.asarray(origin_in_base(scenario))
-    rho = motion_bound(arm)
+    The same certified check as the planned path's (`check_path`)."""
+    arm = scene.arm
+    col = scene.collider()
+    rho = arm.motion_bound()
     t, q = traj.t, traj.q
 
     def line(s):
@@ -324,12 +312,14 @@ def check_motion(scenario, arm, traj, path: slice):
         grid = t[sl]
         if len(grid) < 2:
             continue
-        hit, clearance = _check_path(col, arm, line, grid, rho)
+        hit, clearance = check_path(col, arm, line, grid, rho)
         if hit is not None:
-            body, obstacle, at = hit
-            tcp = kinematics.fk(arm, line(at))[:3, 3] - origin
+            h, at = hit
+            if h.why:
+                return f"{what}: {h.why} at t = {at:.3f} s: counted as a hit", 0.0, 0.0
+            tcp = arm.fk(line(at))[:3, 3] - scene.origin
             return (
-                f"{what}: the arm's {body} hits obstacle {obstacle} at t = {at:.3f} s with the "
+                f"{what}: the arm's {h.body} hits obstacle {h.obstacle} at t = {at:.3f} s with the "
                 f"gripper at {_cm(tcp)}",
                 0.0,
                 0.0,
@@ -342,54 +332,43 @@ def check_motion(scenario, arm, traj, path: slice):
 
 def check_ends(scenario) -> str | None:
     """Why the scenario's arm cannot take the start or the goal pose, or None (one line)."""
-    return ends_blocked(scenario, arm_of(scenario))
+    return ends_blocked(scene_of(scenario))
 
 
-def ends_blocked(scenario, arm) -> str | None:
-    """`check_ends` for the arm the caller loaded (core.pipeline loads it once per run)."""
-    from core.arm.collision import ArmCollision, obstacles_in_base, origin_in_base
+def ends_blocked(scene) -> str | None:
+    """Why the scene's arm cannot take the start or the goal pose, or None (one line): the
+    part's size and mass first (they need no trajectory), then for each end the working radius,
+    an IK solution within the ranges, the whole arm clear."""
+    from core.arm.grasp import check_size_and_mass
     from core.arm.mask import REASONS
 
+    arm = scene.arm
     if arm is None:
         return None
-    if not isinstance(arm, ArmPreset):
-        from core.arm import urdf_stage
-
-        return urdf_stage.check_ends(scenario, arm)
-    if scenario.part is not None:  # size and mass need no trajectory: say so before planning
-        from core.arm.grasp import check_size_and_mass
-
-        bad = check_size_and_mass(arm, scenario.part.size, scenario.part.mass_kg)
+    if scene.part is not None and arm.jaws is not None:
+        bad = check_size_and_mass(arm, scene.part.size, scene.part.mass_kg)
         if bad is not None:
             return bad.message
-    origin = np.asarray(origin_in_base(scenario))
-    col = None
-    for what, p in (("start", scenario.start), ("goal", scenario.goal)):
-        pb = np.asarray(p.position) + origin
+    for what, p in (("start", scene.start), ("goal", scene.goal)):
+        pb = scene.to_base(p.position)
         reason, detail = 0, ""
         if np.linalg.norm(pb) > arm.working_radius:
             reason, detail = 1, f" R_max = {arm.working_radius * 100:g} cm"
         else:
             T = kinematics.pose_rpy(pb, p.orientation_rpy)
-            q = kinematics.ik_nearest(arm, T, np.asarray(arm.home))
+            q = arm.ik_nearest(T, np.asarray(arm.home))
             if q is None:
                 reason = 2
             else:
-                col = col or ArmCollision(arm, obstacles_in_base(scenario))
-                h = col.check(q)
+                h = scene.collider().check(q)
                 if h is not None:
-                    reason, detail = 3, f" ({h.body} with {h.obstacle})"
+                    reason, detail = 3, f" (its {h.body} hits {h.obstacle})"
         if reason:
             return f"no path: the arm cannot take the {what} {_cm(p.position)}: {REASONS[reason]}{detail}"
     return None
 
 
-def apply(problem, result):
-    """`follow_result` with the scenario's arm."""
-    return follow_result(problem, result, arm_of(problem.scenario))
-
-
-def follow_result(problem, result, arm):
+def follow_result(problem, result, scene):
     """The planner's result with the arm stage's keys; not a success if the arm cannot follow.
 
     If the final (smoothed) path makes the arm collide, the planner's grid path, whose cells the
@@ -400,24 +379,23 @@ def follow_result(problem, result, arm):
 
     from core.geometry import path_length
 
-    scenario = problem.scenario
-    if arm is None:
+    if scene is None or scene.arm is None:
         return result
-    part = scenario.part is not None
+    part = scene.part is not None
     if not result.success:
-        result = null_arm_keys(scenario, result, arm)
+        result = null_arm_keys(scene, result)
         return dataclasses.replace(
             result, extra={**result.extra, "arm_mask_s": round(problem.arm_mask_s, 6)}
         )
     t0 = time.perf_counter()
-    ar = follow(scenario, result.path, arm)
+    ar = follow(scene, result.path)
     path, arm_path, message = result.path, "planned", ar.message
     if not ar.ok and ar.collision_free is False and len(result.waypoints) >= 2:
         from core import smoothing  # numba's: loaded only for this fallback
 
         grid_path = smoothing.densify(result.waypoints, problem.grid.resolution / 4)
         if not np.array_equal(grid_path, result.path) and problem.checker.path_free(grid_path):
-            ar2 = follow(scenario, grid_path, arm)
+            ar2 = follow(scene, grid_path)
             if ar2.ok:
                 ar, path, arm_path = ar2, grid_path, "grid"
                 message = (
@@ -439,21 +417,17 @@ def follow_result(problem, result, arm):
     )
 
 
-def without_arm(scenario, result):
-    """`null_arm_keys` with the scenario's arm."""
-    return null_arm_keys(scenario, result, arm_of(scenario))
-
-
-def null_arm_keys(scenario, result, arm):
+def null_arm_keys(scene, result):
     """A failed result with the arm's keys present and null (the JSON keeps one shape)."""
     import dataclasses
 
-    if arm is None:
-        return result
-    keys = ArmResult(False, "").to_json(scenario.part is not None)
-    if scenario.part is not None and isinstance(arm, ArmPreset):
-        from core.arm.grasp import check_size_and_mass
+    from core.arm.grasp import check_size_and_mass
 
-        if check_size_and_mass(arm, scenario.part.size, scenario.part.mass_kg) is not None:
+    if scene is None or scene.arm is None:
+        return result
+    arm, part = scene.arm, scene.part
+    keys = ArmResult(False, "").to_json(part is not None)
+    if part is not None and arm.jaws is not None:
+        if check_size_and_mass(arm, part.size, part.mass_kg) is not None:
             keys["grasp_ok"] = False
     return dataclasses.replace(result, extra={**result.extra, **keys})

@@ -98,6 +98,117 @@ class ArmPreset:
     def total_mass(self) -> float:
         return self.base_mass + sum(lk.mass for lk in self.links) + self.gripper.mass
 
+    # -- the Arm interface (core.interfaces.Arm): a D-H chain, its analytic IK, its envelopes --
+
+    @property
+    def dof(self) -> int:
+        return len(self.links)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(f"q{i + 1}" for i in range(len(self.links)))
+
+    @property
+    def jaws(self) -> Gripper:
+        return self.gripper
+
+    def fk(self, q) -> np.ndarray:
+        """The TCP pose (..., 4, 4) in the base frame (Eq. 10 times the tool offset)."""
+        from core.arm import kinematics
+
+        return kinematics.frames(self, q)[..., 7, :, :]
+
+    def within_limits(self, q) -> np.ndarray:
+        from core.arm import kinematics
+
+        return kinematics.within_limits(self, q)
+
+    def ik_nearest(self, T, ref) -> np.ndarray | None:
+        """The analytic spherical-wrist IK's solution nearest `ref` (core.arm.kinematics)."""
+        from core.arm import kinematics
+
+        return kinematics.ik_nearest(self, T, ref)
+
+    def ik_batch(self, R, p, ref) -> tuple[np.ndarray, np.ndarray]:
+        from core.arm import kinematics
+
+        return kinematics.ik_batch(self, R, p, ref)
+
+    def solve_path(self, points, rots, q_start=None):
+        from core.arm import kinematics
+
+        return kinematics.solve_path(self, points, rots, q_start)
+
+    def motion_bound(self) -> np.ndarray:
+        """rho_i (6,): no point of the arm's envelopes is farther than rho_i from joint i's
+        axis, so a change dq moves every point by at most sum_i |dq_i| rho_i."""
+        lk = self.links
+        g = self.gripper
+        rest = np.array([sum(abs(x.a) + abs(x.d) for x in lk[i:]) for i in range(6)])
+        size = g.length + max(g.body_size) + max(x.radius for x in lk) + self.base_radius
+        return rest + size
+
+    def reach_at(self, q) -> np.ndarray:
+        """r_j (6,): no point of the envelopes is farther than r_j from joint j's axis at any of
+        the configurations q (F, 6). The distance to a line is convex along a segment, so the
+        frame origins (and the TCP) beyond joint j bound every link segment; the envelopes' own
+        size is added."""
+        from core.arm import kinematics
+
+        F = kinematics.frames(self, np.asarray(q, float))  # (F, 8, 4, 4)
+        g = self.gripper
+        size = max(max(lk.radius for lk in self.links), float(np.hypot(*g.body_size)) / 2)
+        out = np.zeros(6)
+        for j in range(6):
+            o = F[:, j, :3, 3][:, None, :]
+            z = F[:, j, :3, 2][:, None, :]
+            d = F[:, j + 1 :, :3, 3] - o
+            perp = d - np.sum(d * z, axis=-1, keepdims=True) * z
+            out[j] = float(np.linalg.norm(perp, axis=-1).max()) + size
+        return out
+
+    def collision(self, scene, margin: float = 0.0):
+        """The envelopes against the scene's boxes (core.arm.collision.ArmCollision)."""
+        from core.arm.collision import ArmCollision
+
+        return ArmCollision(self, scene.boxes, margin=margin)
+
+    def tool_bodies(self) -> dict[str, np.ndarray]:
+        """Corners of the gripper body, the flange and the wrist housing in the tool frame (TCP
+        at the origin, z6 towards the flange = -z)."""
+        g = self.gripper
+        d6 = self.links[5].d
+        r_fl, r_wr = self.links[5].radius, self.links[4].radius
+        bx, by = g.body_size[0] / 2, g.body_size[1] / 2
+        return {
+            "gripper": np.array(
+                [(x, y, -z) for x in (-bx, bx) for y in (-by, by) for z in (g.finger_length, g.length)]
+            ),
+            "flange": np.array(
+                [(x, y, -z) for x in (-r_fl, r_fl) for y in (-r_fl, r_fl) for z in (g.length, g.length + d6)]
+            ),
+            "wrist": np.array(
+                [(x, y, -(g.length + d6) + z) for x in (-r_wr, r_wr) for y in (-r_wr, r_wr) for z in (-r_wr, r_wr)]
+            ),
+        }  # fmt: skip
+
+    def torques(self, q, qd, qdd, payload_kg: float = 0.0) -> np.ndarray:
+        from core.arm import energy
+
+        return energy.torques(self, q, qd, qdd, payload_kg)
+
+    def with_limits(self, lower, upper, max_speed) -> ArmPreset:
+        import dataclasses
+
+        links = tuple(
+            dataclasses.replace(lk, lo=float(lo), hi=float(hi), max_speed=float(v))
+            for lk, lo, hi, v in zip(self.links, lower, upper, max_speed)
+        )
+        return dataclasses.replace(self, links=links)
+
+    def cache_inputs(self) -> tuple:
+        return tuple(getattr(self, f.name) for f in fields(self))
+
     def fingerprint(self) -> str:
         """A stable text of every number, for cache keys."""
         return repr(
@@ -143,8 +254,17 @@ def resolve(preset: str, relative_to: str | os.PathLike | None = None) -> Path:
     return p
 
 
-def load_preset(preset: str = "paper-6dof", relative_to=None) -> ArmPreset:
+def load_preset(preset: str = "paper-6dof", relative_to=None):
+    """The arm of a preset name or an arm file (core.interfaces.Arm): a D-H table
+    (`esaco-arm/1`, this module) or a URDF arm (`esaco-urdf-arm/1`, core.arm.urdf)."""
     path = resolve(preset, relative_to)
+    from core.arm import urdf
+
+    if urdf.is_urdf_file(path):
+        try:
+            return urdf.load_file(path)
+        except urdf.UrdfArmError as e:
+            raise ArmPresetError(e.source, e.problems) from None
     return _load_file(str(path.resolve()), path.stat().st_mtime_ns)
 
 

@@ -23,9 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.arm import kinematics
-from core.arm.preset import ArmPreset
-
 GRID_POINTS = 1000
 DT = 0.005  # s, the sampling of the output trajectory
 
@@ -74,12 +71,7 @@ def motion_estimate(arm, diagonal: float) -> tuple[float, str]:
         diagonal / arm.max_tcp_speed + arm.max_tcp_speed / arm.max_tcp_accel,
         "max_tcp_speed_m_s",
     )
-    lo = getattr(arm, "lower", None)
-    if lo is None:
-        lo = np.array([lk.lo for lk in arm.links])
-        hi = np.array([lk.hi for lk in arm.links])
-    else:
-        hi = arm.upper
+    lo, hi = arm.lower, arm.upper
     v, a = np.asarray(arm.max_speed, float), np.asarray(arm.max_accel, float)
     joint = (hi - lo) / v + v / a
     k = int(np.argmax(joint))
@@ -111,8 +103,8 @@ def finite_differences(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.nda
     return v, a
 
 
-def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
-    """Time the joint path q (M, 6) at TCP arc lengths s (M,) (strictly increasing)."""
+def time_path(arm, s: np.ndarray, q: np.ndarray) -> Timed:
+    """Time the joint path q (M, n) at TCP arc lengths s (M,) (strictly increasing)."""
     from core.lazy import toppra
 
     ta = toppra()  # without loading matplotlib.pyplot (core/lazy.py)
@@ -137,7 +129,7 @@ def time_path(arm: ArmPreset, s: np.ndarray, q: np.ndarray) -> Timed:
     n = max(check_duration(T), 4)
     t = np.linspace(0.0, T, n + 1)
     qs = np.asarray(traj(t))[:, : q.shape[1]]
-    tcp = kinematics.fk(arm, qs)[:, :3, 3]
+    tcp = arm.fk(qs)[:, :3, 3]
     v, a = finite_differences(t, qs)
     tv, ta_ = finite_differences(t, tcp)
     ratios = [

@@ -49,6 +49,7 @@ IK_ROT_TOL = 1e-4
 _POS_WEIGHT = 10.0  # position rows weigh this much more than orientation rows (m against rad)
 IK_ITERATIONS = 100
 IK_RESTARTS = 24  # seeds tried for a first pose that the given seed does not reach
+MASK_IK_ITERATIONS = 30  # per seed in `ik_batch` (the mask): a lattice neighbour's seed is near
 _LIMIT_TOL = 1e-9
 MIN_JOINT_SPEED = 1e-3  # rad/s (m/s): a chain joint's velocity limit times speed_scale, least
 MIN_JOINTS, MAX_JOINTS = 5, 7  # a chain's joints: the IK needs 5 for position and tool axis
@@ -351,8 +352,67 @@ def load_file(path: str | os.PathLike) -> UrdfArm:
         raise UrdfArmError(str(p), [("(syntax)", f"not valid TOML: {e}")]) from None
     if data.get("format") != FORMAT:
         raise UrdfArmError(str(p), [("format", f'must be "{FORMAT}", got {data.get("format")!r}')])
+    # What only an arm file says (a scenario's [arm] table takes the URDF keys alone): the board
+    # that drives the arm and the jaws the grasp check needs.
+    actuators, jaws = _board_keys(data, str(p))
     spec = parse_table(data, str(p), name=str(data.get("name", p.stem)))
-    return load(spec)
+    arm = load(spec)
+    return arm.with_board(actuators, jaws) if (actuators or jaws) else arm
+
+
+GRASP_KEYS = {"jaw_min", "jaw_max", "grip_force_n", "friction"}
+GRASP_BOUNDS = {  # metres, newtons, a friction coefficient
+    "jaw_min": (0.0, 1.0),
+    "jaw_max": (1e-4, 1.0),
+    "grip_force_n": (1e-3, 1e4),
+    "friction": (1e-3, 10.0),
+}
+
+
+def _board_keys(data: dict, source: str):
+    """(actuators path or "", core.arm.grasp.Jaws or None) from an arm file's `actuators` and
+    [grasp] keys, taken out of `data`; UrdfArmError names what is wrong."""
+    problems: list[tuple[str, str]] = []
+    actuators = data.pop("actuators", "")
+    if not isinstance(actuators, str):
+        problems.append(
+            ("actuators", f"must be the path of an actuator profile, got {actuators!r}")
+        )
+        actuators = ""
+    elif actuators:
+        a = Path(actuators)
+        actuators = str(a if a.is_absolute() else (Path(source).parent / a).resolve())
+    jaws = None
+    g = data.pop("grasp", None)
+    if g is not None:
+        if not isinstance(g, dict):
+            problems.append(("grasp", "must be a table"))
+        else:
+            vals = {}
+            for k in g:
+                if k not in GRASP_KEYS:
+                    problems.append(
+                        (f"grasp.{k}", f"unknown key; known: {', '.join(sorted(GRASP_KEYS))}")
+                    )
+            for k, (lo, hi) in GRASP_BOUNDS.items():
+                v = g.get(k)
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                    problems.append(
+                        (f"grasp.{k}", f"must be a number from {lo:g} to {hi:g}, got {v!r}")
+                    )
+                    v = 1.0
+                vals[k] = float(v)
+            if not problems and not vals["jaw_min"] < vals["jaw_max"]:
+                problems.append(("grasp.jaw_min", "must be below grasp.jaw_max"))
+            if not problems:
+                from core.arm.grasp import Jaws
+
+                jaws = Jaws(
+                    vals["jaw_min"], vals["jaw_max"], vals["grip_force_n"], vals["friction"]
+                )
+    if problems:
+        raise UrdfArmError(source, problems)
+    return actuators, jaws
 
 
 def load(spec: UrdfSpec) -> UrdfArm:
@@ -607,15 +667,106 @@ class UrdfArm:
         self.max_load = spec.max_load
         self.gripper = spec.gripper
         self.orientation = "full" if self.n >= 6 else "axis"
+        self.actuators = ""  # the board's actuator profile: an arm file's `actuators` (load_file)
+        self._jaws = None  # an arm file's [grasp] table (load_file): the grasp check's jaws
 
     # -- kinematics --------------------------------------------------------------------------
 
     def fingerprint(self) -> str:
-        return repr((self.spec, self.digest))
+        return repr(self.cache_inputs())
 
     def cache_inputs(self) -> tuple:
-        """What the arm is made from, for core.cache keys: its spec and the URDF's digest."""
-        return (self.spec, self.digest)
+        """What the arm is made from, for core.cache keys: its spec, the URDF's digest, the
+        limits it plans with (the board's, when tighter), its actuator profile and jaws."""
+        return (
+            self.spec, self.digest, self.lower, self.upper, self.max_speed, self.actuators,
+            self._jaws,
+        )  # fmt: skip
+
+    # -- the Arm interface (core.interfaces.Arm) ---------------------------------------------
+
+    @property
+    def dof(self) -> int:
+        return self.n
+
+    @property
+    def jaws(self):
+        """The gripper's jaws for the grasp check (an arm file's [grasp] table), or None."""
+        return self._jaws
+
+    def with_limits(self, lower, upper, max_speed) -> UrdfArm:
+        """A copy planning with these joint ranges and speed limits (the model is shared)."""
+        import copy
+
+        out = copy.copy(self)
+        out.lower = np.array(lower, dtype=np.float64)
+        out.upper = np.array(upper, dtype=np.float64)
+        out.max_speed = np.array(max_speed, dtype=np.float64)
+        return out
+
+    def with_board(self, actuators: str, jaws) -> UrdfArm:
+        """A copy that names its actuator profile and jaws (an arm file's)."""
+        import copy
+
+        out = copy.copy(self)
+        out.actuators, out._jaws = actuators, jaws
+        return out
+
+    def collision(self, scene, margin: float = 0.0) -> UrdfCollision:
+        """The URDF's collision elements (and the project gripper) against the scene's exact
+        obstacles (meshes as BVHs)."""
+        return UrdfCollision(self, scene.fcl_obstacles, margin=margin)
+
+    def ik_batch(self, R, p, ref) -> tuple[np.ndarray, np.ndarray]:
+        """`ik` for K poses, each from the last pose solved (neighbouring cells of a lattice
+        have neighbouring solutions) and, where that fails, from `ref`, each try at most
+        MASK_IK_ITERATIONS steps: (q (K, n), ok (K,)). Conservative for the allowed-cell mask:
+        a pose the solver does not reach so counts as unreachable."""
+        R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
+        p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+        ref = np.asarray(ref, dtype=np.float64)
+        q = np.tile(np.clip(ref, self.lower, self.upper), (len(p), 1))
+        ok = np.zeros(len(p), dtype=bool)
+        last = None
+        T = np.eye(4)
+        for k in range(len(p)):
+            T[:3, :3], T[:3, 3] = R[k], p[k]
+            qk = None
+            if last is not None:
+                qk = self.ik(T, last, iterations=MASK_IK_ITERATIONS, stall=True)
+            if qk is None:
+                qk = self.ik(T, ref, iterations=MASK_IK_ITERATIONS, stall=True)
+            if qk is not None:
+                q[k], ok[k], last = qk, True, qk
+        return q, ok
+
+    def tool_bodies(self) -> dict[str, np.ndarray]:
+        """Corners (8, 3), in the TCP frame, of the collision elements on the last joint (they
+        turn with the tool) and of the project gripper's body."""
+        out = {}
+        home = np.asarray(self.home, dtype=np.float64)
+        inv = np.linalg.inv(self.fk(home))
+        poses = self.geometry_poses(home)
+        for g, T in zip(self.geom.geometryObjects, poses):
+            if g.parentJoint != self.n:
+                continue
+            lo, hi = _local_bounds(g)
+            c = np.array(
+                [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+            )
+            out[g.name] = (inv @ T @ np.c_[c, np.ones(8)].T).T[:, :3]
+        gr = self.gripper
+        if gr is not None:
+            bx, by = gr.body_size[0] / 2, gr.body_size[1] / 2
+            out["gripper"] = np.array(
+                [
+                    (x, y, -z)
+                    for x in (-bx, bx)
+                    for y in (-by, by)
+                    for z in (gr.finger_length, gr.length)
+                ]
+            )
+        return out  # fmt: skip
 
     @cached_property
     def working_radius(self) -> float:
@@ -653,6 +804,11 @@ class UrdfArm:
     def motion_bound(self) -> np.ndarray:
         """rho (n,): a change dq moves no point of the arm by more than sum |dq_i| rho_i."""
         return self.reach[1:]
+
+    def reach_at(self, q) -> np.ndarray:
+        """r_j (n,): no point of the arm is farther than r_j from joint j's axis, at any
+        configuration (the motion bound: the chain's lengths and the geometry's radii)."""
+        return self.motion_bound()
 
     def _place(self, q) -> None:
         import pinocchio as pin
@@ -702,10 +858,20 @@ class UrdfArm:
         P = np.eye(3) - np.outer(z, z)
         return np.concatenate((ep, ew)), np.vstack([Jv, P @ Jw])
 
-    def ik(self, T, seed, tol: float = IK_TOL, rot_tol: float = IK_ROT_TOL) -> np.ndarray | None:
+    def ik(
+        self,
+        T,
+        seed,
+        tol: float = IK_TOL,
+        rot_tol: float = IK_ROT_TOL,
+        iterations: int = IK_ITERATIONS,
+        stall: bool = False,
+    ) -> np.ndarray | None:
         """A configuration within the limits whose TCP pose is T (4x4), near `seed`; None when
-        the solver does not converge from there (position within `tol`, orientation within
-        `rot_tol`)."""
+        the solver does not converge from there within `iterations` (position within `tol`,
+        orientation within `rot_tol`). With `stall`, it also gives up when five steps have not
+        halved the error (a target out of reach: the mask's `ik_batch`, where a give-up only
+        marks a cell unreachable)."""
         import pinocchio as pin
 
         T = np.asarray(T, dtype=np.float64)
@@ -719,9 +885,13 @@ class UrdfArm:
         def good(e) -> bool:
             return bool(np.max(np.abs(e[:3])) < tol and np.max(np.abs(e[3:])) < rot_tol)
 
-        for _ in range(IK_ITERATIONS):
+        history = [err]
+        for _ in range(iterations):
             if np.max(np.abs(e)) < 1e-12 or (good(e) and lam > 1e-2):
                 break
+            if stall and len(history) > 5 and not err < 0.5 * history[-6]:
+                break
+            history.append(err)
             step = self._step(J * w[:, None], e * w, q, lam)
             qn = np.clip(q + step, self.lower, self.upper)
             en, Jn = self._error(target, qn)
@@ -777,8 +947,9 @@ class UrdfArm:
         """Like core.arm.kinematics.solve_path: configurations for TCP points with orientations
         `rots`, each IK seeded from the previous solution; where a joint would jump more than
         `max_jump` or the solver fails, poses are inserted (lerp / slerp) up to `max_depth`
-        halvings. Returns (u, q, bad)."""
-        from core.arm.kinematics import pose
+        halvings (`kinematics.refine`, the same refinement as the D-H arms'). Returns
+        (u, q, bad)."""
+        from core.arm.kinematics import pose, refine
 
         mats = rots.as_matrix()
         ref = np.asarray(self.home if q_start is None else q_start, dtype=np.float64)
@@ -794,30 +965,9 @@ class UrdfArm:
             if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
                 us.append(float(i))
                 qs.append(q)
-            elif not self._advance(pts, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
+            elif not refine(self.ik, pts, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
                 return np.array(us), np.array(qs), i
         return np.array(us), np.array(qs), None
-
-    def _advance(self, pts, rots, u0, u1, qs, us, max_jump, depth) -> bool:
-        from scipy.spatial.transform import Rotation, Slerp
-
-        from core.arm.kinematics import pose
-
-        i = max(0, min(int(np.floor(u1)) if u1 < len(pts) - 1 else len(pts) - 2, len(pts) - 2))
-        t = u1 - i
-        p = (1 - t) * pts[i] + t * pts[i + 1]
-        R = Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[i + 1]]))([t])[0]
-        q = self.ik(pose(p, R), qs[-1])
-        if q is not None and np.max(np.abs(q - qs[-1])) <= max_jump:
-            qs.append(q)
-            us.append(u1)
-            return True
-        if depth == 0:
-            return False
-        mid = 0.5 * (u0 + u1)
-        return self._advance(pts, rots, u0, mid, qs, us, max_jump, depth - 1) and self._advance(
-            pts, rots, mid, u1, qs, us, max_jump, depth - 1
-        )
 
     # -- dynamics ----------------------------------------------------------------------------
 
@@ -933,6 +1083,24 @@ def _radius(g) -> float:
     return float(np.max(np.linalg.norm(_mesh(g.meshPath, tuple(g.meshScale))[0], axis=1)))
 
 
+def _local_bounds(g) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of a pinocchio geometry object in its own frame."""
+    geo = g.geometry
+    kind = type(geo).__name__
+    if kind == "Box":
+        h = np.asarray(geo.halfSide, dtype=np.float64)
+    elif kind in ("Cylinder", "Capsule"):
+        h = np.array(
+            [geo.radius, geo.radius, geo.halfLength + (geo.radius if kind == "Capsule" else 0)]
+        )
+    elif kind == "Sphere":
+        h = np.full(3, float(geo.radius))
+    else:
+        v = _mesh(g.meshPath, tuple(float(s) for s in g.meshScale))[0]
+        return v.min(axis=0), v.max(axis=0)
+    return -h, h
+
+
 def _mesh(path: str, scale: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
     """(vertices, triangles) of a mesh file, scaled (trimesh reads STL, OBJ, PLY, DAE). Kept
     in memory by path, scale and the file's modification time and size: a mesh written again
@@ -970,6 +1138,7 @@ def _bvh_at(path: str, scale: tuple, mtime_ns: int, size: int):
 class Hit:
     body: str
     obstacle: str
+    why: str = ""  # when set: the collision library's failure, counted as a hit
 
 
 class DistanceFailure(RuntimeError):
@@ -1002,6 +1171,7 @@ class UrdfCollision:
 
     arm: UrdfArm
     obstacles: list
+    margin: float = 0.0  # the links (not the parts on the tool) count as hitting within this
     _fcl: object = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -1056,6 +1226,14 @@ class UrdfCollision:
         self.body_manager = fcl.DynamicAABBTreeCollisionManager()
         self.body_manager.registerObjects(self._bodies)
         self.body_manager.setup()
+        # The links (the elements not on the last joint), for the allowed-cell mask's margin.
+        on_tool = [g.parentJoint == self.arm.n for g in self.arm.geom.geometryObjects]
+        self._links = [b for b, t in zip(self._bodies[: self._n_urdf], on_tool) if not t]
+        self.link_manager = None
+        if self.margin > 0 and self._links:
+            self.link_manager = fcl.DynamicAABBTreeCollisionManager()
+            self.link_manager.registerObjects(self._links)
+            self.link_manager.setup()
         self._stand_in_bodies = fcl.DynamicAABBTreeCollisionManager()
         self._stand_in_bodies.registerObjects(self._body_stand_ins)
         self._stand_in_bodies.setup()
@@ -1074,6 +1252,8 @@ class UrdfCollision:
         for obj, T in zip(self._bodies, poses):
             obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
         self.body_manager.update()
+        if self.link_manager is not None:
+            self.link_manager.update()
         self._poses = poses
         # fail closed: a pose that is not finite (a NaN configuration) is a hit, whatever fcl
         # would answer for it
@@ -1110,7 +1290,18 @@ class UrdfCollision:
         )
         self.body_manager.collide(self.obstacle_manager, cd, fcl.defaultCollisionCallback)
         if not cd.result.is_collision:
-            return None
+            if self.link_manager is None:
+                return None
+            if self.lower_bound() > self.margin:  # the stand-ins are no nearer than the links
+                return None
+            dd = fcl.DistanceData()
+            self.link_manager.distance(self.obstacle_manager, dd, fcl.defaultDistanceCallback)
+            if dd.result.min_distance > self.margin:  # NaN is not: fail closed
+                return None
+            r = dd.result
+            a = self._body_names.get(id(r.o1)) or self._body_names.get(id(r.o2), "?")
+            b = self._obstacle_names.get(id(r.o2)) or self._obstacle_names.get(id(r.o1), "?")
+            return Hit(a, b)
         c = cd.result.contacts[0]
         a = self._body_names.get(id(c.o1)) or self._body_names.get(id(c.o2), "?")
         b = self._obstacle_names.get(id(c.o2)) or self._obstacle_names.get(id(c.o1), "?")
@@ -1140,6 +1331,115 @@ class UrdfCollision:
     def clearance(self, q) -> float:
         self.place(q)
         return 0.0 if self.hit() is not None else self.distance()
+
+    def hits(self, q, todo) -> np.ndarray:
+        """Whether the arm hits (or, with a margin, its links come that near) at each
+        configuration of q (K, n) where `todo` (False elsewhere)."""
+        out = np.zeros(len(q), dtype=bool)
+        for k in np.nonzero(todo)[0]:
+            out[k] = self.check(q[k]) is not None
+        return out
+
+    def probe(self, q) -> tuple[Hit | None, float]:
+        """(hit or None, clearance) at q; a distance fcl cannot give is a hit (fail closed)."""
+        self.place(q)
+        h = self.hit()
+        if h is not None:
+            return h, 0.0
+        try:
+            return None, self.distance()
+        except DistanceFailure as e:
+            return Hit(e.hit.body, e.hit.obstacle, str(e)), 0.0
+
+    def sweep(self, q, stop: bool = True, delta=None) -> tuple[np.ndarray, int | None, Hit | None]:
+        """The clearances of the configurations q (K, n) in order (core.interfaces.ArmCollider).
+
+        With `delta` (how far any point of the arm can move between neighbours), the exact
+        (mesh) distance of a configuration is asked for only where it can change the answer of
+        core.arm.pipeline.check_path: each gets the cheap `lower_bound` first; an interval whose
+        ends' bounds already exceed its motion needs no halving (nor would it with the exact
+        distances, which are no smaller), so only the ends of the others are measured exactly;
+        and the least clearance takes the configurations in order of their bounds, stopping at
+        the first bound at or above the least exact distance so far. The clearances returned
+        are exact where measured, bounds elsewhere (each at or above the least exact one): same
+        hits, same intervals halved, same least clearance as with every configuration measured
+        (tests/arm/test_urdf.py), at a few exact queries instead of one each.
+
+        Where the exact query is cheap anyway (obstacles far from the arm's meshes, which fcl's
+        broad phase then skips, or small meshes) the bounds cost more than they save: the first
+        configuration times both queries, and when the exact one is under BOUND_PAYS times the
+        bound's, every configuration is measured exactly. Only the time taken depends on that
+        choice, never the answer."""
+        qs = np.asarray(q, dtype=np.float64).reshape(-1, self.arm.n)
+        n = len(qs)
+        dist = np.zeros(n)
+        if delta is not None and n and self.has_obstacles and self.bounds_pay(qs[0]):
+            bound = np.empty(n)
+            for k in range(n):
+                self.place(qs[k])
+                h = self.hit()
+                if h is not None:
+                    return bound[:k], k, h
+                bound[k] = self.lower_bound()
+            exact = np.full(n, np.nan)
+
+            def measure(k: int) -> float:
+                if np.isnan(exact[k]):
+                    h, exact[k] = self.probe(qs[k])
+                    if h is not None:
+                        raise _Touch(k, h)
+                return float(exact[k])
+
+            try:
+                for k in np.nonzero(np.maximum(bound[:-1], bound[1:]) <= delta)[0]:
+                    measure(int(k))
+                    measure(int(k) + 1)
+                best = math.inf if np.all(np.isnan(exact)) else float(np.nanmin(exact))
+                for k in np.argsort(bound, kind="stable"):
+                    if bound[k] >= best:
+                        break
+                    best = min(best, measure(int(k)))
+            except _Touch as t:
+                return np.where(np.isnan(exact), bound, exact)[: t.k], t.k, t.hit
+            return np.where(np.isnan(exact), bound, exact), None, None
+        first, first_hit = None, None
+        for k in range(n):
+            h, d = self.probe(qs[k])
+            if h is not None:
+                if first is None:
+                    first, first_hit = k, h
+                if stop:
+                    return dist[:k], first, first_hit
+                continue
+            dist[k] = d
+        return dist, first, first_hit
+
+    def bounds_pay(self, q) -> bool:
+        """Whether the lower bounds are worth their cost here (`sweep`): the exact query at q
+        takes at least BOUND_PAYS times the bound's."""
+        import time
+
+        self.place(q)
+        t0 = time.perf_counter()
+        try:
+            self.distance()
+        except DistanceFailure:
+            pass  # only timed here: the sweep meets this configuration's hit and names it
+        t1 = time.perf_counter()
+        self.lower_bound()
+        t2 = time.perf_counter()
+        return not (t1 - t0 < BOUND_PAYS * (t2 - t1))
+
+
+# check_path measures a path's samples exactly only where their lower bounds leave it open when an
+# exact distance costs at least this many lower bounds (a third to a half of the samples need
+# one near the obstacles of the UR5 scenes).
+BOUND_PAYS = 3.0
+
+
+class _Touch(Exception):
+    def __init__(self, k: int, hit: Hit):
+        self.k, self.hit = k, hit
 
 
 # Taken off every stand-in distance (metres): GJK's and the box solver's rounding (tolerance

@@ -332,7 +332,7 @@ def cumulative_energy(scenario, jt: dict):
     qd = np.gradient(q, t, axis=0)
     qdd = np.gradient(qd, t, axis=0)
     payload = scenario.part.mass_kg if scenario.part is not None else 0.0
-    tau = energy.torques(arm, q, qd, qdd, payload)
+    tau = arm.torques(q, qd, qdd, payload)
     p = np.sum(np.abs(tau * qd), axis=1)
     e = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
     return t, e

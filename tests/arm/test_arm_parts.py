@@ -11,6 +11,7 @@ from core import scenario as sc
 from core.arm import energy, grasp, kinematics, mask
 from core.arm.collision import ArmCollision, origin_in_base
 from core.arm.preset import ArmPresetError, load_preset, parse
+from core.arm.scene import scene_of
 from core.collision import BoxChecker
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,10 +74,10 @@ def test_the_mask_is_computed_once_then_read_back_from_disk(tmp_path, monkeypatc
     )
     coords = _lattice(s)
     free = BoxChecker.for_scenario(s).points_free(coords)
-    first = mask.arm_mask(s, ARM, coords, free)
+    first = mask.arm_mask(scene_of(s, ARM), coords, free)
     assert not first.from_disk and list(tmp_path.glob("arm-mask-*.npy"))
     mask._MEMORY.clear()
-    again = mask.arm_mask(s, ARM, coords, free)
+    again = mask.arm_mask(scene_of(s, ARM), coords, free)
     assert again.from_disk and np.array_equal(again.allowed, first.allowed)
     assert not np.any(first.allowed & ~free)
 

@@ -157,6 +157,12 @@ def _in_order(col, arm, spline, grid, rho):
     return None, best
 
 
+def _named(checked):
+    """`check_path`'s answer with its hit as (body, obstacle, s), as `_in_order` gives it."""
+    hit, clearance = checked
+    return (None if hit is None else (hit[0].body, hit[0].obstacle, hit[1])), clearance
+
+
 def _line(t, q):
     def line(s):
         s = np.asarray(s, float)
@@ -178,7 +184,7 @@ def test_the_level_by_level_check_finds_what_the_one_by_one_check_finds(seed, sh
     rho = arm_pipeline.motion_bound(SCENE_ARM)
     col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
     line = _line(t, q)
-    got = arm_pipeline._check_path(col, SCENE_ARM, line, t, rho)
+    got = _named(arm_pipeline.check_path(col, SCENE_ARM, line, t, rho))
     want = _in_order(col, SCENE_ARM, line, t, rho)
     assert got == want
 
@@ -190,7 +196,7 @@ def test_the_planned_path_and_the_motion_check_the_same_as_one_by_one():
     col = ArmCollision(SCENE_ARM, obstacles_in_base(SCENE))
     traj = pr.motion.trajectory
     line = _line(traj.t, traj.q)
-    got = arm_pipeline._check_path(col, SCENE_ARM, line, traj.t, rho)
+    got = _named(arm_pipeline.check_path(col, SCENE_ARM, line, traj.t, rho))
     assert got == _in_order(col, SCENE_ARM, line, traj.t, rho)
     assert got[0] is None and got[1] == pytest.approx(pr.motion.min_clearance, abs=0)
 
@@ -261,7 +267,10 @@ def _solve_path_pose_by_pose(arm, points, rots, q_start=None, max_jump=0.1, max_
         elif q is not None and np.max(np.abs(q - prev)) <= max_jump:
             us.append(float(i))
             qs.append(q)
-        elif not K._advance(arm, points, rots, i - 1.0, float(i), qs, us, max_jump, max_depth):
+        elif not K.refine(
+            lambda T, seed: K.ik_nearest(arm, T, seed), points, rots, i - 1.0, float(i), qs, us,
+            max_jump, max_depth,
+        ):  # fmt: skip
             return np.array(us), np.array(qs), i
     return np.array(us), np.array(qs), None
 

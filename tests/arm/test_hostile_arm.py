@@ -133,7 +133,10 @@ def ascii_box_stl(extents=(0.1, 0.1, 0.28)) -> str:
 def test_a_link_mesh_named_relative_to_its_urdf_is_found_next_to_it(tmp_path):
     scene = link_mesh_arm(tmp_path, ascii_box_stl())
     p = esaco("check", scene)
-    assert p.returncode == 0, p.stderr
+    # the arm and its mesh load (not exit 2); the overhead box then blocks the arm's cells near
+    # the start, which the check reports as for any arm (exit 1: its allowed-cell mask)
+    assert p.returncode == 1 and not p.stderr, (p.stdout, p.stderr)
+    assert "arm        urdf" in p.stdout and "cannot be joined" in p.stdout, p.stdout
 
 
 @pytest.mark.parametrize("bad", ["nan", "inf", "-inf", "1e300", "0,05"])

@@ -14,6 +14,7 @@ from core import planners
 from core import scenario as sc
 from core.arm import pipeline
 from core.arm.preset import load_preset
+from core.arm.scene import scene_of
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-3-obstacles.toml"
@@ -95,7 +96,7 @@ def test_a_post_between_the_base_and_the_path_is_avoided_or_named():
     straight = np.linspace(s.start.position, s.goal.position, 50)
     # The gripper's straight path is clear of the post, but the arm's links are not:
     assert planners.make_problem(s, arm=False).checker.path_free(straight)
-    direct = pipeline.follow(s, straight)
+    direct = pipeline.follow(scene_of(s), straight)
     assert direct.collision_free is False and "post" in direct.message
     body = direct.message.split("the arm's ")[1].split(" hits")[0]
     assert body in ("shoulder", "upper arm", "elbow", "forearm")  # a link, not the gripper

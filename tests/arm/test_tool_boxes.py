@@ -13,6 +13,7 @@ from core.arm import kinematics
 from core.arm.collision import ArmCollision, origin_in_base
 from core.arm.mask import tool_boxes
 from core.arm.preset import load_preset
+from core.arm.scene import scene_of
 from core.geometry import TOUCH_TOL
 
 ARM = load_preset()
@@ -37,7 +38,7 @@ def test_outside_the_tool_boxes_the_tool_misses_the_obstacle(corner, dims, tcp):
     lo = np.array(corner)
     hi = lo + np.array(dims)
     s = _scene(lo, hi, tcp)
-    boxes = tool_boxes(s, ARM)
+    boxes = tool_boxes(scene_of(s, ARM))
     # outside as the planner tests it: the closed boxes grown by the touch tolerance (a point
     # on a face, or an ulp beyond it, touches: the body then touches the obstacle, for fcl a hit)
     tol = TOUCH_TOL

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from core import scenario as sc
 from core.arm import energy, kinematics, urdf
 from core.arm.preset import PRESET_DIR, load_preset
+from core.arm.scene import arm_of
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_URDF = PRESET_DIR / "paper-6dof.urdf"
@@ -100,7 +101,7 @@ def esaco(*args):
 
 def urdf_limits(scene: sc.Scenario) -> dict[str, tuple[float, float]]:
     """The joint limits as the URDF file writes them, read with ElementTree (not pinocchio)."""
-    root = ET.parse(scene.arm.urdf.urdf).getroot()
+    root = ET.parse(arm_of(scene).spec.urdf).getroot()
     out = {}
     for j in root.iter("joint"):
         lim = j.find("limit")
@@ -128,7 +129,7 @@ def test_urdf_arm_plans_succeed_with_the_whole_arm_clear(planned):
     import coal
     import pinocchio as pin
 
-    arm = urdf.load(scene.arm.urdf)
+    arm = arm_of(scene)
     origin = np.asarray(scene.workspace.origin_in_base)
     gd = pin.GeometryData(arm.geom)
     q = np.radians(run["joint_trajectory"]["q_deg"])
@@ -170,7 +171,7 @@ def test_urdf_arm_plans_keep_every_sample_within_the_urdfs_joint_limits(planned)
 
 def test_urdf_arm_fk_of_ik_is_on_the_path(planned):
     name, scene, run = planned
-    arm = urdf.load(scene.arm.urdf)
+    arm = arm_of(scene)
     assert run["ik_max_error_m"] < 1e-6
     origin = np.asarray(scene.workspace.origin_in_base)
     path = np.asarray(run["path_cm"]) / 100 + origin
@@ -240,7 +241,7 @@ def test_urdf_ik_from_a_nearby_seed_returns_the_pose_within_the_limits(name):
     import pinocchio as pin
     from hypothesis import assume
 
-    arm = urdf.load(sc.load(SCENES[name]).arm.urdf)
+    arm = arm_of(sc.load(SCENES[name]))
 
     @settings(max_examples=30, deadline=None)
     @given(
@@ -268,22 +269,22 @@ def test_urdf_ik_from_a_nearby_seed_returns_the_pose_within_the_limits(name):
 
 
 def _stage_inputs(name: str):
-    """(collision, arm, spline, grid) that `urdf_stage.follow` checks for a scene's plan."""
+    """(collision, arm, spline, grid) that the arm stage checks for a scene's plan."""
     from core import pipeline
-    from core.arm import urdf_stage
+    from core.arm import pipeline as arm_pipeline
 
     seen = {}
-    real = urdf_stage.check_path
+    real = arm_pipeline.check_path
 
-    def grab(col, arm, spline, grid):
-        seen["args"] = (col, arm, spline, grid)
-        return real(col, arm, spline, grid)
+    def grab(col, arm, spline, grid, rho=None):
+        seen.setdefault("args", (col, arm, spline, grid))
+        return real(col, arm, spline, grid, rho)
 
-    urdf_stage.check_path = grab
+    arm_pipeline.check_path = grab
     try:
-        pipeline.run(sc.load(SCENES[name]), seed=1)
+        pipeline.run(sc.load(SCENES[name]), seed=1, motion=False)
     finally:
-        urdf_stage.check_path = real
+        arm_pipeline.check_path = real
     return seen["args"]
 
 
@@ -292,26 +293,32 @@ def stage(request):
     return request.param, _stage_inputs(request.param)
 
 
+def _flat(checked):
+    hit, clearance = checked
+    return (None if hit is None else (hit[0].body, hit[0].obstacle, hit[1])), clearance
+
+
 def test_a_urdf_arms_checked_path_is_the_same_with_lower_bounds_as_measured_all_exactly(
     stage, monkeypatch
 ):
-    from core.arm import urdf_stage
+    from core.arm.pipeline import check_path
 
     name, (col, arm, spline, grid) = stage
-    reference = urdf_stage.check_path_exact(col, arm, spline, grid)
-    for pays in (0.0, math.inf):  # the bounds always used, and never
-        monkeypatch.setattr(urdf_stage, "BOUND_PAYS", pays)
-        assert urdf_stage.check_path(col, arm, spline, grid) == reference, (name, pays)
+    monkeypatch.setattr(urdf, "BOUND_PAYS", math.inf)  # the bounds never used: every one exact
+    reference = _flat(check_path(col, arm, spline, grid))
+    monkeypatch.setattr(urdf, "BOUND_PAYS", 0.0)  # the bounds always used
+    assert _flat(check_path(col, arm, spline, grid)) == reference, name
     # and where the path hits: a box on the path's middle sample, the same hit either way
     q_mid = spline(grid[len(grid) // 2])
     tcp = arm.fk(q_mid[None, :])[0, :3, 3]
     blocked = urdf.UrdfCollision(
         arm, col.obstacles + urdf.box_obstacles([("IN_THE_WAY", tcp - 0.02, tcp + 0.02)])
     )
-    hit = urdf_stage.check_path_exact(blocked, arm, spline, grid)
+    monkeypatch.setattr(urdf, "BOUND_PAYS", math.inf)
+    hit = _flat(check_path(blocked, arm, spline, grid))
     assert hit[0] is not None and hit[0][1] == "IN_THE_WAY"
-    monkeypatch.setattr(urdf_stage, "BOUND_PAYS", 0.0)
-    again = urdf_stage.check_path(blocked, arm, spline, grid)
+    monkeypatch.setattr(urdf, "BOUND_PAYS", 0.0)
+    again = _flat(check_path(blocked, arm, spline, grid))
     # the same place and obstacle; where two bodies touch it at once (a gripper's two fingers)
     # fcl may name either, so the body named must be one that touches it there
     assert again[1] == 0.0 and again[0][1:] == hit[0][1:]

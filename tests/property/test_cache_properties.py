@@ -126,7 +126,9 @@ def arm_file(tmp_path_factory) -> Path:
 
 
 def _keys(s: Scenario) -> tuple[str, str]:
-    return planners._grid_key(s, arm=False), planners._grid_key(s, arm=True)
+    from core.arm.scene import scene_of
+
+    return planners._grid_key(s, None), planners._grid_key(s, scene_of(s))
 
 
 @SETTINGS

@@ -76,6 +76,7 @@ def test_tool_boxes_of_the_shipped_scenes_are_those_of_the_slerp():
     from core import scenario as sc
     from core.arm import kinematics, mask
     from core.arm.pipeline import arm_of
+    from core.arm.scene import scene_of
 
     for path in sorted((ROOT / "scenarios").glob("paper-*.toml")):
         s = sc.load(path)
@@ -90,8 +91,8 @@ def test_tool_boxes_of_the_shipped_scenes_are_those_of_the_slerp():
             via_slerp = dataclasses.replace(
                 via_slerp, start=dataclasses.replace(s.start, orientation_rpy=None)
             )
-        new = mask.tool_boxes(s, arm_of(s))
-        old = mask.tool_boxes(via_slerp, arm_of(s))
+        new = mask.tool_boxes(scene_of(s))
+        old = mask.tool_boxes(scene_of(via_slerp, arm_of(s)))
         assert [(n, lo.tobytes(), hi.tobytes()) for n, lo, hi in new] == [
             (n, lo.tobytes(), hi.tobytes()) for n, lo, hi in old
         ]
