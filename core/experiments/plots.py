@@ -321,7 +321,7 @@ def cumulative_energy(scenario, jt: dict):
     (pinocchio RNEA, core.arm.energy) at velocities and accelerations taken by finite differences
     of the samples, integrated as core.arm.energy does. (None, None) without the arm."""
     try:
-        from core.arm import energy, pipeline
+        from core.arm import pipeline
     except ImportError:
         return None, None
     arm = pipeline.arm_of(scenario)
