@@ -487,11 +487,10 @@ def to_rapid(
     if j.tcp is not None:
         tcp = np.asarray(j.tcp, float) * 1000.0
     else:
-        from core.arm import kinematics
         from core.arm.preset import load_preset
 
-        arm = load_preset("paper-6dof")
-        tcp = kinematics.fk(arm, j.q)[:, :3, 3] * 1000.0
+        arm = load_preset(j.arm or RAPID_ARMS[0])  # the plan's own arm (one RAPID maps)
+        tcp = arm.fk(j.q)[:, :3, 3] * 1000.0
     lines = [
         f"MODULE {module}",
         "    ! Written by `esaco export`: the joint motion of one ESACO plan for an ABB IRB 120.",

@@ -757,16 +757,10 @@ def motion_issues(workspace: Workspace, arm: ArmConfig | None, source) -> list[S
     workspace's diagonal, or a joint through its range), sampled every core.arm.timing.DT,
     must fit the budget the grid is held to (core.arm.timing.max_samples)."""
     from core.arm import timing
+    from core.arm.scene import load_arm
 
-    if arm is not None and arm.urdf is not None:
-        from core.arm.urdf import load
-
-        model, key = load(arm.urdf), "arm"
-    else:
-        from core.arm.preset import load_preset
-
-        name = arm.preset if arm is not None else "paper-6dof"
-        model, key = load_preset(name, relative_to=source), "arm.preset"
+    model = load_arm(arm, source)
+    key = "arm" if arm is not None and arm.preset == "urdf" else "arm.preset"
     diagonal = math.dist(workspace.min, workspace.max)
     T, what = timing.motion_estimate(model, diagonal)
     n = T / timing.DT

@@ -1,9 +1,10 @@
 """Joint torques by inverse dynamics (pinocchio's RNEA) and the motor energy of a trajectory.
 
-The pinocchio model is built from the preset's D-H table: joint i turns about the z axis of frame
-i-1, and the next joint sits at Tz(d_i) Tx(a_i) Rx(alpha_i) from it. Each link is a solid
-cylinder of the preset's mass and envelope radius along its D-H segment (a sphere where the
-segment has no length); the gripper is a cylinder along z6 and the part a point mass at the TCP.
+The pinocchio model is read from the URDF the preset's D-H table defines (core.arm.urdf.dh_to_urdf):
+joint i turns about the z axis of frame i-1, and the next joint sits at Tz(d_i) Tx(a_i) Rx(alpha_i)
+from it. Each link is a solid cylinder of the preset's mass and envelope radius along its D-H
+segment (a sphere where the segment has no length); the gripper is a cylinder along z6 and the
+part a point mass at the TCP.
 Gravity is -9.81 m/s^2 along the base's z. Friction, motor inertia and gear losses are not
 modelled, so the energy is the mechanical work the joints do.
 
@@ -13,12 +14,15 @@ as spending energy too: no regeneration), by the trapezoidal rule over the traje
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from core.arm.preset import ArmPreset
 
 
 def _cylinder_inertia(mass: float, radius: float, axis: np.ndarray, length: float) -> np.ndarray:
+    """A solid cylinder's inertia about its centre (a sphere's where it has no length)."""
     if length < 1e-9:
         return np.eye(3) * (0.4 * mass * radius**2)
     u = axis / np.linalg.norm(axis)
@@ -28,36 +32,28 @@ def _cylinder_inertia(mass: float, radius: float, axis: np.ndarray, length: floa
 
 
 def build_model(arm: ArmPreset, payload_kg: float = 0.0):
-    """A pinocchio model of the arm carrying `payload_kg` at the TCP."""
+    """pinocchio's model of the arm's URDF carrying `payload_kg` at the TCP. The URDF is the one
+    its D-H table gives (core.arm.urdf.dh_to_urdf: for the paper's arm, the committed
+    core/arms/paper-6dof.urdf, which a test keeps equal to it), so the arm has one model: its
+    D-H file, read by pinocchio through the URDF it defines."""
     import pinocchio as pin
 
-    model = pin.Model()
+    from core.arm.urdf import dh_to_urdf
+
+    model = _urdf_model(dh_to_urdf(arm)).copy()
     model.gravity = pin.Motion(np.array([0, 0, -9.81, 0, 0, 0]))
-    parent = 0
-    placement = pin.SE3.Identity()
-    for i, lk in enumerate(arm.links):
-        jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
-        model.lowerPositionLimit[i] = lk.lo
-        model.upperPositionLimit[i] = lk.hi
-        seg = np.array([lk.a, 0.0, lk.d])
-        length = float(np.linalg.norm(seg))
-        inertia = pin.Inertia(lk.mass, seg / 2, _cylinder_inertia(lk.mass, lk.radius, seg, length))
-        model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
-        placement = pin.SE3(pin.rpy.rpyToMatrix(lk.alpha, 0.0, 0.0), seg)
-        parent = jid
-    g = arm.gripper
-    d6 = arm.links[5].d
-    z = np.array([0.0, 0.0, 1.0])
-    grip = pin.Inertia(
-        g.mass,
-        np.array([0.0, 0.0, d6 + g.length / 2]),
-        _cylinder_inertia(g.mass, max(g.body_size) / 2, z, g.length),
-    )
-    model.appendBodyToJoint(parent, grip, pin.SE3.Identity())
     if payload_kg > 0:
-        part = pin.Inertia(payload_kg, np.array([0.0, 0.0, d6 + g.length]), np.eye(3) * 1e-6)
-        model.appendBodyToJoint(parent, part, pin.SE3.Identity())
+        tcp = model.frames[model.getFrameId("tcp")]
+        part = pin.Inertia(payload_kg, tcp.placement.translation, np.eye(3) * 1e-6)
+        model.appendBodyToJoint(tcp.parentJoint, part, pin.SE3.Identity())
     return model
+
+
+@lru_cache(maxsize=8)
+def _urdf_model(xml: str):
+    import pinocchio as pin
+
+    return pin.buildModelFromXML(xml)
 
 
 def torques(arm: ArmPreset, q, qd, qdd, payload_kg: float = 0.0) -> np.ndarray:

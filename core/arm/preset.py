@@ -106,7 +106,8 @@ class ArmPreset:
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        return tuple(f"q{i + 1}" for i in range(len(self.links)))
+        """The joints as the arm's URDF names them (core.arm.urdf.dh_to_urdf)."""
+        return tuple(f"joint{i + 1}" for i in range(len(self.links)))
 
     @property
     def jaws(self) -> Gripper:

@@ -37,19 +37,23 @@ def arm_of(scenario):
     IK, timing, energy, the motion) sees the limits of the motion the board runs. Called once per
     run, by `scene_of`."""
     from core.arm import actuators
+
+    arm = load_arm(scenario.arm, scenario.source)
+    return None if arm is None else actuators.limited(arm, actuators.profile_of(arm))
+
+
+def load_arm(cfg, source=None):
+    """The arm a scenario's [arm] table names (core.scenario.ArmConfig; None: the default
+    preset), as its file gives it (not yet limited by its board); None for "none"."""
     from core.arm.preset import NONE, load_preset
 
-    cfg = scenario.arm
-    if cfg is not None and cfg.urdf is not None:  # an inline [arm] table naming a URDF
+    spec = getattr(cfg, "urdf", None)  # an inline [arm] table naming a URDF (core.arm.urdf)
+    if spec is not None:
         from core.arm import urdf
 
-        arm = urdf.load(cfg.urdf)
-    else:
-        name = cfg.preset if cfg is not None else "paper-6dof"
-        if name == NONE:
-            return None
-        arm = load_preset(name, relative_to=scenario.source)
-    return actuators.limited(arm, actuators.profile_of(arm))
+        return urdf.load(spec)
+    name = cfg.preset if cfg is not None else "paper-6dof"
+    return None if name == NONE else load_preset(name, relative_to=source)
 
 
 @dataclass(frozen=True, eq=False)

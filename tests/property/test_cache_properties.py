@@ -18,6 +18,7 @@ from core import planners
 from core.arm import mask
 from core.arm.pipeline import arm_of
 from core.arm.preset import PRESET_DIR
+from core.arm.scene import scene_of
 from core.grid import NoPathError
 from core.scenario import ArmConfig, Box, Part, PlannerConfig, Pose, Scenario, Workspace
 
@@ -126,8 +127,6 @@ def arm_file(tmp_path_factory) -> Path:
 
 
 def _keys(s: Scenario) -> tuple[str, str]:
-    from core.arm.scene import scene_of
-
     return planners._grid_key(s, None), planners._grid_key(s, scene_of(s))
 
 
@@ -145,7 +144,9 @@ def test_scenes_that_differ_in_a_value_changing_field_never_share_a_key(data, s,
     # the mask's own key sees it too (its lattice and free cells are its inputs as well)
     arm, arm2 = arm_of(s), arm_of(changed)
     coords, free = np.zeros((1, 3)), np.ones(1, bool)
-    assert mask._key(s, arm, coords, free) != mask._key(changed, arm2, coords, free), kind
+    assert mask._key(scene_of(s, arm), coords, free) != mask._key(
+        scene_of(changed, arm2), coords, free
+    ), kind
 
 
 @SETTINGS
