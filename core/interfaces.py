@@ -157,6 +157,14 @@ class Arm(Protocol):
         """rho (n,): a change dq moves no point of the arm by more than sum_i |dq_i| rho_i."""
         ...
 
+    def link_points(self, q) -> np.ndarray:
+        """Points along the chain (..., K, 3), base frame: the arm drawn as a line strip."""
+        ...
+
+    def display_meshes(self) -> list:
+        """(name, vertices, faces) to draw the arm with, or [] (then `link_points`)."""
+        ...
+
     def reach_at(self, q) -> np.ndarray:
         """r (n,): no point of the arm is farther than r_j from joint j's axis at any of the
         configurations q (F, n) (the executed-motion check's tolerance)."""

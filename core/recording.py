@@ -331,9 +331,13 @@ class Recorder:
         """A `core.interfaces.ArmTrajectory` (or a `Motion`'s): its joints in degrees (the
         recording's labels) on the `time` timeline from `t0`, and the arm drawn by FK."""
         q_deg = traj.q_deg()
-        if scenario is not None and getattr(scenario.arm, "urdf", None) is not None:
-            self.urdf_trajectory(run, traj, scenario, t0)  # a URDF arm: its meshes move
-            return
+        if scenario is not None:
+            from core.arm.pipeline import arm_of
+
+            arm = arm_of(scenario)
+            if arm is not None and arm.display_meshes():  # an arm with meshes: they move
+                self.urdf_trajectory(run, traj, scenario, t0)
+                return
         links = arm_link_points(scenario, q_deg) if scenario is not None else None
         self.trajectory(run, traj.t + t0, q_deg, links_cm=links)
 
@@ -573,7 +577,6 @@ def _entity(name: str) -> str:
 def arm_link_points(scenario, q_deg) -> np.ndarray | None:
     """The arm's frame origins (base, joints 1..6, TCP) in the scenario frame, cm, for each sample
     of `q_deg` (N, 6): core.arm's forward kinematics. None for `[arm] preset = "none"`."""
-    from core.arm import kinematics
     from core.arm.collision import origin_in_base
     from core.arm.pipeline import arm_of
 
@@ -581,7 +584,7 @@ def arm_link_points(scenario, q_deg) -> np.ndarray | None:
     if arm is None:
         return None
     q = np.radians(np.asarray(q_deg, dtype=np.float64))
-    pos_base = kinematics.frames(arm, q)[..., :3, 3]  # (N, 8, 3), metres, base frame
+    pos_base = arm.link_points(q)  # (N, K, 3), metres, base frame
     # docs/architecture.md: the workspace frame is axis-aligned with the base, its origin at
     # origin_in_base; so a point p in the base frame is p - origin in the scenario frame.
     return (pos_base - np.asarray(origin_in_base(scenario))) * CM_PER_M

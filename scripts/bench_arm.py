@@ -18,7 +18,7 @@ check), each scene planned once and warmed once, then `--runs` times, as the med
 `--urdf` times the arm stage of the URDF arms' scenes (UR5, Panda, SO-100) the same way, with
 the whole-arm check as it runs (exact mesh distances only where their box lower bounds leave the
 answer open, `core.arm.urdf.UrdfCollision.sweep`) and with every sample measured exactly
-(`check_path_exact`), run alternately; the path, the hit and the least clearance must be the
+(`core.arm.urdf.BOUND_PAYS = inf`), run alternately; the path, the hit and the least clearance must be the
 same both ways (the script says so, or stops).
 """
 
@@ -161,7 +161,7 @@ def urdf_stage_ab(runs: int) -> int:
 
     from core import pipeline
     from core import scenario as sc
-    from core.arm import urdf as urdf_stage
+    from core.arm import urdf as urdf_collision
 
     load = os.getloadavg()
     print(
@@ -171,7 +171,7 @@ def urdf_stage_ab(runs: int) -> int:
     )
     print("| scene | arm stage, all exact / s | as it runs / s | ratio | same answer |")
     print("|---|---:|---:|---:|---|")
-    pays = urdf_stage.BOUND_PAYS
+    pays = urdf_collision.BOUND_PAYS
     for name in URDF_SCENES:
         s = sc.load(ROOT / "scenarios" / f"{name}.toml")
         pipeline.run(s, seed=1)  # warm
@@ -179,14 +179,14 @@ def urdf_stage_ab(runs: int) -> int:
         keys: dict[str, set] = {"exact": set(), "bounds": set()}
         for _ in range(runs):
             for way, value in (("exact", math.inf), ("bounds", pays)):
-                urdf_stage.BOUND_PAYS = value
+                urdf_collision.BOUND_PAYS = value
                 pr = pipeline.run(s, seed=1)
                 x = pr.result.extra
                 times[way].append(x["arm_s"])
                 keys[way].add(
                     (x.get("arm_collision_free"), x.get("min_clearance_cm"), x.get("duration_s"))
                 )
-        urdf_stage.BOUND_PAYS = pays
+        urdf_collision.BOUND_PAYS = pays
         same = keys["exact"] == keys["bounds"] and len(keys["exact"]) == 1
         a, b = statistics.median(times["exact"]), statistics.median(times["bounds"])
         print(f"| {name} | {a:.3f} | {b:.3f} | {b / a:.2f} | {'yes' if same else 'NO'} |")

@@ -1,9 +1,12 @@
 """The arm stage of every plan (path -> arm -> trajectory; docs/architecture.md).
 
-`follow(scenario, path)` turns a gripper path (workspace frame, metres) into a checked, timed joint
-trajectory: working radius (Eqs. 7-8) -> IK along the path, one branch -> timing (toppra) ->
-whole-arm collision and clearance along the executed path (fcl, Eq. 2) -> energy (pinocchio,
-Eq. 5) -> grasp (pymunk, Eqs. 3, 4, 6). The first check that fails gives the one-line reason.
+`follow(scene, path)` turns a gripper path (workspace frame, metres) into a checked, timed joint
+trajectory for the scene's arm, whatever arm it is (core.interfaces.Arm: the same steps for the
+paper's D-H arm and a URDF arm): working radius (Eqs. 7-8) -> IK along the path, one branch ->
+timing (toppra) -> whole-arm collision and clearance along the executed path (fcl, Eq. 2) ->
+energy (pinocchio, Eq. 5) -> grasp (pymunk, Eqs. 3, 4, 6). The first check that fails gives the
+one-line reason. The scene (core.arm.scene.Scene: the arm, the obstacles in its base frame, its
+colliders) is built once by core.pipeline and handed down.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from core.arm import energy as en
 from core.arm import kinematics
 from core.arm.collision import Hit
 from core.arm.grasp import check_grasp
-from core.arm.scene import arm_of, scene_of  # noqa: F401 (arm_of: the faces' entry to the arm)
+from core.arm.scene import arm_of  # noqa: F401 (the faces' entry to a scenario's arm)
 
 PATH_STEP = 0.002  # m: the gripper path is resampled at least this densely before IK
 CHECK_STEP = 0.001  # m of gripper path between collision samples (then certified or halved)
@@ -68,7 +71,7 @@ class ArmResult:
 
         if self.t is None:
             return None
-        names = self.details.get("joint_names")  # a URDF arm's own (core.arm.urdf_stage)
+        names = self.details.get("joint_names")  # the arm's own (`follow`)
         names = tuple(names or (f"q{i + 1}" for i in range(np.shape(self.q)[1])))
         return ArmTrajectory(self.t, self.q, names)
 
@@ -328,11 +331,6 @@ def check_motion(scene, traj, path: slice):
         if sl is path:
             on_path = clearance
     return None, best, on_path
-
-
-def check_ends(scenario) -> str | None:
-    """Why the scenario's arm cannot take the start or the goal pose, or None (one line)."""
-    return ends_blocked(scene_of(scenario))
 
 
 def ends_blocked(scene) -> str | None:

@@ -149,6 +149,17 @@ class ArmPreset:
         size = g.length + max(g.body_size) + max(x.radius for x in lk) + self.base_radius
         return rest + size
 
+    def link_points(self, q) -> np.ndarray:
+        """The frame origins (base, joints 1..6, TCP), (..., 8, 3) in the base frame: the arm
+        drawn as a line strip."""
+        from core.arm import kinematics
+
+        return kinematics.frames(self, q)[..., :3, 3]
+
+    def display_meshes(self) -> list:
+        """Meshes to draw the arm with: none (its envelopes are primitives; `link_points`)."""
+        return []
+
     def reach_at(self, q) -> np.ndarray:
         """r_j (6,): no point of the envelopes is farther than r_j from joint j's axis at any of
         the configurations q (F, 6). The distance to a line is convex along a segment, so the

@@ -805,6 +805,24 @@ class UrdfArm:
         """rho (n,): a change dq moves no point of the arm by more than sum |dq_i| rho_i."""
         return self.reach[1:]
 
+    def link_points(self, q) -> np.ndarray:
+        """The joint origins and the TCP, (..., n + 1, 3) in the base frame."""
+        import pinocchio as pin
+
+        q = np.asarray(q, dtype=np.float64)
+        flat = q.reshape(-1, self.n)
+        out = np.empty((len(flat), self.n + 1, 3))
+        for k, qk in enumerate(flat):
+            pin.forwardKinematics(self.model, self.data, qk)
+            for j in range(1, self.n + 1):
+                out[k, j - 1] = (self._base_inv * self.data.oMi[j]).translation
+            out[k, self.n] = self.fk_one(qk).translation
+        return out.reshape(q.shape[:-1] + (self.n + 1, 3))
+
+    def display_meshes(self) -> list:
+        """(name, vertices, faces) of every collision element and the gripper (display_meshes)."""
+        return display_meshes(self)
+
     def reach_at(self, q) -> np.ndarray:
         """r_j (n,): no point of the arm is farther than r_j from joint j's axis, at any
         configuration (the motion bound: the chain's lengths and the geometry's radii)."""
