@@ -28,7 +28,7 @@ from core.arm import kinematics
 from core.scenario import grid_shape
 
 ORIENTATION_WINDOW = 0.15  # see tool_boxes
-MASK_VERSION = 5  # bump when the meaning of the mask changes
+MASK_VERSION = 6  # bump when the meaning of the mask changes (6: every arm, URDF IK by ik_batch)
 
 
 @dataclass(frozen=True, eq=False)

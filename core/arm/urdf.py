@@ -724,8 +724,8 @@ class UrdfArm:
         a pose the solver does not reach so counts as unreachable."""
         R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
         p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
-        ref = np.asarray(ref, dtype=np.float64)
-        q = np.tile(np.clip(ref, self.lower, self.upper), (len(p), 1))
+        ref = np.broadcast_to(np.asarray(ref, dtype=np.float64), (len(p), self.n))
+        q = np.clip(ref, self.lower, self.upper).copy()
         ok = np.zeros(len(p), dtype=bool)
         last = None
         T = np.eye(4)
@@ -735,7 +735,7 @@ class UrdfArm:
             if last is not None:
                 qk = self.ik(T, last, iterations=MASK_IK_ITERATIONS, stall=True)
             if qk is None:
-                qk = self.ik(T, ref, iterations=MASK_IK_ITERATIONS, stall=True)
+                qk = self.ik(T, ref[k], iterations=MASK_IK_ITERATIONS, stall=True)
             if qk is not None:
                 q[k], ok[k], last = qk, True, qk
         return q, ok
