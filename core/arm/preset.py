@@ -274,10 +274,27 @@ def load_preset(preset: str = "paper-6dof", relative_to=None):
 
     if urdf.is_urdf_file(path):
         try:
-            return urdf.load_file(path)
+            arm = urdf.load_file(path)
         except urdf.UrdfArmError as e:
             raise ArmPresetError(e.source, e.problems) from None
-    return _load_file(str(path.resolve()), path.stat().st_mtime_ns)
+    else:
+        arm = _load_file(str(path.resolve()), path.stat().st_mtime_ns)
+    _check_board(arm)
+    return arm
+
+
+def _check_board(arm) -> None:
+    """The actuator profile the arm file names must be readable and fit the arm (a board range
+    wider than the arm's, a pulse outside the clamps...): else an error of the arm file."""
+    from core.arm import actuators
+
+    try:
+        profile = actuators.profile_of(arm)
+        bad = [] if profile is None else actuators.mismatches(arm, profile)
+    except (actuators.ProfileError, OSError) as e:
+        bad = [str(e)]
+    if bad:
+        raise ArmPresetError(arm.source, [("actuators", bad[0])])
 
 
 @lru_cache(maxsize=16)

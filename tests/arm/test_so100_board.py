@@ -113,3 +113,55 @@ def test_a_part_that_slips_in_the_so100s_jaws_fails_the_plan(tmp_path):
     pr = pipeline.run(sc.load(scene), motion=False)
     assert not pr.success and pr.result.extra["grasp_ok"] is False
     assert pr.result.message.startswith("part slips in the jaws"), pr.result.message
+
+
+def _arm_file_scene(tmp_path, arm_text: str, board_text: str | None = None) -> Path:
+    arm_dir = ROOT / "core" / "arms"
+    (tmp_path / "so100.toml").write_text(arm_text)
+    board = board_text if board_text is not None else (arm_dir / "so100-board.csv").read_text()
+    (tmp_path / "so100-board.csv").write_text(board)
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SO100.read_text().replace('preset = "so100"', 'preset = "so100.toml"'))
+    return scene
+
+
+def _check(scene: Path):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "esaco_tui.cli", "check", str(scene)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
+
+
+@pytest.mark.parametrize(
+    "old, new, says",
+    [
+        ('actuators = "so100-board.csv"', "actuators = 5", "actuators: must be the path"),
+        ("jaw_min = 0.005 ", "jaw_min = 2 ", "grasp.jaw_min: must be a number from 0 to 1"),
+        ("jaw_max = 0.05 ", "jaw_max = 0.001 ", "grasp.jaw_min: must be below grasp.jaw_max"),
+        ("friction = 0.5 ", "friction = 0.5\nsqueeze = 3\n", "grasp.squeeze: unknown key"),
+    ],
+)
+def test_a_bad_board_or_grasp_key_of_an_arm_file_is_one_line_naming_it(tmp_path, old, new, says):
+    text = (ROOT / "core" / "arms" / "so100.toml").read_text()
+    assert old in text
+    p = _check(_arm_file_scene(tmp_path, text.replace(old, new)))
+    assert p.returncode == 2 and p.stdout == "", (p.stdout, p.stderr)
+    (line,) = p.stderr.splitlines()
+    assert line.startswith("esaco: ") and "arm.preset (" in line and says in line, line
+
+
+def test_a_board_profile_looser_than_the_arm_is_refused_at_load(tmp_path):
+    text = (ROOT / "core" / "arms" / "so100.toml").read_text()
+    board = (ROOT / "core" / "arms" / "so100-board.csv").read_text()
+    wide = board.replace("q1,0,-114.5,114.5,", "q1,0,-170,170,")
+    assert wide != board
+    p = _check(_arm_file_scene(tmp_path, text, wide))
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    (line,) = p.stderr.splitlines()
+    assert "actuators: " in line and "q1: range [-170, 170] deg is wider than the arm's" in line
