@@ -12,8 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from core.interfaces import Arm, ArmCollider
 
 # The default placement of the workspace origin in the base frame: in front of the arm on the
 # floor it stands on, centred on the base's x axis for the paper's 30 cm-wide scenes. Chosen so
@@ -28,7 +32,7 @@ def origin_in_base(scenario) -> tuple[float, float, float]:
     return DEFAULT_ORIGIN_IN_BASE if o is None else o
 
 
-def arm_of(scenario):
+def arm_of(scenario) -> Arm | None:
     """The scenario's arm (an `core.interfaces.Arm`; the default preset when it has no [arm]
     table); None for `preset = "none"`.
 
@@ -42,7 +46,7 @@ def arm_of(scenario):
     return None if arm is None else actuators.limited(arm, actuators.profile_of(arm))
 
 
-def load_arm(cfg, source=None):
+def load_arm(cfg, source=None) -> Arm | None:
     """The arm a scenario's [arm] table names (core.scenario.ArmConfig; None: the default
     preset), as its file gives it (not yet limited by its board); None for "none"."""
     from core.arm.preset import NONE, load_preset
@@ -66,7 +70,7 @@ class Scene:
     exact fcl geometry (meshes as BVHs), for arms whose collision geometry is exact."""
 
     scenario: object  # core.scenario.Scenario
-    arm: object  # core.interfaces.Arm or None
+    arm: Arm | None  # None: the gripper point alone
     origin: np.ndarray  # (3,) the workspace origin in the base frame
     boxes: tuple  # ((name, lo (3,), hi (3,)), ...) in the base frame
     _colliders: dict = field(default_factory=dict, repr=False, compare=False)
@@ -108,7 +112,7 @@ class Scene:
             out += fcl_obstacles(meshes, self.origin)
         return out
 
-    def collider(self, margin: float = 0.0):
+    def collider(self, margin: float = 0.0) -> ArmCollider:
         """The arm's whole-arm checker against this scene (`Arm.collision`), made once per
         margin and kept: the ends, the path and the motion share it."""
         col = self._colliders.get(margin)
