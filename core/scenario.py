@@ -155,6 +155,14 @@ class ArmConfig:
     preset: str = "paper-6dof"
     urdf: Any = None  # core.arm.urdf.UrdfSpec when [arm] names a URDF (`urdf = "..."`)
 
+    def to_table(self) -> dict:
+        """The `[arm]` table that loads back to this: a preset's name, or a URDF arm's keys."""
+        if self.urdf is None:
+            return {"preset": self.preset}
+        from core.arm.urdf import spec_to_table
+
+        return spec_to_table(self.urdf)
+
 
 @dataclass(frozen=True)
 class Part:
@@ -830,12 +838,7 @@ def to_dict(s: Scenario) -> dict:
         )
     doc["planner"] = {f.name: getattr(s.planner, f.name) for f in fields(PlannerConfig)}
     if s.arm is not None:
-        if s.arm.urdf is not None:
-            from core.arm.urdf import spec_to_table
-
-            doc["arm"] = spec_to_table(s.arm.urdf)
-        else:
-            doc["arm"] = {"preset": s.arm.preset}
+        doc["arm"] = s.arm.to_table()
     if s.part is not None:
         doc["part"] = {"size": num(s.part.size), "mass_kg": s.part.mass_kg}
     return doc
