@@ -139,9 +139,9 @@ out = {"start": t_start, "imports": t1 - t0, "grid": t2 - t1}
 if what == "plan":
     planned = pipeline.plan_half(s)
     t3 = time.perf_counter()
-    r = arm_pipeline.follow_result(planned.problem, planned.result, planned.arm_model)
+    r = arm_pipeline.follow_result(planned.problem, planned.result, planned.scene)
     t4 = time.perf_counter()
-    pr = pipeline.finish(s, r, planned.arm_model)
+    pr = pipeline.finish(planned.scene, r)
     t5 = time.perf_counter()
     out.update(planner=t3 - t2, runtime_s=planned.result.runtime_s, arm=t4 - t3, motion=t5 - t4)
     out["ok"] = bool(pr.result.success and pr.motion is not None)
