@@ -538,6 +538,13 @@ class Board:
                 if self.link.since_progress(segments=True) > stall_s:
                     raise self.link.stall_error("the stream is stuck", segments=True) from None
 
+    @_realtime
+    def resume_after_silence_hold(self) -> bool:
+        """RESUME a board that held for host silence (TIMEOUT_HOLD: the host fell silent for
+        250 ms while it ran a queue of verified segments), as a stream of ours does; never an
+        operator's HOLD. True when a RESUME was sent (counted in `silence_holds`)."""
+        return self._resume_after_silence_hold()
+
     def _resume_after_silence_hold(self) -> bool:
         if self._held or self.link.board_state != HOLD:
             return False
