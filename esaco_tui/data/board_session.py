@@ -143,9 +143,8 @@ class BoardSession:
             # A board that held for host silence while it ran its queue (a send streams with
             # wait=False: nothing else watches it then) goes on once the host is back, as a
             # stream of `esaco hil stream` does; an operator's HOLD stays held.
-            if st.error_name == "TIMEOUT_HOLD" and self._call(
-                "resume failed", b.resume_after_silence_hold
-            ):
+            held = st.state_name == "HOLD" and st.error_name == "TIMEOUT_HOLD"
+            if held and self._call("resume failed", b.resume_after_silence_hold):
                 st = self._call("telemetry failed", b.status)
             s = b.link.stats
             return Telemetry(
